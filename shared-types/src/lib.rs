@@ -1,0 +1,39 @@
+//! # shared-types — the one crate that owns the wire
+//!
+//! Every sample that crosses a process boundary, every service name, the vehicle's default
+//! parameters (thesis Tables 2.1, 2.2, 3.1) and the scenario file (DESIGN.md §4) live here, so that
+//! plant, controller, FDI and monitor agree by construction.
+//!
+//! ## Frames and signs (decided once, here)
+//!
+//! The thesis mixes a z-up inertial frame (§2, "z_I pointing upward") with a z-down body frame and
+//! z-up gravity in eq. 4.8. quadfdi uses **inertial NED and body FRD everywhere**:
+//! - position `z` is *down*; altitude is `-z`; the ground is `z = 0`;
+//! - gravity is `+g` along NED z; the collective thrust acts along body `-z`;
+//! - the accelerometer reports specific force in FRD, so a vehicle at rest reads `[0, 0, -g]`;
+//! - roll > 0 is right side down, pitch > 0 nose up, yaw > 0 clockwise seen from above;
+//! - attitude is the ZYX (yaw-pitch-roll) Euler set of eq. 2.18–2.20 from the scalar-first
+//!   quaternion `[q0, q1, q2, q3]` that rotates body vectors into NED.
+//!
+//! With these conventions eq. 2.22 holds as printed (motor 1 front-left raises +roll, +pitch and
+//! gives −yaw reaction torque), and the sign table 4.1 of the thesis follows from physics (a test
+//! in plant-proc proves it for all four motors).
+
+pub mod layout;
+pub mod params;
+pub mod samples;
+pub mod scenario;
+pub mod services;
+
+pub use params::VehicleParams;
+pub use samples::{CommandSample, FlightMode, HealthSample, SensorSample, TruthSample};
+pub use scenario::{FaultKind, FaultSpec, Scenario, ScenarioError};
+
+/// Simulation and control period: 1 kHz (thesis §5.1).
+pub const TICK_S: f64 = 1e-3;
+/// [`TICK_S`] in nanoseconds.
+pub const TICK_NS: u64 = 1_000_000;
+/// Standard gravity, m/s².
+pub const GRAVITY_MPS2: f64 = 9.80665;
+/// Number of motors; indices are 0-based in code and 1-based in every user-facing file.
+pub const MOTORS: usize = 4;

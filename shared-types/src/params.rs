@@ -1,0 +1,149 @@
+//! Vehicle parameters: thesis Table 2.1 (platform), Table 2.2 (motors), Table 3.1 (throttle map),
+//! plus the few values the thesis leaves open (motor time constant, drag area), chosen as
+//! DESIGN.md §2 says.
+
+use crate::GRAVITY_MPS2;
+
+/// Physical parameters of the X quadrotor. One instance is the truth (the plant's); the
+/// controller and the FDI each build their own *model* from it with the scenario's model errors
+/// applied ([`VehicleParams::autopilot_model`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct VehicleParams {
+    /// Total mass, kg (Table 2.1).
+    pub mass_kg: f64,
+    /// Principal moments of inertia `[Ixx, Iyy, Izz]`, kg·m² (Table 2.1; the tensor is diagonal, eq. 2.9).
+    pub inertia_kgm2: [f64; 3],
+    /// Moment arm of each rotor about roll and pitch, m (Table 2.2 `l`, used as printed in eq. 2.22).
+    pub arm_m: f64,
+    /// Thrust coefficient `k_t`, N/RPM² (Table 2.2).
+    pub kt_n_per_rpm2: f64,
+    /// Reaction-torque coefficient `d`, N·m/RPM² (Table 2.2).
+    pub kd_nm_per_rpm2: f64,
+    /// Throttle map `throttle = a1·RPM + a0` (eq. 3.9, Table 3.1).
+    pub throttle_a0: f64,
+    /// See [`VehicleParams::throttle_a0`].
+    pub throttle_a1: f64,
+    /// Motor first-order time constant τ_m, s (eq. 2.21; not in the thesis, DESIGN.md §2 assumes 0.02 s).
+    pub motor_tau_s: f64,
+    /// Drag reference area times drag coefficient `A·C_D`, m² (eq. 2.32; not in the thesis:
+    /// 0.05 m² is a 0.25 m × 0.2 m frame with C_D ≈ 1).
+    pub drag_area_m2: f64,
+    /// Air density ρ, kg/m³ (ISA sea level).
+    pub air_density_kgpm3: f64,
+}
+
+impl Default for VehicleParams {
+    fn default() -> Self {
+        Self {
+            mass_kg: 2.3,
+            inertia_kgm2: [0.0088, 0.0125, 0.0122],
+            arm_m: 0.1475,
+            kt_n_per_rpm2: 5.289e-8,
+            kd_nm_per_rpm2: 9.413e-11,
+            throttle_a0: -5.5,
+            throttle_a1: 0.004571,
+            motor_tau_s: 0.02,
+            drag_area_m2: 0.05,
+            air_density_kgpm3: 1.225,
+        }
+    }
+}
+
+/// Lowest and highest integer throttle (eq. 3.9 is defined on 0–100).
+pub const THROTTLE_MIN: u8 = 0;
+/// See [`THROTTLE_MIN`].
+pub const THROTTLE_MAX: u8 = 100;
+
+impl VehicleParams {
+    /// The parameters an autopilot believes: inertia scaled by `1 + inertia_error` and the
+    /// rotor coefficients `k_t`, `d` by `1 + motor_model_error` (DESIGN.md §4). Mass, geometry,
+    /// time constant and throttle map are taken as known.
+    pub fn autopilot_model(&self, inertia_error: f64, motor_model_error: f64) -> Self {
+        let mut m = *self;
+        for i in &mut m.inertia_kgm2 {
+            *i *= 1.0 + inertia_error;
+        }
+        m.kt_n_per_rpm2 *= 1.0 + motor_model_error;
+        m.kd_nm_per_rpm2 *= 1.0 + motor_model_error;
+        m
+    }
+
+    /// Motor speed commanded by an integer throttle: the inverse of eq. 3.9, RPM.
+    pub fn rpm_from_throttle(&self, throttle: u8) -> f64 {
+        (f64::from(throttle.min(THROTTLE_MAX)) - self.throttle_a0) / self.throttle_a1
+    }
+
+    /// Integer throttle for a desired motor speed: eq. 3.9 rounded up (ceil, thesis §3.4) and
+    /// saturated to 0–100. A non-finite request gives the lowest throttle.
+    pub fn throttle_from_rpm(&self, rpm: f64) -> u8 {
+        let t = (self.throttle_a1 * rpm + self.throttle_a0).ceil();
+        if t.is_nan() || t <= f64::from(THROTTLE_MIN) {
+            THROTTLE_MIN
+        } else if t >= f64::from(THROTTLE_MAX) {
+            THROTTLE_MAX
+        } else {
+            t as u8
+        }
+    }
+
+    /// Motor speed at which four healthy rotors carry the weight, RPM (≈ 10,325 with Table 2.1/2.2).
+    pub fn hover_rpm(&self) -> f64 {
+        (self.mass_kg * GRAVITY_MPS2 / (4.0 * self.kt_n_per_rpm2)).sqrt()
+    }
+
+    /// Effectiveness matrix `A` of eq. 2.22: `[T, τφ, τθ, τψ]ᵀ = A · [W_i ω_i²]`.
+    pub fn effectiveness(&self) -> [[f64; 4]; 4] {
+        let (k, l, d) = (self.kt_n_per_rpm2, self.arm_m, self.kd_nm_per_rpm2);
+        [
+            [k, k, k, k],
+            [l * k, -l * k, -l * k, l * k],
+            [l * k, l * k, -l * k, -l * k],
+            [-d, d, -d, d],
+        ]
+    }
+
+    /// Inverse of [`VehicleParams::effectiveness`] in closed form. For the X layout `A` is square
+    /// and invertible, so the pseudo-inverse of eq. 3.8 is the inverse.
+    pub fn effectiveness_inverse(&self) -> [[f64; 4]; 4] {
+        let (k, l, d) = (self.kt_n_per_rpm2, self.arm_m, self.kd_nm_per_rpm2);
+        let (a, b, c) = (1.0 / (4.0 * k), 1.0 / (4.0 * l * k), 1.0 / (4.0 * d));
+        [[a, b, b, -c], [a, -b, b, c], [a, -b, -b, -c], [a, b, -b, c]]
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn hover_rpm_matches_the_thesis_parameters() {
+        let rpm = VehicleParams::default().hover_rpm();
+        assert!((rpm - 10_325.0).abs() < 10.0, "hover rpm {rpm}");
+    }
+
+    #[test]
+    fn effectiveness_inverse_is_the_inverse() {
+        let p = VehicleParams::default();
+        let (a, ai) = (p.effectiveness(), p.effectiveness_inverse());
+        for i in 0..4 {
+            for j in 0..4 {
+                let s: f64 = (0..4).map(|k| a[i][k] * ai[k][j]).sum();
+                let want = if i == j { 1.0 } else { 0.0 };
+                assert!((s - want).abs() < 1e-9, "A·A⁻¹[{i}][{j}] = {s}");
+            }
+        }
+    }
+
+    #[test]
+    fn throttle_map_rounds_up_and_saturates() {
+        let p = VehicleParams::default();
+        let hover = p.hover_rpm();
+        let t = p.throttle_from_rpm(hover);
+        assert_eq!(t, 42);
+        assert!(p.rpm_from_throttle(t) >= hover);
+        assert!(p.rpm_from_throttle(t - 1) < hover);
+        assert_eq!(p.throttle_from_rpm(1e9), THROTTLE_MAX);
+        assert_eq!(p.throttle_from_rpm(-5.0), THROTTLE_MIN);
+        assert_eq!(p.throttle_from_rpm(f64::NAN), THROTTLE_MIN);
+    }
+}
