@@ -57,13 +57,38 @@ pub const LAYOUTS: &[Layout] = &[
         size: size_of::<SensorSample>(),
         fields: &[
             f!(SensorSample, tick, "u64", "tick k (t_k = k·1 ms)"),
-            f!(SensorSample, stamp_ns, "u64", "CLOCK_MONOTONIC at publish, ns"),
-            f!(SensorSample, cmd_tick, "u64", "tick of the command applied over [t_k−1, t_k]; 2^64−1 none"),
+            f!(
+                SensorSample,
+                stamp_ns,
+                "u64",
+                "CLOCK_MONOTONIC at publish, ns"
+            ),
+            f!(
+                SensorSample,
+                cmd_tick,
+                "u64",
+                "tick of the command applied over [t_k−1, t_k]; 2^64−1 none"
+            ),
             f!(SensorSample, layout_version, "u32", "layout version (1)"),
             f!(SensorSample, flags, "u32", "bit 0: injected sensor glitch"),
-            f!(SensorSample, gyro_radps, "f64[3]", "body rates p q r, rad/s, FRD"),
-            f!(SensorSample, accel_mps2, "f64[3]", "specific force, m/s², FRD ([0,0,−g] at rest)"),
-            f!(SensorSample, euler_rad, "f64[3]", "roll pitch yaw, rad (ZYX)"),
+            f!(
+                SensorSample,
+                gyro_radps,
+                "f64[3]",
+                "body rates p q r, rad/s, FRD"
+            ),
+            f!(
+                SensorSample,
+                accel_mps2,
+                "f64[3]",
+                "specific force, m/s², FRD ([0,0,−g] at rest)"
+            ),
+            f!(
+                SensorSample,
+                euler_rad,
+                "f64[3]",
+                "roll pitch yaw, rad (ZYX)"
+            ),
             f!(SensorSample, pos_ned_m, "f64[3]", "position, m, NED"),
             f!(SensorSample, vel_ned_mps, "f64[3]", "velocity, m/s, NED"),
         ],
@@ -72,20 +97,65 @@ pub const LAYOUTS: &[Layout] = &[
         type_name: "quadfdi::CommandSample",
         size: size_of::<CommandSample>(),
         fields: &[
-            f!(CommandSample, tick, "u64", "tick k of the sensor sample answered"),
-            f!(CommandSample, stamp_ns, "u64", "CLOCK_MONOTONIC at publish, ns"),
-            f!(CommandSample, sensor_stamp_ns, "u64", "stamp_ns of the sensor sample answered"),
-            f!(CommandSample, health_tick, "u64", "tick of the health sample used; 2^64−1 none"),
+            f!(
+                CommandSample,
+                tick,
+                "u64",
+                "tick k of the sensor sample answered"
+            ),
+            f!(
+                CommandSample,
+                stamp_ns,
+                "u64",
+                "CLOCK_MONOTONIC at publish, ns"
+            ),
+            f!(
+                CommandSample,
+                sensor_stamp_ns,
+                "u64",
+                "stamp_ns of the sensor sample answered"
+            ),
+            f!(
+                CommandSample,
+                health_tick,
+                "u64",
+                "tick of the health sample used; 2^64−1 none"
+            ),
             f!(CommandSample, layout_version, "u32", "layout version (1)"),
-            f!(CommandSample, mode, "u8", "flight mode 0 disarmed 1 takeoff 2 mission 3 hold 4 land 5 failsafe"),
-            f!(CommandSample, fault_tolerant, "u8", "1: eq. 4.27 allocation active"),
+            f!(
+                CommandSample,
+                mode,
+                "u8",
+                "flight mode 0 disarmed 1 takeoff 2 mission 3 hold 4 land 5 failsafe"
+            ),
+            f!(
+                CommandSample,
+                fault_tolerant,
+                "u8",
+                "1: eq. 4.27 allocation active"
+            ),
             f!(CommandSample, saturated, "u8", "1: allocation saturated"),
             f!(CommandSample, _pad0, "u8", "reserved"),
             f!(CommandSample, throttle, "u8[4]", "throttle per motor 0–100"),
             f!(CommandSample, _pad1, "u32", "reserved"),
-            f!(CommandSample, rpm_cmd, "f64[4]", "motor speed the throttle commands, RPM"),
-            f!(CommandSample, u_cmd, "f64[4]", "T N, τφ τθ τψ N·m after saturation"),
-            f!(CommandSample, pos_ref_ned_m, "f64[3]", "position reference, m, NED"),
+            f!(
+                CommandSample,
+                rpm_cmd,
+                "f64[4]",
+                "motor speed the throttle commands, RPM"
+            ),
+            f!(
+                CommandSample,
+                u_cmd,
+                "f64[4]",
+                "T N, τφ τθ τψ N·m after saturation"
+            ),
+            f!(
+                CommandSample,
+                pos_ref_ned_m,
+                "f64[3]",
+                "position reference, m, NED"
+            ),
             f!(CommandSample, yaw_ref_rad, "f64", "yaw reference, rad"),
         ],
     },
@@ -93,23 +163,98 @@ pub const LAYOUTS: &[Layout] = &[
         type_name: "quadfdi::HealthSample",
         size: size_of::<HealthSample>(),
         fields: &[
-            f!(HealthSample, tick, "u64", "tick k of the sensor sample answered"),
-            f!(HealthSample, stamp_ns, "u64", "CLOCK_MONOTONIC at publish, ns"),
-            f!(HealthSample, sensor_stamp_ns, "u64", "stamp_ns of the sensor sample answered"),
-            f!(HealthSample, cmd_tick, "u64", "tick of the command that drove the observer; 2^64−1 none"),
+            f!(
+                HealthSample,
+                tick,
+                "u64",
+                "tick k of the sensor sample answered"
+            ),
+            f!(
+                HealthSample,
+                stamp_ns,
+                "u64",
+                "CLOCK_MONOTONIC at publish, ns"
+            ),
+            f!(
+                HealthSample,
+                sensor_stamp_ns,
+                "u64",
+                "stamp_ns of the sensor sample answered"
+            ),
+            f!(
+                HealthSample,
+                cmd_tick,
+                "u64",
+                "tick of the command that drove the observer; 2^64−1 none"
+            ),
             f!(HealthSample, layout_version, "u32", "layout version (1)"),
-            f!(HealthSample, fault_mask, "u8", "bit i: motor i+1 declared faulty"),
-            f!(HealthSample, isolated_motor, "u8", "motor 1–4 of the latest declaration, 0 none"),
-            f!(HealthSample, phase, "u8", "0 learning 1 settling 2 monitoring 3 fast-estimate 4 slow-estimate"),
+            f!(
+                HealthSample,
+                fault_mask,
+                "u8",
+                "bit i: motor i+1 declared faulty"
+            ),
+            f!(
+                HealthSample,
+                isolated_motor,
+                "u8",
+                "motor 1–4 of the latest declaration, 0 none"
+            ),
+            f!(
+                HealthSample,
+                phase,
+                "u8",
+                "0 learning 1 settling 2 monitoring 3 fast-estimate 4 slow-estimate"
+            ),
             f!(HealthSample, kind, "u8", "reserved (fault kind)"),
-            f!(HealthSample, residual_rad, "f64[3]", "Thau attitude residuals roll pitch yaw, rad"),
-            f!(HealthSample, residual_radps, "f64[3]", "Thau rate residuals p q r (filtered), rad/s"),
-            f!(HealthSample, threshold_rad, "f64[3]", "adaptive thresholds of residual_rad, rad"),
-            f!(HealthSample, threshold_radps, "f64[3]", "adaptive thresholds of residual_radps, rad/s"),
-            f!(HealthSample, health_w, "f64[4]", "thrust effectiveness W per motor"),
-            f!(HealthSample, health_delta, "f64", "health threshold δ_w (suspect below 1−δ_w)"),
-            f!(HealthSample, gamma, "f64[4]", "estimated magnitude γ̂ = 1−W per motor"),
-            f!(HealthSample, rejected, "u32", "sensor samples rejected so far"),
+            f!(
+                HealthSample,
+                residual_rad,
+                "f64[3]",
+                "Thau attitude residuals roll pitch yaw, rad"
+            ),
+            f!(
+                HealthSample,
+                residual_radps,
+                "f64[3]",
+                "Thau rate residuals p q r (filtered), rad/s"
+            ),
+            f!(
+                HealthSample,
+                threshold_rad,
+                "f64[3]",
+                "adaptive thresholds of residual_rad, rad"
+            ),
+            f!(
+                HealthSample,
+                threshold_radps,
+                "f64[3]",
+                "adaptive thresholds of residual_radps, rad/s"
+            ),
+            f!(
+                HealthSample,
+                health_w,
+                "f64[4]",
+                "thrust effectiveness W per motor"
+            ),
+            f!(
+                HealthSample,
+                health_delta,
+                "f64",
+                "health threshold δ_w (suspect below 1−δ_w)"
+            ),
+            f!(
+                HealthSample,
+                gamma,
+                "f64[4]",
+                "estimated magnitude γ̂ = 1−W per motor"
+            ),
+            f!(
+                HealthSample,
+                rejected,
+                "u32",
+                "sensor samples rejected so far"
+            ),
             f!(HealthSample, _pad, "u32", "reserved"),
         ],
     },
@@ -118,18 +263,38 @@ pub const LAYOUTS: &[Layout] = &[
         size: size_of::<TruthSample>(),
         fields: &[
             f!(TruthSample, tick, "u64", "tick k"),
-            f!(TruthSample, stamp_ns, "u64", "CLOCK_MONOTONIC at publish, ns"),
+            f!(
+                TruthSample,
+                stamp_ns,
+                "u64",
+                "CLOCK_MONOTONIC at publish, ns"
+            ),
             f!(TruthSample, layout_version, "u32", "layout version (1)"),
             f!(TruthSample, on_ground, "u8", "1: resting on the ground"),
             f!(TruthSample, crashed, "u8", "1: crashed (latched)"),
             f!(TruthSample, _pad, "u16", "reserved"),
             f!(TruthSample, pos_ned_m, "f64[3]", "position, m, NED"),
             f!(TruthSample, vel_ned_mps, "f64[3]", "velocity, m/s, NED"),
-            f!(TruthSample, quat, "f64[4]", "attitude quaternion q0 q1 q2 q3, body → NED"),
+            f!(
+                TruthSample,
+                quat,
+                "f64[4]",
+                "attitude quaternion q0 q1 q2 q3, body → NED"
+            ),
             f!(TruthSample, omega_radps, "f64[3]", "body rates, rad/s, FRD"),
             f!(TruthSample, rpm, "f64[4]", "actual motor speeds, RPM"),
-            f!(TruthSample, health_w, "f64[4]", "injected thrust effectiveness W"),
-            f!(TruthSample, wind_ned_mps, "f64[3]", "wind velocity, m/s, NED"),
+            f!(
+                TruthSample,
+                health_w,
+                "f64[4]",
+                "injected thrust effectiveness W"
+            ),
+            f!(
+                TruthSample,
+                wind_ned_mps,
+                "f64[3]",
+                "wind velocity, m/s, NED"
+            ),
         ],
     },
 ];
@@ -144,7 +309,10 @@ pub fn render_markdown() -> String {
     for l in LAYOUTS {
         s.push_str(&format!("\n## {} ({} bytes)\n\n| offset | field | type | unit / meaning |\n|---:|---|---|---|\n", l.type_name, l.size));
         for f in l.fields {
-            s.push_str(&format!("| {} | `{}` | {} | {} |\n", f.offset, f.name, f.ty, f.doc));
+            s.push_str(&format!(
+                "| {} | `{}` | {} | {} |\n",
+                f.offset, f.name, f.ty, f.doc
+            ));
         }
     }
     s
@@ -159,10 +327,18 @@ mod tests {
         for l in LAYOUTS {
             let mut at = 0;
             for f in l.fields {
-                assert_eq!(f.offset, at, "{}.{} starts at {} not {at}", l.type_name, f.name, f.offset);
+                assert_eq!(
+                    f.offset, at,
+                    "{}.{} starts at {} not {at}",
+                    l.type_name, f.name, f.offset
+                );
                 at += f.size;
             }
-            assert_eq!(at, l.size, "{} fields cover {at} of {} bytes", l.type_name, l.size);
+            assert_eq!(
+                at, l.size,
+                "{} fields cover {at} of {} bytes",
+                l.type_name, l.size
+            );
         }
     }
 
@@ -174,7 +350,9 @@ mod tests {
             if std::env::var_os("QUADFDI_WRITE_LAYOUT").is_some() {
                 std::fs::write(path, render_markdown()).expect("write docs/LAYOUT.md");
             } else {
-                panic!("docs/LAYOUT.md is out of date: run QUADFDI_WRITE_LAYOUT=1 cargo test -p shared-types");
+                panic!(
+                    "docs/LAYOUT.md is out of date: run QUADFDI_WRITE_LAYOUT=1 cargo test -p shared-types"
+                );
             }
         }
     }

@@ -356,10 +356,19 @@ impl CommandSample {
         if self.layout_version != LAYOUT_VERSION {
             return Err(SampleRejection::LayoutVersion);
         }
-        if !all_finite(&[&self.rpm_cmd, &self.u_cmd, &self.pos_ref_ned_m, &[self.yaw_ref_rad]]) {
+        if !all_finite(&[
+            &self.rpm_cmd,
+            &self.u_cmd,
+            &self.pos_ref_ned_m,
+            &[self.yaw_ref_rad],
+        ]) {
             return Err(SampleRejection::NonFinite);
         }
-        if self.throttle.iter().any(|&t| t > crate::params::THROTTLE_MAX) {
+        if self
+            .throttle
+            .iter()
+            .any(|&t| t > crate::params::THROTTLE_MAX)
+        {
             return Err(SampleRejection::Impossible("throttle"));
         }
         if self.flight_mode().is_none() {
@@ -375,7 +384,12 @@ impl HealthSample {
         if self.layout_version != LAYOUT_VERSION {
             return Err(SampleRejection::LayoutVersion);
         }
-        if !all_finite(&[&self.gamma, &self.health_w, &self.residual_rad, &self.residual_radps]) {
+        if !all_finite(&[
+            &self.gamma,
+            &self.health_w,
+            &self.residual_rad,
+            &self.residual_radps,
+        ]) {
             return Err(SampleRejection::NonFinite);
         }
         if self.gamma.iter().any(|g| !(0.0..=1.0).contains(g)) {

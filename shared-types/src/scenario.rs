@@ -17,7 +17,11 @@ pub enum ScenarioError {
     Parse { file: String, reason: String },
     /// A value outside its range.
     #[error("{file}: key '{key}': {reason}")]
-    Invalid { file: String, key: String, reason: String },
+    Invalid {
+        file: String,
+        key: String,
+        reason: String,
+    },
 }
 
 /// One run: DESIGN.md §4.
@@ -108,7 +112,13 @@ pub struct MissionConfig {
 
 impl Default for MissionConfig {
     fn default() -> Self {
-        Self { kind: MissionKind::Square, altitude_m: 5.0, side_m: 10.0, speed_mps: 1.0, takeoff_at_s: 2.0 }
+        Self {
+            kind: MissionKind::Square,
+            altitude_m: 5.0,
+            side_m: 10.0,
+            speed_mps: 1.0,
+            takeoff_at_s: 2.0,
+        }
     }
 }
 
@@ -215,9 +225,16 @@ impl FaultSpec {
         match self.kind {
             FaultKind::Step => self.effectiveness.unwrap_or(1.0),
             FaultKind::Ramp => {
-                let (w0, w1) = (self.effectiveness.unwrap_or(1.0), self.end_effectiveness.unwrap_or(1.0));
+                let (w0, w1) = (
+                    self.effectiveness.unwrap_or(1.0),
+                    self.end_effectiveness.unwrap_or(1.0),
+                );
                 let d = self.duration_s.unwrap_or(0.0);
-                if d <= 0.0 || dt >= d { w1 } else { w0 + (w1 - w0) * dt / d }
+                if d <= 0.0 || dt >= d {
+                    w1
+                } else {
+                    w0 + (w1 - w0) * dt / d
+                }
             }
             FaultKind::Staged => {
                 let levels = self.levels.as_deref().unwrap_or(&[]);
@@ -230,7 +247,11 @@ impl FaultSpec {
             FaultKind::Intermittent => {
                 let period = self.period_s.unwrap_or(1.0);
                 let phase = (dt / period).fract();
-                if phase < self.duty.unwrap_or(0.0) { self.effectiveness.unwrap_or(1.0) } else { 1.0 }
+                if phase < self.duty.unwrap_or(0.0) {
+                    self.effectiveness.unwrap_or(1.0)
+                } else {
+                    1.0
+                }
             }
         }
     }
@@ -261,8 +282,10 @@ impl Scenario {
     /// Read, parse and validate a scenario file.
     pub fn from_file(path: &Path) -> Result<Self, ScenarioError> {
         let file = path.display().to_string();
-        let text = std::fs::read_to_string(path)
-            .map_err(|e| ScenarioError::Io { file: file.clone(), reason: e.to_string() })?;
+        let text = std::fs::read_to_string(path).map_err(|e| ScenarioError::Io {
+            file: file.clone(),
+            reason: e.to_string(),
+        })?;
         Self::from_toml_str(&text, &file)
     }
 
@@ -279,7 +302,8 @@ impl Scenario {
     /// The built-in default of DESIGN.md §5: 60 s square, sudden 20 % LoE on motor 1 at 20 s,
     /// disturbed condition of thesis Table 5.1.
     pub fn builtin_default() -> Self {
-        Self::from_toml_str(BUILTIN_DEFAULT, "<built-in default>").expect("built-in scenario is valid")
+        Self::from_toml_str(BUILTIN_DEFAULT, "<built-in default>")
+            .expect("built-in scenario is valid")
     }
 
     /// The true vehicle parameters of this scenario.
@@ -299,8 +323,10 @@ impl Scenario {
 
     /// The parameters the controller and FDI believe (model errors applied).
     pub fn autopilot_params(&self) -> VehicleParams {
-        self.vehicle_params()
-            .autopilot_model(self.disturbance.inertia_error, self.disturbance.motor_model_error)
+        self.vehicle_params().autopilot_model(
+            self.disturbance.inertia_error,
+            self.disturbance.motor_model_error,
+        )
     }
 
     /// Number of 1 ms ticks in the run.
@@ -326,12 +352,22 @@ impl Scenario {
         };
         let positive = |key: &str, v: f64, hi: f64| -> Result<(), ScenarioError> {
             check(key, v, 0.0, hi)?;
-            if v <= 0.0 { Err(bad(key, format!("{v} must be greater than 0"))) } else { Ok(()) }
+            if v <= 0.0 {
+                Err(bad(key, format!("{v} must be greater than 0")))
+            } else {
+                Ok(())
+            }
         };
         if self.name.trim().is_empty()
-            || self.name.chars().any(|c| c == '/' || c == '\\' || c.is_control())
+            || self
+                .name
+                .chars()
+                .any(|c| c == '/' || c == '\\' || c.is_control())
         {
-            return Err(bad("name", "must be a non-empty name without '/' or control characters".into()));
+            return Err(bad(
+                "name",
+                "must be a non-empty name without '/' or control characters".into(),
+            ));
         }
         positive("duration_s", self.duration_s, 24.0 * 3600.0)?;
 
@@ -350,7 +386,10 @@ impl Scenario {
         if max_thrust <= p.mass_kg * crate::GRAVITY_MPS2 * 1.2 {
             return Err(bad(
                 "vehicle.mass_kg",
-                format!("{} kg cannot be lifted with margin by 4 × {max_thrust:.1} N / 4 of thrust", p.mass_kg),
+                format!(
+                    "{} kg cannot be lifted with margin by 4 × {max_thrust:.1} N / 4 of thrust",
+                    p.mass_kg
+                ),
             ));
         }
 
@@ -370,20 +409,41 @@ impl Scenario {
         check("disturbance.gust_at_s", d.gust_at_s, 0.0, 1e6)?;
         check("disturbance.gust_tau_s", d.gust_tau_s, 0.0, 1e3)?;
         if d.gust_ned_mps != [0.0, 0.0] && d.gust_tau_s <= 0.0 {
-            return Err(bad("disturbance.gust_tau_s", "must be greater than 0 when a gust is given".into()));
+            return Err(bad(
+                "disturbance.gust_tau_s",
+                "must be greater than 0 when a gust is given".into(),
+            ));
         }
-        check("disturbance.attitude_noise_deg", d.attitude_noise_deg, 0.0, 10.0)?;
+        check(
+            "disturbance.attitude_noise_deg",
+            d.attitude_noise_deg,
+            0.0,
+            10.0,
+        )?;
         check("disturbance.gyro_noise_dps", d.gyro_noise_dps, 0.0, 20.0)?;
         check("disturbance.accel_noise_mps2", d.accel_noise_mps2, 0.0, 5.0)?;
         check("disturbance.position_noise_m", d.position_noise_m, 0.0, 5.0)?;
-        check("disturbance.velocity_noise_mps", d.velocity_noise_mps, 0.0, 5.0)?;
+        check(
+            "disturbance.velocity_noise_mps",
+            d.velocity_noise_mps,
+            0.0,
+            5.0,
+        )?;
         check("disturbance.inertia_error", d.inertia_error, -0.5, 0.5)?;
-        check("disturbance.motor_model_error", d.motor_model_error, -0.5, 0.5)?;
+        check(
+            "disturbance.motor_model_error",
+            d.motor_model_error,
+            -0.5,
+            0.5,
+        )?;
 
         for (i, f) in self.faults.iter().enumerate() {
             let key = |k: &str| format!("fault[{i}].{k}");
             if !(1..=4).contains(&f.motor) {
-                return Err(bad(&key("motor"), format!("{} is not a motor (1 to 4)", f.motor)));
+                return Err(bad(
+                    &key("motor"),
+                    format!("{} is not a motor (1 to 4)", f.motor),
+                ));
             }
             check(&key("start_s"), f.start_s, 0.0, self.duration_s)?;
             let need = |k: &str, v: Option<f64>| -> Result<f64, ScenarioError> {
@@ -391,32 +451,49 @@ impl Scenario {
             };
             let forbid = |k: &str, present: bool| -> Result<(), ScenarioError> {
                 if present {
-                    Err(bad(&key(k), format!("does not apply to a '{}' fault", f.kind.name())))
+                    Err(bad(
+                        &key(k),
+                        format!("does not apply to a '{}' fault", f.kind.name()),
+                    ))
                 } else {
                     Ok(())
                 }
             };
             let eff = |k: &str, v: f64| check(&key(k), v, 0.0, 1.0);
             use FaultKind::*;
-            forbid("end_effectiveness", f.end_effectiveness.is_some() && f.kind != Ramp)?;
+            forbid(
+                "end_effectiveness",
+                f.end_effectiveness.is_some() && f.kind != Ramp,
+            )?;
             forbid("duration_s", f.duration_s.is_some() && f.kind != Ramp)?;
             forbid("levels", f.levels.is_some() && f.kind != Staged)?;
             forbid("stage_s", f.stage_s.is_some() && f.kind != Staged)?;
             forbid("rpm", f.rpm.is_some() && f.kind != Stuck)?;
             forbid("period_s", f.period_s.is_some() && f.kind != Intermittent)?;
             forbid("duty", f.duty.is_some() && f.kind != Intermittent)?;
-            forbid("effectiveness", f.effectiveness.is_some() && !matches!(f.kind, Step | Ramp | Intermittent))?;
+            forbid(
+                "effectiveness",
+                f.effectiveness.is_some() && !matches!(f.kind, Step | Ramp | Intermittent),
+            )?;
             match f.kind {
                 Step => eff("effectiveness", need("effectiveness", f.effectiveness)?)?,
                 Ramp => {
                     eff("effectiveness", need("effectiveness", f.effectiveness)?)?;
-                    eff("end_effectiveness", need("end_effectiveness", f.end_effectiveness)?)?;
+                    eff(
+                        "end_effectiveness",
+                        need("end_effectiveness", f.end_effectiveness)?,
+                    )?;
                     positive(&key("duration_s"), need("duration_s", f.duration_s)?, 1e6)?;
                 }
                 Staged => {
-                    let levels = f.levels.as_ref().ok_or_else(|| bad(&key("levels"), "required for a 'staged' fault".into()))?;
+                    let levels = f.levels.as_ref().ok_or_else(|| {
+                        bad(&key("levels"), "required for a 'staged' fault".into())
+                    })?;
                     if levels.is_empty() || levels.len() > 16 {
-                        return Err(bad(&key("levels"), format!("needs 1 to 16 levels, got {}", levels.len())));
+                        return Err(bad(
+                            &key("levels"),
+                            format!("needs 1 to 16 levels, got {}", levels.len()),
+                        ));
                     }
                     for (j, l) in levels.iter().enumerate() {
                         check(&key(&format!("levels[{j}]")), *l, 0.0, 1.0)?;
@@ -434,7 +511,10 @@ impl Scenario {
                     let duty = need("duty", f.duty)?;
                     check(&key("duty"), duty, 0.0, 1.0)?;
                     if duty <= 0.0 || duty >= 1.0 {
-                        return Err(bad(&key("duty"), format!("{duty} must be strictly between 0 and 1")));
+                        return Err(bad(
+                            &key("duty"),
+                            format!("{duty} must be strictly between 0 and 1"),
+                        ));
                     }
                 }
             }
@@ -481,7 +561,9 @@ mod tests {
     use super::*;
 
     fn err(text: &str) -> String {
-        Scenario::from_toml_str(text, "t.toml").unwrap_err().to_string()
+        Scenario::from_toml_str(text, "t.toml")
+            .unwrap_err()
+            .to_string()
     }
     const BASE: &str = "name = \"x\"\nduration_s = 10.0\n";
 
@@ -502,14 +584,24 @@ mod tests {
 
     #[test]
     fn motor_5_is_refused() {
-        let e = err(&format!("{BASE}[[fault]]\nmotor = 5\nkind = \"total\"\nstart_s = 1.0\n"));
-        assert!(e.contains("fault[0].motor") && e.contains("not a motor"), "{e}");
+        let e = err(&format!(
+            "{BASE}[[fault]]\nmotor = 5\nkind = \"total\"\nstart_s = 1.0\n"
+        ));
+        assert!(
+            e.contains("fault[0].motor") && e.contains("not a motor"),
+            "{e}"
+        );
     }
 
     #[test]
     fn effectiveness_above_one_is_refused() {
-        let e = err(&format!("{BASE}[[fault]]\nmotor = 2\nkind = \"step\"\nstart_s = 1.0\neffectiveness = 1.3\n"));
-        assert!(e.contains("fault[0].effectiveness") && e.contains("outside"), "{e}");
+        let e = err(&format!(
+            "{BASE}[[fault]]\nmotor = 2\nkind = \"step\"\nstart_s = 1.0\neffectiveness = 1.3\n"
+        ));
+        assert!(
+            e.contains("fault[0].effectiveness") && e.contains("outside"),
+            "{e}"
+        );
     }
 
     #[test]
@@ -530,26 +622,63 @@ mod tests {
 
     #[test]
     fn kind_specific_keys_are_required_and_checked() {
-        let e = err(&format!("{BASE}[[fault]]\nmotor = 2\nkind = \"ramp\"\nstart_s = 1.0\neffectiveness = 0.8\n"));
-        assert!(e.contains("fault[0].end_effectiveness") && e.contains("required"), "{e}");
-        let e = err(&format!("{BASE}[[fault]]\nmotor = 2\nkind = \"total\"\nstart_s = 1.0\neffectiveness = 0.8\n"));
+        let e = err(&format!(
+            "{BASE}[[fault]]\nmotor = 2\nkind = \"ramp\"\nstart_s = 1.0\neffectiveness = 0.8\n"
+        ));
+        assert!(
+            e.contains("fault[0].end_effectiveness") && e.contains("required"),
+            "{e}"
+        );
+        let e = err(&format!(
+            "{BASE}[[fault]]\nmotor = 2\nkind = \"total\"\nstart_s = 1.0\neffectiveness = 0.8\n"
+        ));
         assert!(e.contains("does not apply"), "{e}");
     }
 
     #[test]
     fn fault_profiles_follow_their_definitions() {
-        let f = |t: &str| Scenario::from_toml_str(&format!("{BASE}[[fault]]\nmotor = 1\nstart_s = 2.0\n{t}"), "t").unwrap().faults[0].clone();
+        let f = |t: &str| {
+            Scenario::from_toml_str(
+                &format!("{BASE}[[fault]]\nmotor = 1\nstart_s = 2.0\n{t}"),
+                "t",
+            )
+            .unwrap()
+            .faults[0]
+                .clone()
+        };
         let step = f("kind = \"step\"\neffectiveness = 0.8\n");
-        assert_eq!((step.effectiveness_at(1.999), step.effectiveness_at(2.0)), (1.0, 0.8));
-        let ramp = f("kind = \"ramp\"\neffectiveness = 0.8\nend_effectiveness = 0.6\nduration_s = 4.0\n");
+        assert_eq!(
+            (step.effectiveness_at(1.999), step.effectiveness_at(2.0)),
+            (1.0, 0.8)
+        );
+        let ramp =
+            f("kind = \"ramp\"\neffectiveness = 0.8\nend_effectiveness = 0.6\nduration_s = 4.0\n");
         assert!((ramp.effectiveness_at(4.0) - 0.7).abs() < 1e-12);
         assert_eq!(ramp.effectiveness_at(9.0), 0.6);
         let staged = f("kind = \"staged\"\nlevels = [0.9, 0.75, 0.6]\nstage_s = 2.0\n");
-        assert_eq!([staged.effectiveness_at(2.5), staged.effectiveness_at(4.5), staged.effectiveness_at(9.0)], [0.9, 0.75, 0.6]);
-        let inter = f("kind = \"intermittent\"\neffectiveness = 0.5\nperiod_s = 1.0\nduty = 0.25\n");
-        assert_eq!([inter.effectiveness_at(2.1), inter.effectiveness_at(2.5), inter.effectiveness_at(3.2)], [0.5, 1.0, 0.5]);
+        assert_eq!(
+            [
+                staged.effectiveness_at(2.5),
+                staged.effectiveness_at(4.5),
+                staged.effectiveness_at(9.0)
+            ],
+            [0.9, 0.75, 0.6]
+        );
+        let inter =
+            f("kind = \"intermittent\"\neffectiveness = 0.5\nperiod_s = 1.0\nduty = 0.25\n");
+        assert_eq!(
+            [
+                inter.effectiveness_at(2.1),
+                inter.effectiveness_at(2.5),
+                inter.effectiveness_at(3.2)
+            ],
+            [0.5, 1.0, 0.5]
+        );
         let stuck = f("kind = \"stuck\"\nrpm = 9000.0\n");
-        assert_eq!((stuck.stuck_rpm_at(1.0), stuck.stuck_rpm_at(2.0)), (None, Some(9000.0)));
+        assert_eq!(
+            (stuck.stuck_rpm_at(1.0), stuck.stuck_rpm_at(2.0)),
+            (None, Some(9000.0))
+        );
         assert_eq!(f("kind = \"total\"\n").effectiveness_at(3.0), 0.0);
     }
 }

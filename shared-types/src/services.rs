@@ -39,8 +39,13 @@ pub fn validate_domain(domain: &str) -> Result<(), String> {
     if domain.is_empty() || domain.len() > 64 {
         return Err(format!("--domain '{domain}': must be 1 to 64 characters"));
     }
-    if let Some(c) = domain.chars().find(|c| !(c.is_ascii_alphanumeric() || *c == '-' || *c == '_')) {
-        return Err(format!("--domain '{domain}': character '{c}' is not allowed (use A-Z a-z 0-9 - _)"));
+    if let Some(c) = domain
+        .chars()
+        .find(|c| !(c.is_ascii_alphanumeric() || *c == '-' || *c == '_'))
+    {
+        return Err(format!(
+            "--domain '{domain}': character '{c}' is not allowed (use A-Z a-z 0-9 - _)"
+        ));
     }
     Ok(())
 }
