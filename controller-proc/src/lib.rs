@@ -1,1 +1,475 @@
+//! # controller-proc — cascaded dynamic-inversion flight control (thesis ch. 3, §4.6)
+//!
+//! [`Controller::step`] answers SensorSample k with CommandSample k, using the HealthSample of
+//! tick k−1 or older (never the one being computed in parallel, so the in-process and
+//! multi-process runs agree bit for bit). It knows nothing of clocks or ports.
+//!
+//! Structure (Figure 3.1):
+//! - [`modes`]: disarmed → take-off → mission → hold, plus land and failsafe;
+//! - [`mission::Mission`]: the reference trajectory;
+//! - outer loop (eq. 3.1–3.3): position → velocity → acceleration, with feed-forward of the
+//!   reference velocity and acceleration and integral action on the velocity error, then the
+//!   desired thrust vector and from it roll and pitch (derived for NED in [`attitude_from_thrust`]);
+//! - inner loop (eq. 3.4–3.6): attitude → body-rate command → angular acceleration with integral
+//!   action, then the full dynamic inversion τ_d = I·ω̇_d + ω × (I·ω) with the *model* inertia;
+//! - [`allocation`]: prioritised allocation with the fault-tolerant weights of eq. 4.26–4.27;
+//! - RPM → throttle by eq. 3.9 with ceil.
+//!
+//! ## Gains (eq. 3.10–3.12)
+//!
+//! Each loop pair is a P loop (gain K_p, 1/s) around a first-order inner loop (gain K_v or K_d,
+//! 1/s), so the closed loop is `ẍ + K_v·ẋ + K_v·K_p·x = K_v·K_p·x_d`: matching eq. 3.10 gives
+//! `K_v = 2ζω_n` and `K_p = ω_n/(2ζ)` (eq. 3.11–3.12 written for the cascade). Chosen:
+//!
+//! | loop | ω_n rad/s | ζ | inner gain | outer gain | integral |
+//! |---|---|---|---|---|---|
+//! | roll, pitch | 12 | 0.8 | K_d = 19.2 | K_p = 7.5 | K_i = 8 |
+//! | yaw | 4 | 0.9 | K_d = 7.2 | K_p = 2.22 | K_i = 2 |
+//! | north, east | 1.2 | 0.9 | K_v = 2.16 | K_p = 0.667 | K_i = 0.4 |
+//! | down | 2.0 | 0.9 | K_v = 3.6 | K_p = 1.11 | K_i = 1.0 |
+//!
+//! The attitude bandwidth (12 rad/s) sits well below the motor pole (1/τ_m = 50 rad/s), and the
+//! position bandwidth a decade below the attitude's, so the cascade separates.
 
+#![deny(unsafe_code)]
+
+pub mod allocation;
+pub mod mission;
+pub mod modes;
+
+use allocation::{Allocation, Allocator};
+use mission::{Mission, Reference};
+use modes::ModeManager;
+use nalgebra::{Matrix3, Vector3};
+use shared_types::samples::{LAYOUT_VERSION, NO_TICK};
+use shared_types::{
+    CommandSample, FlightMode, GRAVITY_MPS2, HealthSample, Scenario, SensorSample, TICK_S,
+    VehicleParams,
+};
+
+/// Loop gains and limits (see the module table for how they were chosen).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Gains {
+    /// Attitude P gains (roll, pitch, yaw), 1/s.
+    pub att_kp: [f64; 3],
+    /// Rate P gains, 1/s.
+    pub rate_kd: [f64; 3],
+    /// Rate integral gains, 1/s².
+    pub rate_ki: [f64; 3],
+    /// Position P gains (N, E, D), 1/s.
+    pub pos_kp: [f64; 3],
+    /// Velocity P gains, 1/s.
+    pub vel_kv: [f64; 3],
+    /// Velocity integral gains, 1/s².
+    pub vel_ki: [f64; 3],
+    /// Largest commanded tilt, rad.
+    pub max_tilt_rad: f64,
+    /// Largest horizontal acceleration command, m/s².
+    pub max_acc_xy: f64,
+    /// Largest vertical acceleration command, m/s².
+    pub max_acc_z: f64,
+    /// Largest roll/pitch rate command, rad/s.
+    pub max_rate_rp: f64,
+    /// Largest yaw rate command, rad/s.
+    pub max_rate_yaw: f64,
+    /// Complementary attitude filter time constant, s (gyro above, attitude measurement below).
+    pub att_filter_tau_s: f64,
+    /// Gyro low-pass time constant for the rate loop, s.
+    pub gyro_lpf_tau_s: f64,
+}
+
+impl Default for Gains {
+    fn default() -> Self {
+        let pair = |wn: f64, z: f64| (2.0 * z * wn, wn / (2.0 * z));
+        let (rp_d, rp_p) = pair(12.0, 0.8);
+        let (y_d, y_p) = pair(4.0, 0.9);
+        let (h_v, h_p) = pair(1.2, 0.9);
+        let (v_v, v_p) = pair(2.0, 0.9);
+        Self {
+            att_kp: [rp_p, rp_p, y_p],
+            rate_kd: [rp_d, rp_d, y_d],
+            rate_ki: [8.0, 8.0, 2.0],
+            pos_kp: [h_p, h_p, v_p],
+            vel_kv: [h_v, h_v, v_v],
+            vel_ki: [0.4, 0.4, 1.0],
+            max_tilt_rad: 35f64.to_radians(),
+            max_acc_xy: 4.0,
+            max_acc_z: 4.0,
+            max_rate_rp: 4.0,
+            max_rate_yaw: 1.5,
+            att_filter_tau_s: 0.1,
+            gyro_lpf_tau_s: 0.003,
+        }
+    }
+}
+
+/// Health samples older than this many ticks are ignored (nominal allocation).
+pub const HEALTH_STALE_TICKS: u64 = 20;
+
+/// Desired roll and pitch for a desired thrust direction, NED (eq. 3.3 resolved for z down).
+///
+/// The thrust acts along body −z, so the body z axis in NED must be `b = m(g·e3 − a_d)/T`. With
+/// ZYX angles, rotating `b` by −ψ gives `[cφ·sθ, −sφ, cφ·cθ]`, hence
+/// `φ = asin(−b'_y)` and `θ = atan2(b'_x, b'_z)`. Returns `(roll, pitch, thrust_n)`.
+pub fn attitude_from_thrust(acc_d: &Vector3<f64>, yaw: f64, mass: f64) -> (f64, f64, f64) {
+    let f = mass * (Vector3::new(0.0, 0.0, GRAVITY_MPS2) - acc_d);
+    let t = f.norm().max(1e-6);
+    let b = f / t;
+    let (sy, cy) = yaw.sin_cos();
+    let bx = cy * b.x + sy * b.y;
+    let by = -sy * b.x + cy * b.y;
+    let roll = (-by).clamp(-1.0, 1.0).asin();
+    let pitch = bx.atan2(b.z);
+    (roll, pitch, t)
+}
+
+fn wrap_pi(a: f64) -> f64 {
+    let pi = core::f64::consts::PI;
+    let mut a = a % (2.0 * pi);
+    if a > pi {
+        a -= 2.0 * pi;
+    } else if a < -pi {
+        a += 2.0 * pi;
+    }
+    a
+}
+
+/// The flight controller.
+#[derive(Debug, Clone)]
+pub struct Controller {
+    model: VehicleParams,
+    gains: Gains,
+    allocator: Allocator,
+    modes: ModeManager,
+    mission: Option<Mission>,
+    mission_cfg: shared_types::scenario::MissionConfig,
+    fault_tolerant: bool,
+    // Estimates.
+    att: Vector3<f64>,
+    att_init: bool,
+    gyro_f: Vector3<f64>,
+    ground_sum: Vector3<f64>,
+    ground_n: u64,
+    // Integrators.
+    vel_int: Vector3<f64>,
+    rate_int: Vector3<f64>,
+    // Last health sample used.
+    health: Option<HealthSample>,
+    takeoff_tick: u64,
+    hold_point: Vector3<f64>,
+    last_saturated: bool,
+}
+
+impl Controller {
+    /// Controller for `scenario`, using the autopilot's model (inertia and rotor errors applied).
+    pub fn new(scenario: &Scenario) -> Self {
+        let model = scenario.autopilot_params();
+        Self {
+            model,
+            gains: Gains::default(),
+            allocator: Allocator::new(&model),
+            modes: ModeManager::new(scenario),
+            mission: None,
+            mission_cfg: scenario.mission.clone(),
+            fault_tolerant: true,
+            att: Vector3::zeros(),
+            att_init: false,
+            gyro_f: Vector3::zeros(),
+            ground_sum: Vector3::zeros(),
+            ground_n: 0,
+            vel_int: Vector3::zeros(),
+            rate_int: Vector3::zeros(),
+            health: None,
+            takeoff_tick: 0,
+            hold_point: Vector3::zeros(),
+            last_saturated: false,
+        }
+    }
+
+    /// Switch the fault-tolerant allocation of eq. 4.27 off (nominal allocation whatever the FDI says).
+    pub fn with_fault_tolerance(mut self, on: bool) -> Self {
+        self.fault_tolerant = on;
+        self
+    }
+
+    /// Current flight mode.
+    pub fn mode(&self) -> FlightMode {
+        self.modes.mode()
+    }
+
+    /// The mission, once armed.
+    pub fn mission(&self) -> Option<&Mission> {
+        self.mission.as_ref()
+    }
+
+    /// Thrust effectiveness the allocation uses: 1 − γ̂ of motors the latest fresh HealthSample
+    /// flags, 1 otherwise (eq. 4.26; identity with no fault or no fresh health sample).
+    fn effectiveness(&self, tick: u64) -> ([f64; 4], u64) {
+        match &self.health {
+            Some(h)
+                if self.fault_tolerant
+                    && tick.saturating_sub(h.tick) <= HEALTH_STALE_TICKS
+                    && h.fault_mask != 0 =>
+            {
+                let w = core::array::from_fn(|i| {
+                    if h.fault_mask & (1 << i) != 0 {
+                        1.0 - h.gamma[i]
+                    } else {
+                        1.0
+                    }
+                });
+                (w, h.tick)
+            }
+            Some(h) if tick.saturating_sub(h.tick) <= HEALTH_STALE_TICKS => ([1.0; 4], h.tick),
+            _ => ([1.0; 4], NO_TICK),
+        }
+    }
+
+    /// One control step: SensorSample k (validated by the caller) and the newest HealthSample
+    /// received for a tick before k, if any.
+    pub fn step(&mut self, s: &SensorSample, health: Option<&HealthSample>) -> CommandSample {
+        if let Some(h) = health {
+            if h.tick < s.tick && self.health.is_none_or(|old| h.tick > old.tick) {
+                self.health = Some(*h);
+            }
+        }
+        let pos = Vector3::from(s.pos_ned_m);
+        let vel = Vector3::from(s.vel_ned_mps);
+        let gyro = Vector3::from(s.gyro_radps);
+        self.update_estimates(s, &gyro);
+
+        let t = s.tick as f64 * TICK_S;
+        let prev = self.modes.mode();
+        let tilt = (self.att.x.cos() * self.att.y.cos()).acos();
+        let ref_err = self.mission.as_ref().map_or(0.0, |m| {
+            (m.reference((s.tick.saturating_sub(self.takeoff_tick)) as f64 * TICK_S)
+                .pos
+                - pos)
+                .norm()
+        });
+        let mode = self.modes.update(
+            t,
+            pos,
+            vel,
+            tilt,
+            ref_err,
+            self.mission.as_ref(),
+            self.takeoff_tick,
+        );
+        if mode != prev {
+            self.on_mode_change(prev, mode, s.tick, pos);
+        }
+
+        let mut cmd = CommandSample {
+            tick: s.tick,
+            stamp_ns: 0,
+            sensor_stamp_ns: s.stamp_ns,
+            health_tick: NO_TICK,
+            layout_version: LAYOUT_VERSION,
+            mode: mode as u8,
+            ..CommandSample::zeroed()
+        };
+        if mode == FlightMode::Disarmed {
+            self.ground_sum += pos;
+            self.ground_n += 1;
+            self.vel_int = Vector3::zeros();
+            self.rate_int = Vector3::zeros();
+            cmd.pos_ref_ned_m = pos.into();
+            return cmd;
+        }
+
+        let r = self.reference(s.tick, mode, pos);
+        cmd.pos_ref_ned_m = r.pos.into();
+        let yaw_ref = 0.0;
+        cmd.yaw_ref_rad = yaw_ref;
+
+        // Outer loop, eq. 3.1–3.3.
+        let g = &self.gains;
+        let airborne =
+            s.tick.saturating_sub(self.takeoff_tick) as f64 * TICK_S > 1.0 || pos.z < -0.3;
+        let e_p = r.pos - pos;
+        let v_d = r.vel + Vector3::from_fn(|i, _| g.pos_kp[i] * e_p[i]);
+        let v_d = Vector3::new(
+            v_d.x.clamp(-4.0, 4.0),
+            v_d.y.clamp(-4.0, 4.0),
+            v_d.z.clamp(-2.0, 2.0),
+        );
+        let e_v = v_d - vel;
+        if airborne && !self.last_saturated {
+            self.vel_int += e_v * TICK_S;
+            self.vel_int = self.vel_int.map(|x| x.clamp(-2.0, 2.0));
+        }
+        let mut a_d =
+            r.acc + Vector3::from_fn(|i, _| g.vel_kv[i] * e_v[i] + g.vel_ki[i] * self.vel_int[i]);
+        let axy = (a_d.x * a_d.x + a_d.y * a_d.y).sqrt();
+        if axy > g.max_acc_xy {
+            a_d.x *= g.max_acc_xy / axy;
+            a_d.y *= g.max_acc_xy / axy;
+        }
+        a_d.z = a_d.z.clamp(-g.max_acc_z, g.max_acc_z);
+        let (mut roll_d, mut pitch_d, _) = attitude_from_thrust(&a_d, yaw_ref, self.model.mass_kg);
+        let tilt_d = (roll_d.cos() * pitch_d.cos()).acos();
+        if tilt_d > g.max_tilt_rad {
+            let k = g.max_tilt_rad / tilt_d;
+            roll_d *= k;
+            pitch_d *= k;
+        }
+        // Collective: the desired force projected on the current body z axis.
+        let f_des = self.model.mass_kg * (Vector3::new(0.0, 0.0, GRAVITY_MPS2) - a_d);
+        let b3 = self.body_z_ned();
+        let thrust = f_des.dot(&b3).max(0.0);
+
+        // Inner loop, eq. 3.4–3.6 with the full inversion.
+        let att = self.att;
+        let e_att = Vector3::new(roll_d - att.x, pitch_d - att.y, wrap_pi(yaw_ref - att.z));
+        let eta_dot = Vector3::from_fn(|i, _| g.att_kp[i] * e_att[i]);
+        let (sr, cr) = att.x.sin_cos();
+        let (sp, cp) = att.y.sin_cos();
+        let mut w_d = Vector3::new(
+            eta_dot.x - sp * eta_dot.z,
+            cr * eta_dot.y + sr * cp * eta_dot.z,
+            -sr * eta_dot.y + cr * cp * eta_dot.z,
+        );
+        w_d.x = w_d.x.clamp(-g.max_rate_rp, g.max_rate_rp);
+        w_d.y = w_d.y.clamp(-g.max_rate_rp, g.max_rate_rp);
+        w_d.z = w_d.z.clamp(-g.max_rate_yaw, g.max_rate_yaw);
+        let w = self.gyro_f;
+        let e_w = w_d - w;
+        if airborne && !self.last_saturated {
+            self.rate_int += e_w * TICK_S;
+            self.rate_int = self.rate_int.map(|x| x.clamp(-1.0, 1.0));
+        }
+        let wdot_d =
+            Vector3::from_fn(|i, _| g.rate_kd[i] * e_w[i] + g.rate_ki[i] * self.rate_int[i]);
+        let inertia = Matrix3::from_diagonal(&Vector3::from(self.model.inertia_kgm2));
+        let tau = inertia * wdot_d + w.cross(&(inertia * w));
+
+        let (eff, health_tick) = self.effectiveness(s.tick);
+        let u_d = [thrust, tau.x, tau.y, tau.z];
+        let Allocation {
+            omega_sq,
+            achieved,
+            saturated,
+        } = self.allocator.allocate(&u_d, &eff);
+        self.last_saturated = saturated;
+        for i in 0..4 {
+            let rpm = omega_sq[i].max(0.0).sqrt();
+            cmd.throttle[i] = self.model.throttle_from_rpm(rpm);
+            cmd.rpm_cmd[i] = self.model.rpm_from_throttle(cmd.throttle[i]);
+        }
+        cmd.u_cmd = achieved;
+        cmd.saturated = u8::from(saturated);
+        cmd.fault_tolerant = u8::from(eff.iter().any(|w| *w < 1.0));
+        cmd.health_tick = health_tick;
+        cmd
+    }
+
+    fn body_z_ned(&self) -> Vector3<f64> {
+        let (sr, cr) = self.att.x.sin_cos();
+        let (sp, cp) = self.att.y.sin_cos();
+        let (sy, cy) = self.att.z.sin_cos();
+        Vector3::new(cr * sp * cy + sr * sy, cr * sp * sy - sr * cy, cr * cp)
+    }
+
+    /// Complementary attitude filter and gyro low-pass. The thesis feeds the loops raw
+    /// measurements; with 2° attitude noise that puts ±0.3 rad/s of noise on the rate command, so
+    /// the controller blends the integrated gyro (fast) with the attitude measurement (slow).
+    fn update_estimates(&mut self, s: &SensorSample, gyro: &Vector3<f64>) {
+        let meas = Vector3::from(s.euler_rad);
+        let g = &self.gains;
+        let a = TICK_S / (g.gyro_lpf_tau_s + TICK_S);
+        self.gyro_f += (gyro - self.gyro_f) * a;
+        if !self.att_init {
+            self.att = meas;
+            self.gyro_f = *gyro;
+            self.att_init = true;
+            return;
+        }
+        let (sr, cr) = self.att.x.sin_cos();
+        let tp = self.att.y.tan();
+        let cp = self.att.y.cos().max(1e-3);
+        // Euler rates from body rates, eq. 4.12.
+        let rates = Vector3::new(
+            gyro.x + gyro.y * sr * tp + gyro.z * cr * tp,
+            gyro.y * cr - gyro.z * sr,
+            (gyro.y * sr + gyro.z * cr) / cp,
+        );
+        self.att += rates * TICK_S;
+        let k = TICK_S / g.att_filter_tau_s;
+        let d = Vector3::new(
+            wrap_pi(meas.x - self.att.x),
+            meas.y - self.att.y,
+            wrap_pi(meas.z - self.att.z),
+        );
+        self.att += d * k;
+        self.att.x = wrap_pi(self.att.x);
+        self.att.z = wrap_pi(self.att.z);
+    }
+
+    fn on_mode_change(&mut self, _from: FlightMode, to: FlightMode, tick: u64, pos: Vector3<f64>) {
+        match to {
+            FlightMode::Takeoff => {
+                let origin = if self.ground_n > 0 {
+                    self.ground_sum / self.ground_n as f64
+                } else {
+                    pos
+                };
+                let origin = Vector3::new(origin.x, origin.y, 0.0);
+                self.mission = Some(Mission::new(&self.mission_cfg, origin));
+                self.takeoff_tick = tick;
+            }
+            FlightMode::Failsafe | FlightMode::Land => {
+                self.hold_point = pos;
+            }
+            _ => {}
+        }
+    }
+
+    fn reference(&mut self, tick: u64, mode: FlightMode, pos: Vector3<f64>) -> Reference {
+        let t = tick.saturating_sub(self.takeoff_tick) as f64 * TICK_S;
+        match (mode, &self.mission) {
+            (FlightMode::Failsafe | FlightMode::Land, _) => {
+                // Descend at 0.5 m/s over the point where the descent began.
+                let since = tick.saturating_sub(self.modes.entered_tick()) as f64 * TICK_S;
+                let z = (self.hold_point.z + 0.5 * since).min(0.5);
+                Reference {
+                    pos: Vector3::new(self.hold_point.x, self.hold_point.y, z),
+                    vel: Vector3::new(0.0, 0.0, if z < 0.5 { 0.5 } else { 0.0 }),
+                    acc: Vector3::zeros(),
+                }
+            }
+            (_, Some(m)) => m.reference(t),
+            (_, None) => Reference {
+                pos,
+                vel: Vector3::zeros(),
+                acc: Vector3::zeros(),
+            },
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn thrust_direction_gives_ned_roll_and_pitch() {
+        let m = 2.3;
+        let (r, p, t) = attitude_from_thrust(&Vector3::zeros(), 0.0, m);
+        assert!(r.abs() < 1e-12 && p.abs() < 1e-12 && (t - m * GRAVITY_MPS2).abs() < 1e-9);
+        // Accelerate north: nose down (negative pitch in FRD).
+        let (r, p, _) = attitude_from_thrust(&Vector3::new(2.0, 0.0, 0.0), 0.0, m);
+        assert!(r.abs() < 1e-12 && p < -0.1, "pitch {p}");
+        assert!((p - (-2.0f64 / GRAVITY_MPS2).atan()).abs() < 1e-12);
+        // Accelerate east: right side down (positive roll).
+        let (r, p, _) = attitude_from_thrust(&Vector3::new(0.0, 2.0, 0.0), 0.0, m);
+        assert!(r > 0.1 && p.abs() < 1e-12, "roll {r}");
+        // Facing east (yaw 90°), accelerating east is nose down.
+        let (r, p, _) = attitude_from_thrust(
+            &Vector3::new(0.0, 2.0, 0.0),
+            core::f64::consts::FRAC_PI_2,
+            m,
+        );
+        assert!(r.abs() < 1e-9 && p < -0.1);
+    }
+}

@@ -1,1 +1,354 @@
+//! # fdi-proc — actuator fault detection, isolation and magnitude estimation (thesis ch. 4)
+//!
+//! [`Fdi::step`] takes SensorSample k and the CommandSample that drove the vehicle over
+//! [t_{k−1}, t_k] — what a real autopilot sees, never the truth — and returns HealthSample k.
+//! It composes small parts, each with its own state (Figure 4.1):
+//!
+//! - motor model (eq. 4.23): expected speeds from the commanded throttles;
+//! - [`thau`]: nonlinear Thau observer → attitude and attitude-rate residuals;
+//! - [`health`]: dynamic-inversion observer → thrust effectiveness W per motor;
+//! - [`threshold`]: adaptive thresholds learned on the ground, updated in flight;
+//! - [`decision`]: Table 4.1 sign isolation, both observers agreeing over a persistence window;
+//! - [`magnitude`]: two-stage γ̂ for the allocation (§4.5).
+//!
+//! After a declaration the observer's model includes the estimated loss (the motor's thrust is
+//! scaled by 1 − γ̂): the residuals return to noise, so a later fault on another motor can still be
+//! seen, and the thresholds are not taught the fault.
+//!
+//! ## Phases (thesis §5.1.1)
+//! - *Learning* (disarmed, on the ground): the observer runs with the ground model; thresholds
+//!   learn σ of every residual.
+//! - *Settling* (from take-off): the observer is initialised from one measurement; decisions
+//!   wait until the vehicle is airborne and the observer has converged ([`FdiConfig::settle_s`]);
+//!   the thrust trim and the health σ are learned once clear of the ground.
+//! - *Monitoring*, then *FastEstimate* / *SlowEstimate* after a declaration.
 
+#![deny(unsafe_code)]
+
+pub mod decision;
+pub mod filters;
+pub mod health;
+pub mod magnitude;
+pub mod thau;
+pub mod threshold;
+
+use decision::Isolator;
+use filters::Lpf1;
+use health::{HealthEstimate, HealthObserver};
+use magnitude::MagnitudeEstimator;
+use shared_types::samples::{FdiPhase, LAYOUT_VERSION, NO_TICK};
+use shared_types::{
+    CommandSample, FlightMode, GRAVITY_MPS2, HealthSample, Scenario, SensorSample, TICK_S,
+    VehicleParams,
+};
+use thau::{Thau, ThauGains};
+use threshold::AdaptiveThreshold;
+
+/// FDI tuning.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FdiConfig {
+    /// Thau observer gains.
+    pub thau: ThauGains,
+    /// k_σ of the rate residual thresholds.
+    pub k_sigma_rate: f64,
+    /// Smallest rate threshold, rad/s.
+    pub floor_rate_radps: f64,
+    /// k_σ of the angle residual thresholds (reported, not used to decide).
+    pub k_sigma_att: f64,
+    /// Smallest angle threshold, rad.
+    pub floor_att_rad: f64,
+    /// k_σ of the health threshold.
+    pub k_sigma_w: f64,
+    /// Smallest health threshold δ_w.
+    pub floor_w: f64,
+    /// Low-pass time constant of the rate residual, s.
+    pub residual_tau_s: f64,
+    /// Persistence window, ticks.
+    pub persist_ticks: u32,
+    /// Time after take-off before decisions start, s.
+    pub settle_s: f64,
+    /// Altitude above which the vehicle counts as clear of the ground, m.
+    pub clear_alt_m: f64,
+    /// Online threshold time constant, s.
+    pub learn_tau_s: f64,
+    /// Thrust-trim time constant in nominal flight, s.
+    pub trim_tau_s: f64,
+}
+
+impl Default for FdiConfig {
+    fn default() -> Self {
+        Self {
+            thau: ThauGains::default(),
+            k_sigma_rate: 5.0,
+            floor_rate_radps: 0.03,
+            k_sigma_att: 5.0,
+            floor_att_rad: 0.01,
+            k_sigma_w: 5.0,
+            floor_w: 0.05,
+            residual_tau_s: 0.004,
+            persist_ticks: 8,
+            settle_s: 3.0,
+            clear_alt_m: 0.5,
+            learn_tau_s: 2.0,
+            trim_tau_s: 5.0,
+        }
+    }
+}
+
+/// The fault detection and isolation system.
+#[derive(Debug, Clone)]
+pub struct Fdi {
+    cfg: FdiConfig,
+    model: VehicleParams,
+    a: [[f64; 4]; 4],
+    thau: Thau,
+    health: HealthObserver,
+    rate_lpf: [Lpf1; 3],
+    thr_rate: [AdaptiveThreshold; 3],
+    thr_att: [AdaptiveThreshold; 3],
+    thr_w: AdaptiveThreshold,
+    isolator: Isolator,
+    mag: [MagnitudeEstimator; 4],
+    rpm_exp: [f64; 4],
+    motor_decay: f64,
+    trim: f64,
+    trim_primed: bool,
+    phase: FdiPhase,
+    armed_tick: u64,
+    fault_mask: u8,
+    isolated: u8,
+    gamma: [f64; 4],
+    rejected: u32,
+    last: HealthSample,
+    last_estimate: HealthEstimate,
+}
+
+impl Fdi {
+    /// FDI for `scenario` with the autopilot's model (the scenario's model errors applied).
+    pub fn new(scenario: &Scenario) -> Self {
+        Self::with_config(scenario, FdiConfig::default())
+    }
+
+    /// FDI with explicit tuning.
+    pub fn with_config(scenario: &Scenario, cfg: FdiConfig) -> Self {
+        let model = scenario.autopilot_params();
+        let h = TICK_S;
+        let rate =
+            AdaptiveThreshold::new(cfg.k_sigma_rate, cfg.floor_rate_radps, cfg.learn_tau_s, h);
+        let att = AdaptiveThreshold::new(cfg.k_sigma_att, cfg.floor_att_rad, cfg.learn_tau_s, h);
+        Self {
+            cfg,
+            model,
+            a: model.effectiveness(),
+            thau: Thau::new(&model, cfg.thau),
+            health: HealthObserver::new(&model, h),
+            rate_lpf: [Lpf1::new(cfg.residual_tau_s, h); 3],
+            thr_rate: [rate; 3],
+            thr_att: [att; 3],
+            thr_w: AdaptiveThreshold::new(cfg.k_sigma_w, cfg.floor_w, cfg.learn_tau_s, h),
+            isolator: Isolator::new(cfg.persist_ticks),
+            mag: core::array::from_fn(|_| MagnitudeEstimator::new()),
+            rpm_exp: [0.0; 4],
+            motor_decay: (-h / model.motor_tau_s).exp(),
+            trim: 1.0,
+            trim_primed: false,
+            phase: FdiPhase::Learning,
+            armed_tick: 0,
+            fault_mask: 0,
+            isolated: 0,
+            gamma: [0.0; 4],
+            rejected: 0,
+            last: HealthSample::zeroed(),
+            last_estimate: HealthEstimate::default(),
+        }
+    }
+
+    /// Current phase.
+    pub fn phase(&self) -> FdiPhase {
+        self.phase
+    }
+
+    /// Thrust trim `s` learned in flight.
+    pub fn trim(&self) -> f64 {
+        self.trim
+    }
+
+    /// Sensor samples rejected so far.
+    pub fn rejected(&self) -> u32 {
+        self.rejected
+    }
+
+    /// Advance the motor model (eq. 4.23) with the command applied over the last tick; returns the
+    /// interval-mean expected ω² per motor, RPM².
+    fn advance_motors(&mut self, cmd: Option<&CommandSample>) -> ([f64; 4], bool) {
+        let armed = cmd.is_some_and(|c| c.flight_mode().is_some_and(FlightMode::is_armed));
+        let mut mean_sq = [0.0; 4];
+        for m in 0..4 {
+            let target = match cmd {
+                Some(c) if armed => self.model.rpm_from_throttle(c.throttle[m]),
+                _ => 0.0,
+            };
+            let before = self.rpm_exp[m];
+            self.rpm_exp[m] = target + (before - target) * self.motor_decay;
+            mean_sq[m] = 0.5 * (before * before + self.rpm_exp[m] * self.rpm_exp[m]);
+        }
+        (mean_sq, armed)
+    }
+
+    /// One FDI step: SensorSample k and the command applied over [t_{k−1}, t_k] (`None` before
+    /// the first command). A sample that fails validation is counted and ignored: the previous
+    /// health is repeated for this tick and no state but the motor model moves.
+    pub fn step(&mut self, s: &SensorSample, cmd: Option<&CommandSample>) -> HealthSample {
+        let cmd = cmd.filter(|c| c.validate().is_ok());
+        let (omega_sq, armed) = self.advance_motors(cmd);
+        if s.validate().is_err() {
+            self.rejected = self.rejected.saturating_add(1);
+            let mut h = self.last;
+            h.tick = s.tick;
+            h.sensor_stamp_ns = s.stamp_ns;
+            h.rejected = self.rejected;
+            self.last = h;
+            return h;
+        }
+
+        // Phase transitions.
+        if !armed {
+            self.phase = if self.fault_mask == 0 {
+                FdiPhase::Learning
+            } else {
+                self.phase
+            };
+        } else if self.phase == FdiPhase::Learning {
+            // Take-off: initialise the observer from this one measurement (thesis §5.1.1).
+            self.thau
+                .initialise(s.pos_ned_m, s.vel_ned_mps, s.euler_rad, s.gyro_radps);
+            self.health.reset();
+            self.phase = FdiPhase::Settling;
+            self.armed_tick = s.tick;
+        }
+        let alt = -s.pos_ned_m[2];
+        let clear = alt > self.cfg.clear_alt_m;
+
+        // Thau observer, driven by the wrench the commands produce (with the declared losses).
+        let v: [f64; 4] = core::array::from_fn(|m| self.trim * (1.0 - self.gamma[m]) * omega_sq[m]);
+        let u: [f64; 4] = core::array::from_fn(|r| (0..4).map(|c| self.a[r][c] * v[c]).sum());
+        let weight = self.model.mass_kg * GRAVITY_MPS2;
+        let grounded = !armed || (alt < 0.1 && u[0] < 0.95 * weight);
+        let r = self.thau.step(
+            &u,
+            &s.pos_ned_m,
+            &s.euler_rad,
+            &s.gyro_radps,
+            TICK_S,
+            grounded,
+        );
+        let rate: [f64; 3] = core::array::from_fn(|i| self.rate_lpf[i].update(r.rate_radps[i]));
+
+        // Health observer.
+        let est = if armed {
+            self.health.update(
+                &s.gyro_radps,
+                s.accel_mps2[2],
+                &omega_sq,
+                &self.gamma,
+                self.trim,
+            )
+        } else {
+            HealthEstimate {
+                w: [1.0; 4],
+                w_new: [1.0; 4],
+                ..HealthEstimate::default()
+            }
+        };
+        self.last_estimate = est;
+
+        match self.phase {
+            FdiPhase::Learning => {
+                for i in 0..3 {
+                    self.thr_rate[i].learn_ground(rate[i]);
+                    self.thr_att[i].learn_ground(r.att_rad[i]);
+                }
+            }
+            FdiPhase::Settling => {
+                if clear && est.thrust_exp > 0.5 * weight {
+                    // Converge the trim quickly while clear of the ground and not yet deciding.
+                    let ratio = est.thrust_est / est.thrust_exp;
+                    if !self.trim_primed {
+                        self.trim = ratio;
+                        self.trim_primed = true;
+                    } else {
+                        self.trim += (TICK_S / 0.3) * (ratio - self.trim);
+                    }
+                    self.learn(&rate, &r.att_rad, &est, true);
+                }
+                let settled = (s.tick - self.armed_tick) as f64 * TICK_S >= self.cfg.settle_s;
+                if settled && clear && self.trim_primed {
+                    self.phase = FdiPhase::Monitoring;
+                }
+            }
+            _ => {
+                let delta: [f64; 3] = core::array::from_fn(|i| self.thr_rate[i].delta());
+                let votes = decision::votes(&rate, &delta);
+                let delta_w = self.thr_w.delta();
+                // Judged against what is already known: a declared loss leaves W_new ≈ 1.
+                if let Some(m) = self
+                    .isolator
+                    .update(&votes, &est.w_new, delta_w, self.fault_mask)
+                {
+                    self.fault_mask |= 1 << m;
+                    self.isolated = m as u8 + 1;
+                    self.mag[m].start();
+                }
+                let quiet = !self.isolator.suspicious() && self.fault_mask == 0;
+                if quiet && est.thrust_exp > 0.5 * weight {
+                    let ratio = est.thrust_est / est.thrust_exp;
+                    self.trim += (TICK_S / self.cfg.trim_tau_s) * (ratio - self.trim);
+                }
+                self.learn(&rate, &r.att_rad, &est, quiet);
+                for m in 0..4 {
+                    if self.fault_mask & (1 << m) != 0 {
+                        let g = self.health.single_motor_loss(&est, m, self.trim);
+                        self.gamma[m] = self.mag[m].update(g);
+                    }
+                }
+                self.phase = match self.isolated {
+                    0 => FdiPhase::Monitoring,
+                    j => self.mag[usize::from(j - 1)].phase(),
+                };
+            }
+        }
+
+        let h = HealthSample {
+            tick: s.tick,
+            stamp_ns: 0,
+            sensor_stamp_ns: s.stamp_ns,
+            cmd_tick: cmd.map_or(NO_TICK, |c| c.tick),
+            layout_version: LAYOUT_VERSION,
+            fault_mask: self.fault_mask,
+            isolated_motor: self.isolated,
+            phase: self.phase as u8,
+            kind: 0,
+            residual_rad: r.att_rad,
+            residual_radps: rate,
+            threshold_rad: core::array::from_fn(|i| self.thr_att[i].delta()),
+            threshold_radps: core::array::from_fn(|i| self.thr_rate[i].delta()),
+            health_w: est.w.map(|w| if w.is_finite() { w } else { 1.0 }),
+            health_delta: self.thr_w.delta(),
+            gamma: self.gamma,
+            rejected: self.rejected,
+            _pad: 0,
+        };
+        self.last = h;
+        h
+    }
+
+    fn learn(&mut self, rate: &[f64; 3], att: &[f64; 3], est: &HealthEstimate, allowed: bool) {
+        for i in 0..3 {
+            self.thr_rate[i].learn_flight(rate[i], allowed);
+            self.thr_att[i].learn_flight(att[i], allowed);
+        }
+        for m in 0..4 {
+            self.thr_w.learn_flight(1.0 - est.w_new[m], allowed);
+        }
+    }
+}

@@ -1,0 +1,177 @@
+//! Dynamic-inversion complementary observer (thesis §4.3, eq. 4.17–4.23): from what the IMU
+//! measured, back-compute the thrust and torques the rotors produced, compare with what the
+//! commanded speeds should have produced, and express the difference per motor as thrust
+//! effectiveness W_i (DESIGN.md §2: W, not the ω-ratio √W of eq. 4.22).
+//!
+//! - Thrust (eq. 4.17, FRD): `T̂ = −m·a_z` from the accelerometer's specific force.
+//! - Torque (eq. 4.18, completed with the gyroscopic term the inversion must undo):
+//!   `τ̂ = I·ω̇_f + ω_f × (I·ω_f)`, `ω_f` the gyro through a 2nd-order 20 Hz Butterworth and
+//!   `ω̇_f` its backward difference (§4.3.2, item 1).
+//! - Expected wrench: `A·LPF(ω²_exp)`, `ω_exp` from the first-order motor model (eq. 4.23) of the
+//!   commanded speeds, passed through the *same* filter so that measured and expected carry the
+//!   same delay and a healthy motor reads W = 1 through transients.
+//! - Per motor (eq. 4.20–4.22 in effective-ω² form): `W_i = 1 − [A⁻¹·(s·u_exp − û)]_i /
+//!   (s·LPF(ω²_exp,i))`, `s` the thrust trim below.
+//! - The yaw channel is filtered again at 2 Hz (both sides): `d` is 600× smaller than `l·k_t`, so
+//!   1 rad/s² of gyro-derivative noise on yaw is 15 % of a motor's ω²; at 2 Hz it is 0.5 %.
+//! - **Known faults.** The expected wrench includes the losses already declared (each motor's ω²
+//!   scaled by 1 − γ̂ *before* the filters), so a known fault leaves W ≈ 1 on every motor instead
+//!   of smearing onto its neighbours through the slow yaw channel; [`HealthEstimate::w`] reports
+//!   `(1 − γ̂_i)·W_i`, the motor's total effectiveness.
+//! - **Thrust trim `s`.** The autopilot's k_t is wrong by `motor_model_error`; a common scale of
+//!   all four motors cannot be told from a model error, so the FDI learns it in nominal flight
+//!   (as PX4's hover-thrust estimator does) and freezes it once a fault is suspected.
+
+use crate::filters::Butter2;
+use shared_types::VehicleParams;
+
+/// Gyro / accelerometer / expected-speed filter cut-off, Hz.
+pub const FAST_FC_HZ: f64 = 20.0;
+/// Extra yaw-channel filter cut-off, Hz.
+pub const YAW_FC_HZ: f64 = 2.0;
+
+/// What the observer concluded this tick.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct HealthEstimate {
+    /// Thrust effectiveness per motor (trim applied, declared losses included).
+    pub w: [f64; 4],
+    /// Effectiveness relative to what is already known (≈ 1 unless something new happens).
+    pub w_new: [f64; 4],
+    /// Measured collective thrust, N (filtered).
+    pub thrust_est: f64,
+    /// Collective thrust the commands should give a healthy vehicle by the FDI's model, N (filtered, untrimmed).
+    pub thrust_exp: f64,
+    /// Filtered expected ω² per motor, RPM².
+    pub omega_sq_exp: [f64; 4],
+}
+
+/// The dynamic-inversion health observer.
+#[derive(Debug, Clone)]
+pub struct HealthObserver {
+    mass: f64,
+    inertia: [f64; 3],
+    kt: f64,
+    a: [[f64; 4]; 4],
+    a_inv: [[f64; 4]; 4],
+    gyro_f: [Butter2; 3],
+    accel_f: Butter2,
+    exp_f: [Butter2; 4],
+    acc_f: [Butter2; 4],
+    yaw_est: Butter2,
+    yaw_exp: Butter2,
+    prev_w: [f64; 3],
+    primed: bool,
+    h: f64,
+}
+
+impl HealthObserver {
+    /// Observer on the FDI's model, step `h` s.
+    pub fn new(p: &VehicleParams, h: f64) -> Self {
+        let fs = 1.0 / h;
+        let fast = Butter2::new(FAST_FC_HZ, fs);
+        Self {
+            mass: p.mass_kg,
+            inertia: p.inertia_kgm2,
+            kt: p.kt_n_per_rpm2,
+            a: p.effectiveness(),
+            a_inv: p.effectiveness_inverse(),
+            gyro_f: [fast; 3],
+            accel_f: fast,
+            exp_f: [fast; 4],
+            acc_f: [fast; 4],
+            yaw_est: Butter2::new(YAW_FC_HZ, fs),
+            yaw_exp: Butter2::new(YAW_FC_HZ, fs),
+            prev_w: [0.0; 3],
+            primed: false,
+            h,
+        }
+    }
+
+    /// Forget all filter history (at take-off).
+    pub fn reset(&mut self) {
+        for f in self
+            .gyro_f
+            .iter_mut()
+            .chain(self.exp_f.iter_mut())
+            .chain(self.acc_f.iter_mut())
+        {
+            f.reset();
+        }
+        self.accel_f.reset();
+        self.yaw_est.reset();
+        self.yaw_exp.reset();
+        self.primed = false;
+    }
+
+    /// One tick: gyro (rad/s), accelerometer z (m/s², FRD), the interval-mean expected ω² per
+    /// motor (RPM²), the losses γ̂ already declared, the thrust trim `s`.
+    pub fn update(
+        &mut self,
+        gyro: &[f64; 3],
+        accel_z: f64,
+        omega_sq_exp: &[f64; 4],
+        gamma: &[f64; 4],
+        trim: f64,
+    ) -> HealthEstimate {
+        let wf: [f64; 3] = core::array::from_fn(|i| self.gyro_f[i].update(gyro[i]));
+        let wdot: [f64; 3] = if self.primed {
+            core::array::from_fn(|i| (wf[i] - self.prev_w[i]) / self.h)
+        } else {
+            [0.0; 3]
+        };
+        self.prev_w = wf;
+        self.primed = true;
+        let i = self.inertia;
+        let iw = [i[0] * wf[0], i[1] * wf[1], i[2] * wf[2]];
+        let tau_est = [
+            i[0] * wdot[0] + (wf[1] * iw[2] - wf[2] * iw[1]),
+            i[1] * wdot[1] + (wf[2] * iw[0] - wf[0] * iw[2]),
+            i[2] * wdot[2] + (wf[0] * iw[1] - wf[1] * iw[0]),
+        ];
+        let thrust_est = -self.mass * self.accel_f.update(accel_z);
+        let v_exp: [f64; 4] = core::array::from_fn(|m| self.exp_f[m].update(omega_sq_exp[m]));
+        let v_acc: [f64; 4] =
+            core::array::from_fn(|m| self.acc_f[m].update((1.0 - gamma[m]) * omega_sq_exp[m]));
+        let thrust_exp: f64 = (0..4).map(|c| self.a[0][c] * v_exp[c]).sum();
+        let u_exp: [f64; 4] =
+            core::array::from_fn(|r| (0..4).map(|c| self.a[r][c] * v_acc[c]).sum());
+        let yaw_est = self.yaw_est.update(tau_est[2]);
+        let yaw_exp = self.yaw_exp.update(u_exp[3]);
+        let du = [
+            trim * u_exp[0] - thrust_est,
+            trim * u_exp[1] - tau_est[0],
+            trim * u_exp[2] - tau_est[1],
+            trim * yaw_exp - yaw_est,
+        ];
+        let w_new: [f64; 4] = core::array::from_fn(|m| {
+            let deficit: f64 = (0..4).map(|c| self.a_inv[m][c] * du[c]).sum();
+            let base = trim * v_acc[m];
+            if base > 1e4 {
+                1.0 - deficit / base
+            } else {
+                1.0
+            }
+        });
+        let w = core::array::from_fn(|m| (1.0 - gamma[m]) * w_new[m]);
+        HealthEstimate {
+            w,
+            w_new,
+            thrust_est,
+            thrust_exp,
+            omega_sq_exp: v_exp,
+        }
+    }
+
+    /// Thrust-channel estimate of the loss of motor `m` alone (0-based), assuming the other
+    /// motors healthy: `γ = (s·T_exp − T̂)/(s·k_t·ω²_exp,m)`. The thrust channel is used for the
+    /// magnitude because it is free of the inertia error and of the yaw channel's noise; isolation
+    /// has already said which motor it is.
+    pub fn single_motor_loss(&self, est: &HealthEstimate, m: usize, trim: f64) -> f64 {
+        let base = trim * self.kt * est.omega_sq_exp[m];
+        if base > 1e-3 {
+            (trim * est.thrust_exp - est.thrust_est) / base
+        } else {
+            0.0
+        }
+    }
+}

@@ -1,0 +1,165 @@
+//! Two-stage magnitude estimation (thesis §4.5, eq. 4.25).
+//!
+//! After a declaration on motor j the per-tick loss estimate g_j feeds two windows:
+//! - **fast** (50 ms): its mean is γ̂ right after detection; when the window first fills the
+//!   value is held — the "rapid one-time approximation" that lets the allocation act at once;
+//! - **slow** (1 s): its mean μ is the steady-state estimate; the hand-over happens when the slow
+//!   window is full and μ has settled, `|dμ/dt| < th_γ` (eq. 4.25's condition), measured over
+//!   100 ms.
+//!
+//! A change of the fault (a new stage) shows as the fast mean leaving the slow one by more than
+//! `jump` for 20 ticks: the estimator returns to the fast phase and starts again.
+
+use crate::filters::Window;
+use shared_types::samples::FdiPhase;
+
+/// Fast window, ticks.
+pub const FAST_TICKS: usize = 50;
+/// Slow window, ticks.
+pub const SLOW_TICKS: usize = 1000;
+/// Settling threshold th_γ on the slow mean's slope, 1/s.
+pub const TH_GAMMA_PER_S: f64 = 0.05;
+/// Fast/slow disagreement that signals a new fault level.
+pub const JUMP: f64 = 0.04;
+
+/// Estimator for one declared motor.
+#[derive(Debug, Clone)]
+pub struct MagnitudeEstimator {
+    fast: Window,
+    slow: Window,
+    phase: FdiPhase,
+    held_fast: Option<f64>,
+    slope_ref: f64,
+    slope_ticks: u32,
+    slope: f64,
+    jump_count: u32,
+    gamma: f64,
+    active: bool,
+}
+
+impl Default for MagnitudeEstimator {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl MagnitudeEstimator {
+    /// Idle estimator (windows allocated here, once).
+    pub fn new() -> Self {
+        Self {
+            fast: Window::new(FAST_TICKS),
+            slow: Window::new(SLOW_TICKS),
+            phase: FdiPhase::Monitoring,
+            held_fast: None,
+            slope_ref: 0.0,
+            slope_ticks: 0,
+            slope: f64::INFINITY,
+            jump_count: 0,
+            gamma: 0.0,
+            active: false,
+        }
+    }
+
+    /// Start estimating (at the declaration).
+    pub fn start(&mut self) {
+        self.fast.clear();
+        self.slow.clear();
+        self.held_fast = None;
+        self.phase = FdiPhase::FastEstimate;
+        self.slope = f64::INFINITY;
+        self.slope_ticks = 0;
+        self.jump_count = 0;
+        self.active = true;
+    }
+
+    /// True once started.
+    pub fn active(&self) -> bool {
+        self.active
+    }
+
+    /// Current phase.
+    pub fn phase(&self) -> FdiPhase {
+        self.phase
+    }
+
+    /// Feed one loss sample; returns γ̂ ∈ [0, 1].
+    pub fn update(&mut self, g: f64) -> f64 {
+        if !self.active {
+            return 0.0;
+        }
+        let g = if g.is_finite() {
+            g.clamp(-0.5, 1.5)
+        } else {
+            self.gamma
+        };
+        self.fast.push(g);
+        self.slow.push(g);
+        self.slope_ticks += 1;
+        if self.slope_ticks >= 100 {
+            self.slope = (self.slow.mean() - self.slope_ref) / 0.1;
+            self.slope_ref = self.slow.mean();
+            self.slope_ticks = 0;
+            self.slow.resum();
+        }
+        match self.phase {
+            FdiPhase::FastEstimate => {
+                if self.held_fast.is_none() && self.fast.full() {
+                    self.held_fast = Some(self.fast.mean());
+                }
+                self.gamma = self.held_fast.unwrap_or(self.fast.mean());
+                if self.slow.full() && self.slope.abs() < TH_GAMMA_PER_S {
+                    self.phase = FdiPhase::SlowEstimate;
+                }
+            }
+            _ => {
+                self.gamma = self.slow.mean();
+                self.jump_count = if (self.fast.mean() - self.slow.mean()).abs() > JUMP {
+                    self.jump_count + 1
+                } else {
+                    0
+                };
+                if self.jump_count >= 20 {
+                    let keep = self.fast.mean();
+                    self.start();
+                    self.held_fast = None;
+                    self.gamma = keep;
+                }
+            }
+        }
+        self.gamma = self.gamma.clamp(0.0, 1.0);
+        self.gamma
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn fast_then_slow_with_a_restart_on_a_new_level() {
+        let mut m = MagnitudeEstimator::new();
+        m.start();
+        for _ in 0..60 {
+            m.update(0.2);
+        }
+        assert_eq!(m.phase(), FdiPhase::FastEstimate);
+        assert!((m.update(0.2) - 0.2).abs() < 1e-12);
+        for _ in 0..1200 {
+            m.update(0.2);
+        }
+        assert_eq!(m.phase(), FdiPhase::SlowEstimate);
+        for _ in 0..200 {
+            m.update(0.35);
+        }
+        assert_eq!(
+            m.phase(),
+            FdiPhase::FastEstimate,
+            "a new level restarts the estimate"
+        );
+        for _ in 0..1500 {
+            m.update(0.35);
+        }
+        assert_eq!(m.phase(), FdiPhase::SlowEstimate);
+        assert!((m.update(0.35) - 0.35).abs() < 1e-9);
+    }
+}

@@ -1,0 +1,123 @@
+//! Adaptive thresholds δ = k_σ·σ (thesis eq. 4.24).
+//!
+//! σ is learned on the ground while disarmed (Welford mean/variance of the residual, §5.1.1) and
+//! then updated online in flight as an exponentially weighted RMS. Three rules keep a developing
+//! fault from teaching the threshold to accept it:
+//! 1. a sample updates σ only while it is inside `gate·δ` and no fault is suspected or declared;
+//! 2. σ may grow at most to `cap` times the ground value (or the floor), so slow drift cannot
+//!    inflate it without bound;
+//! 3. the update is slow (time constant seconds) against detection (milliseconds).
+//!
+//! A floor keeps δ meaningful in the noise-free "normal" condition.
+
+/// One residual channel's threshold.
+#[derive(Debug, Clone, Copy)]
+pub struct AdaptiveThreshold {
+    k_sigma: f64,
+    floor: f64,
+    gate: f64,
+    cap: f64,
+    alpha: f64,
+    n: u64,
+    mean: f64,
+    m2: f64,
+    flight_var: f64,
+}
+
+impl AdaptiveThreshold {
+    /// `k_sigma` multiplier, `floor` smallest δ, `tau_s`/`h_s` online time constant and step.
+    pub fn new(k_sigma: f64, floor: f64, tau_s: f64, h_s: f64) -> Self {
+        Self {
+            k_sigma,
+            floor,
+            gate: 2.0,
+            cap: 4.0,
+            alpha: h_s / tau_s,
+            n: 0,
+            mean: 0.0,
+            m2: 0.0,
+            flight_var: 0.0,
+        }
+    }
+
+    /// Ground σ (0 before any sample).
+    pub fn ground_sigma(&self) -> f64 {
+        if self.n < 2 {
+            0.0
+        } else {
+            (self.m2 / (self.n - 1) as f64).sqrt()
+        }
+    }
+
+    /// Learn from a ground sample (disarmed).
+    pub fn learn_ground(&mut self, x: f64) {
+        if !x.is_finite() {
+            return;
+        }
+        self.n += 1;
+        let d = x - self.mean;
+        self.mean += d / self.n as f64;
+        self.m2 += d * (x - self.mean);
+        self.flight_var = self.ground_sigma().powi(2);
+    }
+
+    /// Learn from a flight sample when `allowed` (no suspicion, no declared fault).
+    pub fn learn_flight(&mut self, x: f64, allowed: bool) {
+        if !allowed || !x.is_finite() || x.abs() > self.gate * self.delta() {
+            return;
+        }
+        self.flight_var += self.alpha * (x * x - self.flight_var);
+        let ceiling = self.cap * self.ground_sigma().max(self.floor / self.k_sigma);
+        self.flight_var = self.flight_var.min(ceiling * ceiling);
+    }
+
+    /// Current σ.
+    pub fn sigma(&self) -> f64 {
+        self.flight_var.sqrt().max(self.ground_sigma())
+    }
+
+    /// Current δ = max(k_σ·σ, floor).
+    pub fn delta(&self) -> f64 {
+        (self.k_sigma * self.sigma()).max(self.floor)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn ground_learning_sets_k_sigma_times_sigma() {
+        let mut t = AdaptiveThreshold::new(5.0, 0.0, 2.0, 1e-3);
+        for i in 0..10_000 {
+            t.learn_ground(if i % 2 == 0 { 0.01 } else { -0.01 });
+        }
+        assert!((t.delta() - 0.05).abs() < 1e-4, "{}", t.delta());
+    }
+
+    #[test]
+    fn a_developing_fault_cannot_teach_the_threshold_to_accept_it() {
+        let mut t = AdaptiveThreshold::new(5.0, 0.0, 2.0, 1e-3);
+        for i in 0..2000 {
+            t.learn_ground(if i % 2 == 0 { 0.01 } else { -0.01 });
+        }
+        let d0 = t.delta();
+        // A bias creeping up from 0 to 10σ over 100 s, while "allowed".
+        for k in 0..100_000 {
+            let bias = 0.1 * k as f64 / 100_000.0;
+            t.learn_flight(bias + if k % 2 == 0 { 0.01 } else { -0.01 }, true);
+        }
+        assert!(
+            t.delta() <= 4.0 * d0 + 1e-12,
+            "bounded growth: {} vs {}",
+            t.delta(),
+            d0
+        );
+        assert!(
+            0.1 > t.delta(),
+            "the final bias {} still exceeds δ {}",
+            0.1,
+            t.delta()
+        );
+    }
+}

@@ -1,0 +1,211 @@
+//! Campaigns: many scenarios, one summary (DESIGN.md §5), and the thesis matrix.
+//!
+//! The thesis matrix (§5.2–5.3, Table 5.1): nominal; sudden LoE (W → 0.8 at 20 s, 60 s runs);
+//! gradual LoE (120 s runs) as the ramp 0.8 → 0.6 over 25 s from 20 s (§5.2) and as three stages
+//! 10 → 25 → 40 % over 25 s (§5.3.4); each on motors 1–4, each in the normal condition (DESIGN.md
+//! §4: no wind, no noise, no model error) and the disturbed one (3 m/s wind, 2 m/s gust at 10 s,
+//! 2° / 2 °/s noise, 15 % inertia error, 5 % rotor-model error). The same text is shipped as
+//! `scenarios/thesis/*.toml` (a test keeps the files equal to [`thesis_matrix`]).
+
+use crate::inprocess::{self, RunOptions};
+use crate::report::Report;
+use serde::Serialize;
+use shared_types::Scenario;
+
+/// `[disturbance]` of the disturbed condition.
+pub const DISTURBED: &str = "[disturbance]
+wind_ned_mps = [3.0, 0.0, 0.0]
+gust_ned_mps = [2.0, 0.0]
+gust_at_s = 10.0
+gust_tau_s = 1.0
+attitude_noise_deg = 2.0
+gyro_noise_dps = 2.0
+accel_noise_mps2 = 0.05
+position_noise_m = 0.02
+velocity_noise_mps = 0.02
+inertia_error = 0.15
+motor_model_error = 0.05
+";
+
+/// One scenario of the matrix: file name and TOML text.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MatrixEntry {
+    /// File name under `scenarios/thesis/`.
+    pub file: String,
+    /// TOML text.
+    pub toml: String,
+}
+
+/// The 26 scenarios of the thesis matrix.
+pub fn thesis_matrix() -> Vec<MatrixEntry> {
+    let mut v = Vec::new();
+    let head = |name: &str, dur: f64| {
+        format!(
+            "name = \"{name}\"\nduration_s = {dur:.1}\nseed = 7\n\n[mission]\nkind = \"square\"\n\n"
+        )
+    };
+    for (cond, dist) in [("normal", ""), ("disturbed", DISTURBED)] {
+        let name = format!("nominal-{cond}");
+        v.push(MatrixEntry {
+            file: format!("{name}.toml"),
+            toml: format!("{}{dist}", head(&name, 60.0)),
+        });
+        for m in 1..=4 {
+            let name = format!("sudden-m{m}-{cond}");
+            let fault = format!(
+                "\n[[fault]]\nmotor = {m}\nkind = \"step\"\nstart_s = 20.0\neffectiveness = 0.8\n"
+            );
+            v.push(MatrixEntry {
+                file: format!("{name}.toml"),
+                toml: format!("{}{dist}{fault}", head(&name, 60.0)),
+            });
+            let name = format!("ramp-m{m}-{cond}");
+            let fault = format!(
+                "\n[[fault]]\nmotor = {m}\nkind = \"ramp\"\nstart_s = 20.0\neffectiveness = 0.8\nend_effectiveness = 0.6\nduration_s = 25.0\n"
+            );
+            v.push(MatrixEntry {
+                file: format!("{name}.toml"),
+                toml: format!("{}{dist}{fault}", head(&name, 120.0)),
+            });
+            let name = format!("staged-m{m}-{cond}");
+            let fault = format!(
+                "\n[[fault]]\nmotor = {m}\nkind = \"staged\"\nstart_s = 20.0\nlevels = [0.9, 0.75, 0.6]\nstage_s = 8.333\n"
+            );
+            v.push(MatrixEntry {
+                file: format!("{name}.toml"),
+                toml: format!("{}{dist}{fault}", head(&name, 120.0)),
+            });
+        }
+    }
+    v
+}
+
+/// The matrix parsed.
+pub fn thesis_scenarios() -> Vec<Scenario> {
+    thesis_matrix()
+        .iter()
+        .map(|e| Scenario::from_toml_str(&e.toml, &e.file).expect("thesis matrix is valid"))
+        .collect()
+}
+
+/// Run every scenario in-process and return the reports in order.
+pub fn run_inprocess(
+    scenarios: &[Scenario],
+    opts: RunOptions,
+    mut progress: impl FnMut(usize, &Report),
+) -> Vec<Report> {
+    let mut out = Vec::with_capacity(scenarios.len());
+    for (i, s) in scenarios.iter().enumerate() {
+        let r = inprocess::run(s, opts).report;
+        progress(i, &r);
+        out.push(r);
+    }
+    out
+}
+
+/// One row of summary.json.
+#[derive(Debug, Clone, Serialize)]
+pub struct SummaryRow {
+    /// Scenario name.
+    pub scenario: String,
+    /// Folder of its report, relative to the summary.
+    pub report: String,
+    /// Every fault detected and isolated to the right motor.
+    pub all_detected: bool,
+    /// Worst detection time, s.
+    pub detection_time_s: Option<f64>,
+    /// False alarms.
+    pub false_alarms: u32,
+    /// Worst magnitude error, pp.
+    pub magnitude_error_pp: Option<f64>,
+    /// Mission completed.
+    pub mission_completed: bool,
+    /// Position RMS error, m.
+    pub pos_rms_m: f64,
+}
+
+impl SummaryRow {
+    /// Row for one report.
+    pub fn from_report(r: &Report) -> Self {
+        let max = |it: &mut dyn Iterator<Item = Option<f64>>| {
+            it.fold(None, |a: Option<f64>, x| match (a, x) {
+                (Some(a), Some(x)) => Some(a.max(x)),
+                (a, None) => a,
+                (None, x) => x,
+            })
+        };
+        Self {
+            scenario: r.scenario.clone(),
+            report: format!("{}/report.json", r.scenario),
+            all_detected: r.faults.iter().all(|f| f.detected && f.isolation_correct),
+            detection_time_s: max(&mut r.faults.iter().map(|f| f.detection_time_s)),
+            false_alarms: r.false_alarms,
+            magnitude_error_pp: max(&mut r.faults.iter().map(|f| f.magnitude_error_pp)),
+            mission_completed: r.tracking.mission_completed,
+            pos_rms_m: r.tracking.pos_rms_m,
+        }
+    }
+}
+
+/// Table in the layout of thesis Tables 5.3 / 5.4: rows are metrics, columns motors 1–4, one
+/// block per fault type and condition.
+pub fn thesis_table(reports: &[Report]) -> String {
+    let mut s = String::new();
+    for kind in ["sudden", "ramp", "staged"] {
+        for cond in ["normal", "disturbed"] {
+            let row: Vec<Option<&Report>> = (1..=4)
+                .map(|m| {
+                    reports
+                        .iter()
+                        .find(|r| r.scenario == format!("{kind}-m{m}-{cond}"))
+                })
+                .collect();
+            if row.iter().all(Option::is_none) {
+                continue;
+            }
+            s.push_str(&format!("\n{kind} LoE, {cond}\n"));
+            s.push_str(&format!(
+                "{:<32}{:>10}{:>10}{:>10}{:>10}\n",
+                "Performance", "Motor 1", "Motor 2", "Motor 3", "Motor 4"
+            ));
+            let cell = |f: &dyn Fn(&Report) -> String| -> String {
+                row.iter()
+                    .map(|r| format!("{:>10}", r.map_or("-".into(), f)))
+                    .collect()
+            };
+            let det = |r: &Report| {
+                r.faults
+                    .first()
+                    .and_then(|f| f.detection_time_s)
+                    .map_or("missed".into(), |t| format!("{t:.3}"))
+            };
+            let fa = |r: &Report| r.false_alarms.to_string();
+            let mag = |r: &Report| {
+                r.faults
+                    .first()
+                    .and_then(|f| f.magnitude_error_pp)
+                    .map_or("-".into(), |e| format!("{e:.2}"))
+            };
+            let iso = |r: &Report| {
+                r.faults
+                    .first()
+                    .map_or("-".into(), |f| f.isolated_motor.to_string())
+            };
+            s.push_str(&format!("{:<32}{}\n", "Detection Time [s]", cell(&det)));
+            s.push_str(&format!("{:<32}{}\n", "Isolated motor", cell(&iso)));
+            s.push_str(&format!("{:<32}{}\n", "False Alarm", cell(&fa)));
+            s.push_str(&format!(
+                "{:<32}{}\n",
+                "Fault Magnitude Error [pp]",
+                cell(&mag)
+            ));
+        }
+    }
+    for r in reports.iter().filter(|r| r.scenario.starts_with("nominal")) {
+        s.push_str(&format!(
+            "\n{}: false alarms {}, position RMS {:.3} m, mission completed {}\n",
+            r.scenario, r.false_alarms, r.tracking.pos_rms_m, r.tracking.mission_completed
+        ));
+    }
+    s
+}

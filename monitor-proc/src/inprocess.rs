@@ -1,0 +1,143 @@
+//! In-process runs: the three flight libraries stepped in one thread, with exactly the tick
+//! timing of DESIGN.md §3 — fast and deterministic, the reference the multi-process lockstep run
+//! must reproduce bit for bit.
+//!
+//! Per tick k: Sensor_k → Command_k (controller, with Health_{k−1}) and Health_k (FDI, with the
+//! command applied over [t_{k−1}, t_k], i.e. Command_{k−1}) → the plant integrates [t_k, t_k+1]
+//! with Command_k.
+
+use crate::report::{Latency, Report, Samples};
+use crate::score::Scorer;
+use controller_proc::Controller;
+use fdi_proc::Fdi;
+use plant_proc::Plant;
+use shared_types::samples::LAYOUT_VERSION;
+use shared_types::{CommandSample, FaultKind, HealthSample, Scenario, TruthSample};
+
+/// What stands in the FDI's place.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum FdiMode {
+    /// The real FDI library.
+    Real,
+    /// An ideal FDI that knows the truth at once (γ = 1 − W the moment a fault starts): for
+    /// testing the controller's fault tolerance apart from detection.
+    Ideal,
+    /// No FDI: no health samples (nominal allocation).
+    Off,
+}
+
+/// Options of one run.
+#[derive(Debug, Clone, Copy)]
+pub struct RunOptions {
+    /// FDI stand-in.
+    pub fdi: FdiMode,
+    /// Use eq. 4.27 in the allocation.
+    pub fault_tolerant: bool,
+    /// Keep every CommandSample and HealthSample (for stream comparisons).
+    pub keep_streams: bool,
+}
+
+impl Default for RunOptions {
+    fn default() -> Self {
+        Self {
+            fdi: FdiMode::Real,
+            fault_tolerant: true,
+            keep_streams: false,
+        }
+    }
+}
+
+/// Everything a run produced.
+#[derive(Debug, Clone)]
+pub struct RunOutput {
+    /// report.json content.
+    pub report: Report,
+    /// Per-tick records.
+    pub scorer: Scorer,
+    /// Every command (when kept).
+    pub commands: Vec<CommandSample>,
+    /// Every health sample (when kept).
+    pub healths: Vec<HealthSample>,
+}
+
+/// Health sample of an ideal FDI that reads the truth.
+pub fn ideal_health(truth: &TruthSample, scenario: &Scenario) -> HealthSample {
+    let mut h = HealthSample {
+        tick: truth.tick,
+        layout_version: LAYOUT_VERSION,
+        ..HealthSample::zeroed()
+    };
+    let t = truth.tick as f64 * shared_types::TICK_S;
+    for m in 0..4 {
+        let stuck = scenario
+            .faults
+            .iter()
+            .any(|f| f.motor_index() == m && f.kind == FaultKind::Stuck && t >= f.start_s);
+        if truth.health_w[m] < 1.0 || stuck {
+            h.fault_mask |= 1 << m;
+            h.isolated_motor = m as u8 + 1;
+            h.gamma[m] = 1.0 - truth.health_w[m];
+        }
+        h.health_w[m] = truth.health_w[m];
+    }
+    h
+}
+
+/// Fly `scenario` in one thread.
+pub fn run(scenario: &Scenario, opts: RunOptions) -> RunOutput {
+    let mut plant = Plant::new(scenario);
+    let mut ctrl = Controller::new(scenario).with_fault_tolerance(opts.fault_tolerant);
+    let mut fdi = Fdi::new(scenario);
+    let mut scorer = Scorer::new(scenario);
+    let ticks = scenario.ticks();
+    let cap = if opts.keep_streams { ticks as usize } else { 0 };
+    let (mut commands, mut healths) = (Vec::with_capacity(cap), Vec::with_capacity(cap));
+    let mut prev_cmd: Option<CommandSample> = None;
+    let mut prev_health: Option<HealthSample> = None;
+    for _ in 0..ticks {
+        let sensor = plant.sense();
+        let truth = plant.truth();
+        let cmd = ctrl.step(&sensor, prev_health.as_ref());
+        let health = match opts.fdi {
+            FdiMode::Real => Some(fdi.step(&sensor, prev_cmd.as_ref())),
+            FdiMode::Ideal => Some(ideal_health(&truth, scenario)),
+            FdiMode::Off => None,
+        };
+        scorer.record(&truth, &cmd, health.as_ref());
+        if opts.keep_streams {
+            commands.push(cmd);
+            if let Some(h) = health {
+                healths.push(h);
+            }
+        }
+        plant.apply(&cmd);
+        plant.step();
+        prev_cmd = Some(cmd);
+        prev_health = health;
+    }
+    let report = Report {
+        scenario: scenario.name.clone(),
+        mode: "inprocess".into(),
+        seed: scenario.seed,
+        duration_s: scenario.duration_s,
+        faults: scorer.faults(scenario),
+        false_alarms: scorer.false_alarms(),
+        tracking: scorer.tracking(),
+        latency_ns: Latency::default(),
+        deadline_misses: 0,
+        samples: Samples {
+            sensor_sent: ticks,
+            health_received: if opts.fdi == FdiMode::Off { 0 } else { ticks },
+            lost: 0,
+            rejected: u64::from(fdi.rejected()),
+        },
+        complete: true,
+        notes: Vec::new(),
+    };
+    RunOutput {
+        report,
+        scorer,
+        commands,
+        healths,
+    }
+}

@@ -1,0 +1,111 @@
+//! report.json (DESIGN.md §6): the keys scripts read.
+
+use serde::Serialize;
+
+/// One injected fault's scores.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct FaultReport {
+    /// Motor 1–4.
+    pub motor: u8,
+    /// Fault kind as in the scenario.
+    pub kind: String,
+    /// Onset, s (first tick the injected W is below 1).
+    pub onset_s: f64,
+    /// Flagged on the right motor at or after onset.
+    pub detected: bool,
+    /// Detection time, s.
+    pub detection_time_s: Option<f64>,
+    /// Motor the flag named (0 none).
+    pub isolated_motor: u8,
+    /// The flag named the faulty motor.
+    pub isolation_correct: bool,
+    /// True γ at the end of the run.
+    pub magnitude_true: f64,
+    /// Estimated γ̂, mean of the last 2 s.
+    pub magnitude_est: Option<f64>,
+    /// Magnitude error, percentage points (see `score`).
+    pub magnitude_error_pp: Option<f64>,
+}
+
+/// Tracking block.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Tracking {
+    /// RMS of |position − reference| in flight, m.
+    pub pos_rms_m: f64,
+    /// Maximum of |position − reference| in flight, m.
+    pub pos_max_err_m: f64,
+    /// Back within 0.5 m of the start point by the end, no crash.
+    pub mission_completed: bool,
+    /// Distance to the start point at the end, m (−1 if never took off).
+    pub return_error_m: f64,
+    /// Hit the ground hard or turned over.
+    pub crashed: bool,
+}
+
+/// Percentiles of one latency histogram, ns.
+#[derive(Debug, Clone, Default, PartialEq, Serialize)]
+pub struct LatencySummary {
+    /// Samples.
+    pub count: u64,
+    /// Median.
+    pub p50: u64,
+    /// 99th percentile.
+    pub p99: u64,
+    /// 99.9th percentile.
+    pub p999: u64,
+    /// Maximum.
+    pub max: u64,
+}
+
+/// Latency block.
+#[derive(Debug, Clone, Default, PartialEq, Serialize)]
+pub struct Latency {
+    /// Health_k published − Sensor_k stamped.
+    pub detection_loop: LatencySummary,
+    /// Command_k received by the plant − Sensor_k stamped.
+    pub control_loop: LatencySummary,
+    /// Health_k received by the monitor − Sensor_k stamped.
+    pub end_to_end: LatencySummary,
+}
+
+/// Sample accounting.
+#[derive(Debug, Clone, Default, PartialEq, Serialize)]
+pub struct Samples {
+    /// Sensor samples the plant published.
+    pub sensor_sent: u64,
+    /// Health samples the monitor received.
+    pub health_received: u64,
+    /// Samples missing from a stream (sequence gaps).
+    pub lost: u64,
+    /// Samples refused by a validator.
+    pub rejected: u64,
+}
+
+/// The whole report.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Report {
+    /// Scenario name.
+    pub scenario: String,
+    /// realtime | lockstep | inprocess.
+    pub mode: String,
+    /// Seed.
+    pub seed: u64,
+    /// Simulated duration, s.
+    pub duration_s: f64,
+    /// One entry per injected fault.
+    pub faults: Vec<FaultReport>,
+    /// Flag episodes on healthy motors.
+    pub false_alarms: u32,
+    /// Tracking.
+    pub tracking: Tracking,
+    /// Latency (empty in-process).
+    pub latency_ns: Latency,
+    /// Commands or health samples late for their tick.
+    pub deadline_misses: u64,
+    /// Sample accounting.
+    pub samples: Samples,
+    /// False when the run was stopped early (Ctrl-C, a process died).
+    pub complete: bool,
+    /// What went wrong, if anything.
+    pub notes: Vec<String>,
+}

@@ -1,0 +1,239 @@
+//! Scoring against the truth (DESIGN.md §6).
+//!
+//! - detection time: first tick whose fault mask names the faulty motor − onset tick (for ramp
+//!   and staged faults the onset is the first tick the injected W is below 1);
+//! - a false alarm is a flag episode (rising edge of a mask bit) on a motor that is healthy at
+//!   that tick;
+//! - magnitude error, in percentage points of γ: |γ̂ − γ| averaged over the last 2 s before the
+//!   next change of the fault (or the end); for a ramp, the maximum after detection + 1 s; for a
+//!   staged fault, the worst of its stages;
+//! - tracking: RMS and maximum of |position − reference| from take-off to the end; mission
+//!   completed = back within 0.5 m of the start point by the end (and the vehicle never crashed).
+//!
+//! The scorer keeps one compact record per tick, preallocated for the whole run.
+
+use crate::report::{FaultReport, Tracking};
+use shared_types::{
+    CommandSample, FaultKind, FlightMode, HealthSample, Scenario, TICK_S, TruthSample,
+};
+
+/// One tick as the scorer keeps it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TickRecord {
+    /// Tick.
+    pub tick: u64,
+    /// Flight mode.
+    pub mode: u8,
+    /// True position, m.
+    pub pos: [f32; 3],
+    /// Reference, m.
+    pub pos_ref: [f32; 3],
+    /// Fault mask.
+    pub mask: u8,
+    /// γ̂ per motor.
+    pub gamma_est: [f32; 4],
+    /// True W per motor.
+    pub w_true: [f32; 4],
+    /// Crash flag.
+    pub crashed: bool,
+}
+
+/// Collects the run and computes the scores at the end.
+#[derive(Debug, Clone)]
+pub struct Scorer {
+    records: Vec<TickRecord>,
+    start_point: Option<[f64; 3]>,
+    altitude_m: f64,
+}
+
+impl Scorer {
+    /// Preallocate for `scenario`'s duration.
+    pub fn new(scenario: &Scenario) -> Self {
+        Self {
+            records: Vec::with_capacity(scenario.ticks() as usize + 1),
+            start_point: None,
+            altitude_m: scenario.mission.altitude_m,
+        }
+    }
+
+    /// Record tick k: the truth at t_k, the command answering Sensor_k and the health answering it.
+    pub fn record(
+        &mut self,
+        truth: &TruthSample,
+        cmd: &CommandSample,
+        health: Option<&HealthSample>,
+    ) {
+        let mode = cmd.mode;
+        if self.start_point.is_none() && mode == FlightMode::Takeoff as u8 {
+            let p = truth.pos_ned_m;
+            self.start_point = Some([p[0], p[1], -self.altitude_m]);
+        }
+        let f = |v: [f64; 3]| v.map(|x| x as f32);
+        if self.records.len() == self.records.capacity() {
+            return; // never grow on the per-tick path
+        }
+        self.records.push(TickRecord {
+            tick: truth.tick,
+            mode,
+            pos: f(truth.pos_ned_m),
+            pos_ref: f(cmd.pos_ref_ned_m),
+            mask: health.map_or(0, |h| h.fault_mask),
+            gamma_est: health.map_or([0.0; 4], |h| h.gamma.map(|g| g as f32)),
+            w_true: truth.health_w.map(|w| w as f32),
+            crashed: truth.crashed != 0,
+        });
+    }
+
+    /// All records.
+    pub fn records(&self) -> &[TickRecord] {
+        &self.records
+    }
+
+    /// Tracking block.
+    pub fn tracking(&self) -> Tracking {
+        let flying: Vec<&TickRecord> = self
+            .records
+            .iter()
+            .filter(|r| r.mode != FlightMode::Disarmed as u8)
+            .collect();
+        let err = |r: &TickRecord| {
+            let d: f64 = (0..3)
+                .map(|i| (f64::from(r.pos[i]) - f64::from(r.pos_ref[i])).powi(2))
+                .sum();
+            d.sqrt()
+        };
+        let n = flying.len().max(1) as f64;
+        let rms = (flying.iter().map(|r| err(r).powi(2)).sum::<f64>() / n).sqrt();
+        let max = flying.iter().map(|r| err(r)).fold(0.0, f64::max);
+        let crashed = self.records.iter().any(|r| r.crashed);
+        let return_error = match (self.start_point, self.records.last()) {
+            (Some(sp), Some(last)) => (0..3)
+                .map(|i| (f64::from(last.pos[i]) - sp[i]).powi(2))
+                .sum::<f64>()
+                .sqrt(),
+            _ => f64::INFINITY,
+        };
+        Tracking {
+            pos_rms_m: rms,
+            pos_max_err_m: max,
+            mission_completed: !crashed && return_error <= 0.5,
+            return_error_m: if return_error.is_finite() {
+                return_error
+            } else {
+                -1.0
+            },
+            crashed,
+        }
+    }
+
+    /// Number of false-alarm episodes.
+    pub fn false_alarms(&self) -> u32 {
+        let mut n = 0;
+        let mut prev = 0u8;
+        for r in &self.records {
+            let rising = r.mask & !prev;
+            for m in 0..4 {
+                if rising & (1 << m) != 0 && r.w_true[m] >= 1.0 {
+                    n += 1;
+                }
+            }
+            prev = r.mask;
+        }
+        n
+    }
+
+    /// Per-fault scores, one per `[[fault]]` of the scenario (in file order).
+    pub fn faults(&self, scenario: &Scenario) -> Vec<FaultReport> {
+        let mut out = Vec::with_capacity(scenario.faults.len());
+        let tick_of = |t: f64| (t / TICK_S).round() as u64;
+        for f in &scenario.faults {
+            let m = f.motor_index();
+            let onset_tick = tick_of(f.start_s);
+            let onset = self.records.iter().find(|r| {
+                r.tick >= onset_tick && (r.w_true[m] < 1.0 || f.kind == FaultKind::Stuck)
+            });
+            let onset_tick = onset.map_or(onset_tick, |r| r.tick);
+            let det = self
+                .records
+                .iter()
+                .find(|r| r.tick >= onset_tick && r.mask & (1 << m) != 0);
+            // Flag raised before the onset and never lowered also "names the motor" from the onset.
+            let detection_time_s = det.map(|r| (r.tick - onset_tick) as f64 * TICK_S);
+            let isolated_motor = det.map_or(0, |_| u8::try_from(m + 1).unwrap_or(0));
+            let gamma_true_end = 1.0 - f.effectiveness_at(scenario.duration_s);
+            let (err_pp, gamma_est_end) = self.magnitude_error(scenario, f, m, det.map(|r| r.tick));
+            out.push(FaultReport {
+                motor: f.motor,
+                kind: f.kind.name().to_string(),
+                onset_s: onset_tick as f64 * TICK_S,
+                detected: det.is_some(),
+                detection_time_s,
+                isolated_motor,
+                isolation_correct: det.is_some(),
+                magnitude_true: gamma_true_end,
+                magnitude_est: gamma_est_end,
+                magnitude_error_pp: err_pp,
+            });
+        }
+        out
+    }
+
+    fn magnitude_error(
+        &self,
+        scenario: &Scenario,
+        f: &shared_types::FaultSpec,
+        m: usize,
+        det: Option<u64>,
+    ) -> (Option<f64>, Option<f64>) {
+        let Some(det) = det else { return (None, None) };
+        let tick_of = |t: f64| (t / TICK_S).round() as u64;
+        let end_tick = self.records.last().map_or(0, |r| r.tick);
+        let err = |r: &TickRecord| {
+            (f64::from(r.gamma_est[m]) - (1.0 - f64::from(r.w_true[m]))).abs() * 100.0
+        };
+        let est_end = self
+            .records
+            .iter()
+            .rev()
+            .take(2000)
+            .map(|r| f64::from(r.gamma_est[m]))
+            .sum::<f64>()
+            / self.records.len().clamp(1, 2000) as f64;
+        let pp = match f.kind {
+            FaultKind::Ramp => {
+                let from = det + tick_of(1.0);
+                self.records
+                    .iter()
+                    .filter(|r| r.tick >= from)
+                    .map(err)
+                    .fold(None, |a: Option<f64>, e| Some(a.map_or(e, |a| a.max(e))))
+            }
+            _ => {
+                // Segments end at each later change of the fault, and at the end of the run.
+                let mut ends: Vec<u64> = f
+                    .change_times(scenario.duration_s)
+                    .into_iter()
+                    .skip(1)
+                    .map(tick_of)
+                    .collect();
+                ends.push(end_tick + 1);
+                let mut worst: Option<f64> = None;
+                for e in ends {
+                    let from = e.saturating_sub(tick_of(2.0)).max(det);
+                    let seg: Vec<f64> = self
+                        .records
+                        .iter()
+                        .filter(|r| r.tick >= from && r.tick < e)
+                        .map(err)
+                        .collect();
+                    if !seg.is_empty() {
+                        let mean = seg.iter().sum::<f64>() / seg.len() as f64;
+                        worst = Some(worst.map_or(mean, |w| w.max(mean)));
+                    }
+                }
+                worst
+            }
+        };
+        (pp, Some(est_end))
+    }
+}
