@@ -103,6 +103,10 @@ impl Default for Gains {
     }
 }
 
+/// Rate-integrator limit, rad/s·s: with K_i = 8 this is 40 rad/s² of authority, enough to make
+/// up a 40 % loss of one rotor (≈ 38 rad/s² of roll) without the fault-tolerant allocation.
+pub const RATE_INT_LIMIT: f64 = 5.0;
+
 /// Health samples older than this many ticks are ignored (nominal allocation).
 pub const HEALTH_STALE_TICKS: u64 = 20;
 
@@ -228,10 +232,11 @@ impl Controller {
     /// One control step: SensorSample k (validated by the caller) and the newest HealthSample
     /// received for a tick before k, if any.
     pub fn step(&mut self, s: &SensorSample, health: Option<&HealthSample>) -> CommandSample {
-        if let Some(h) = health {
-            if h.tick < s.tick && self.health.is_none_or(|old| h.tick > old.tick) {
-                self.health = Some(*h);
-            }
+        if let Some(h) = health
+            && h.tick < s.tick
+            && self.health.is_none_or(|old| h.tick > old.tick)
+        {
+            self.health = Some(*h);
         }
         let pos = Vector3::from(s.pos_ned_m);
         let vel = Vector3::from(s.vel_ned_mps);
@@ -337,7 +342,9 @@ impl Controller {
         let e_w = w_d - w;
         if airborne && !self.last_saturated {
             self.rate_int += e_w * TICK_S;
-            self.rate_int = self.rate_int.map(|x| x.clamp(-1.0, 1.0));
+            self.rate_int = self
+                .rate_int
+                .map(|x| x.clamp(-RATE_INT_LIMIT, RATE_INT_LIMIT));
         }
         let wdot_d =
             Vector3::from_fn(|i, _| g.rate_kd[i] * e_w[i] + g.rate_ki[i] * self.rate_int[i]);

@@ -209,3 +209,28 @@ pub fn thesis_table(reports: &[Report]) -> String {
     }
     s
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn shipped_thesis_scenario_files_are_the_matrix() {
+        let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/../scenarios/thesis");
+        let write = std::env::var_os("QUADFDI_WRITE_SCENARIOS").is_some();
+        for e in thesis_matrix() {
+            let path = format!("{dir}/{}", e.file);
+            if write {
+                std::fs::create_dir_all(dir).unwrap();
+                std::fs::write(&path, &e.toml).unwrap();
+            }
+            let on_disk = std::fs::read_to_string(&path).unwrap_or_default();
+            assert_eq!(
+                on_disk, e.toml,
+                "{path} differs from thesis_matrix(): run QUADFDI_WRITE_SCENARIOS=1 cargo test -p monitor-proc"
+            );
+        }
+        let n = std::fs::read_dir(dir).unwrap().count();
+        assert_eq!(n, 26, "scenarios/thesis holds exactly the 26 matrix files");
+    }
+}

@@ -523,38 +523,8 @@ impl Scenario {
     }
 }
 
-/// The built-in default scenario (DESIGN.md §5), also shipped as `scenarios/default.toml`.
-pub const BUILTIN_DEFAULT: &str = r#"
-name = "sudden-m1-disturbed"
-duration_s = 60.0
-seed = 7
-
-[mission]
-kind = "square"
-altitude_m = 5.0
-side_m = 10.0
-speed_mps = 1.0
-takeoff_at_s = 2.0
-
-[disturbance]
-wind_ned_mps = [3.0, 0.0, 0.0]
-gust_ned_mps = [2.0, 0.0]
-gust_at_s = 10.0
-gust_tau_s = 1.0
-attitude_noise_deg = 2.0
-gyro_noise_dps = 2.0
-accel_noise_mps2 = 0.05
-position_noise_m = 0.02
-velocity_noise_mps = 0.02
-inertia_error = 0.15
-motor_model_error = 0.05
-
-[[fault]]
-motor = 1
-kind = "step"
-start_s = 20.0
-effectiveness = 0.8
-"#;
+/// The built-in default scenario (DESIGN.md §5): the file `scenarios/default.toml`, compiled in.
+pub const BUILTIN_DEFAULT: &str = include_str!("../../scenarios/default.toml");
 
 #[cfg(test)]
 mod tests {
