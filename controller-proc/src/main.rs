@@ -1,1 +1,147 @@
-fn main() {}
+//! `controller-proc`: the flight controller as a process. Answers every SensorSample with a
+//! CommandSample, using the newest HealthSample of an earlier tick (DESIGN.md §3).
+//!
+//! Health handling: the allocation uses γ̂ from the newest valid HealthSample whose tick is
+//! before the sensor tick; when health samples stop (the FDI died) they go stale after
+//! `HEALTH_STALE_TICKS` and the allocation returns to nominal (identity, eq. 4.26 with γ = 0),
+//! which the controller's integrators then fly on. A missing plant (no sensor sample for 1 s and
+//! the plant's node gone) ends the process with an error.
+
+use anyhow::{Result, bail};
+use clap::Parser;
+use controller_proc::Controller;
+use shared_types::cli::ProcessArgs;
+use shared_types::latency::LatencyRecorder;
+use shared_types::rt::now_ns;
+use shared_types::samples::SENSOR_FLAG_END;
+use shared_types::services::Stream;
+use shared_types::transport::{FLIGHT_BUFFER, Transport};
+use shared_types::{CommandSample, HealthSample, SensorSample, TICK_NS};
+use std::sync::atomic::{AtomicBool, Ordering::Relaxed};
+
+#[derive(Parser, Debug)]
+#[command(
+    name = "controller-proc",
+    version,
+    about = "quadfdi flight controller: cascaded dynamic inversion with fault-tolerant allocation"
+)]
+struct Cli {
+    #[command(flatten)]
+    args: ProcessArgs,
+    /// Disable the fault-tolerant allocation of eq. 4.27 (nominal allocation whatever the FDI says).
+    #[arg(long)]
+    no_fault_tolerance: bool,
+}
+
+fn main() -> std::process::ExitCode {
+    let cli = Cli::parse();
+    let stop = shared_types::cli::stop_flag();
+    match run(&cli, &stop) {
+        Ok(n) => {
+            eprintln!("controller-proc: {n} commands sent");
+            std::process::ExitCode::SUCCESS
+        }
+        Err(e) => {
+            eprintln!("controller-proc: error: {e:#}");
+            std::process::ExitCode::FAILURE
+        }
+    }
+}
+
+/// Newest valid health samples, kept so that the one of an *earlier* tick can be chosen.
+struct HealthRing {
+    ring: [Option<HealthSample>; 4],
+}
+
+impl HealthRing {
+    fn push(&mut self, h: HealthSample) {
+        if let Some(slot) = self
+            .ring
+            .iter_mut()
+            .min_by_key(|s| s.map_or(0, |h| h.tick + 1))
+        {
+            *slot = Some(h);
+        }
+    }
+    fn before(&self, tick: u64) -> Option<&HealthSample> {
+        self.ring
+            .iter()
+            .flatten()
+            .filter(|h| h.tick < tick)
+            .max_by_key(|h| h.tick)
+    }
+}
+
+fn run(cli: &Cli, stop: &AtomicBool) -> Result<u64> {
+    let args = &cli.args;
+    let scenario = args.load_scenario()?;
+    let t = Transport::new("controller", &args.domain)?;
+    let sensor = t.inbox::<SensorSample>(Stream::Sensor, FLIGHT_BUFFER)?;
+    let health = t.inbox::<HealthSample>(Stream::Health, FLIGHT_BUFFER)?;
+    let mut command = t.outbox::<CommandSample>(Stream::Command, args.mode.delivery())?;
+    args.apply_rt(
+        "controller-proc",
+        shared_types::rt::priority::CONTROLLER,
+        Some(0),
+    );
+
+    let mut ctrl = Controller::new(&scenario).with_fault_tolerance(!cli.no_fault_tolerance);
+    let mut ring = HealthRing { ring: [None; 4] };
+    let mut compute = LatencyRecorder::new(1, u64::MAX);
+    let mut rejected: u32 = 0;
+    let mut last_stamp = 0u64;
+    let mut last_seen = now_ns();
+    let started = now_ns();
+    while !stop.load(Relaxed) {
+        let expected = if last_stamp == 0 {
+            0
+        } else {
+            last_stamp + TICK_NS
+        };
+        let Some(s) = sensor.recv_until(args.wake, expected, now_ns() + 1_000_000_000, stop)?
+        else {
+            if stop.load(Relaxed) {
+                break;
+            }
+            t.cleanup_dead_nodes();
+            let quiet_s = (now_ns() - last_seen) as f64 * 1e-9;
+            if last_stamp == 0 && quiet_s < args.startup_timeout_s {
+                continue; // the plant waits for every peer before its first tick
+            }
+            if sensor.publishers() == 0 {
+                bail!("plant-proc is gone: no sensor sample for {quiet_s:.1} s and no publisher");
+            }
+            if quiet_s > 5.0 {
+                bail!("no sensor sample for {quiet_s:.1} s");
+            }
+            continue;
+        };
+        last_seen = now_ns();
+        if s.flags & SENSOR_FLAG_END != 0 {
+            break;
+        }
+        if s.validate().is_err() {
+            rejected = rejected.saturating_add(1);
+            continue;
+        }
+        last_stamp = s.stamp_ns;
+        while let Some(h) = health.try_recv()? {
+            if h.validate().is_ok() {
+                ring.push(h);
+            } else {
+                rejected = rejected.saturating_add(1);
+            }
+        }
+        let mut cmd = ctrl.step(&s, ring.before(s.tick));
+        cmd.rejected = rejected;
+        cmd.stamp_ns = now_ns();
+        command.send(cmd)?;
+        compute.record(cmd.stamp_ns - s.stamp_ns);
+    }
+    let _ = started;
+    if let Some(dir) = &args.out {
+        std::fs::create_dir_all(dir)?;
+        compute.write_hgrm(std::fs::File::create(dir.join("controller_publish.hgrm"))?)?;
+    }
+    Ok(command.sent())
+}

@@ -1,10 +1,14 @@
-//! `monitor-proc`: runs, campaigns and reports.
+//! `monitor-proc`: runs, campaigns and reports. `run` launches plant, controller and FDI as
+//! processes (realtime or lockstep) or flies the libraries in one thread (inprocess).
+
+mod launch;
 
 use anyhow::{Context, Result, bail};
 use clap::{Parser, Subcommand, ValueEnum};
 use monitor_proc::campaign::{self, SummaryRow};
 use monitor_proc::inprocess::{self, RunOptions};
 use shared_types::Scenario;
+use shared_types::cli::PipelineMode;
 use std::path::{Path, PathBuf};
 
 #[derive(Parser, Debug)]
@@ -40,6 +44,21 @@ enum Command {
         /// Output folder.
         #[arg(long, default_value = "runs/latest")]
         out: PathBuf,
+        /// iceoryx2 domain of the run (default: unique to this monitor process).
+        #[arg(long)]
+        domain: Option<String>,
+        /// Wake-up strategy of every process: event, spin, hybrid or hybrid:LEAD_US:WINDOW_US.
+        #[arg(long, default_value = "hybrid", value_parser = shared_types::transport::Wake::parse)]
+        wake: shared_types::transport::Wake,
+        /// Real-time scheduling for every process (SCHED_FIFO, mlockall, CPU affinity).
+        #[arg(long)]
+        rt: bool,
+        /// Also write every command and health sample to commands.bin / health.bin.
+        #[arg(long)]
+        record_streams: bool,
+        /// No status line while running.
+        #[arg(long)]
+        quiet: bool,
     },
     /// Fly many scenarios; write DIR/summary.json, DIR/summary.txt and DIR/<scenario>/report.json.
     Campaign {
@@ -106,24 +125,114 @@ fn write_json(path: &Path, value: &impl serde::Serialize) -> Result<()> {
     std::fs::write(path, text + "\n").with_context(|| format!("writing {}", path.display()))
 }
 
+fn print_summary(r: &monitor_proc::report::Report, out: &Path) {
+    println!(
+        "{} ({}, seed {}): {}",
+        r.scenario,
+        r.mode,
+        r.seed,
+        if r.complete { "complete" } else { "INCOMPLETE" }
+    );
+    for f in &r.faults {
+        match f.detection_time_s {
+            Some(t) => println!(
+                "  motor {} {}: detected after {:.3} s, isolated to motor {}, magnitude {:.3} (true {:.3}, error {:.2} pp)",
+                f.motor,
+                f.kind,
+                t,
+                f.isolated_motor,
+                f.magnitude_est.unwrap_or(0.0),
+                f.magnitude_true,
+                f.magnitude_error_pp.unwrap_or(0.0)
+            ),
+            None => println!("  motor {} {}: NOT detected", f.motor, f.kind),
+        }
+    }
+    let t = &r.tracking;
+    println!(
+        "  false alarms {}; tracking RMS {:.3} m, max {:.3} m, back at start {} ({:.3} m)",
+        r.false_alarms, t.pos_rms_m, t.pos_max_err_m, t.mission_completed, t.return_error_m
+    );
+    if r.mode != "inprocess" {
+        let l = &r.latency_ns;
+        let us = |v: u64| v as f64 / 1e3;
+        for (name, s) in [
+            ("detection loop", &l.detection_loop),
+            ("control loop", &l.control_loop),
+            ("end to end", &l.end_to_end),
+        ] {
+            println!(
+                "  {name:<15} p50 {:>7.1} µs  p99 {:>7.1} µs  p99.9 {:>7.1} µs  max {:>8.1} µs  ({} samples)",
+                us(s.p50),
+                us(s.p99),
+                us(s.p999),
+                us(s.max),
+                s.count
+            );
+        }
+        println!(
+            "  deadline misses {}; samples sent {}, lost {}, rejected {}",
+            r.deadline_misses, r.samples.sensor_sent, r.samples.lost, r.samples.rejected
+        );
+    }
+    for n in &r.notes {
+        println!("  note: {n}");
+    }
+    println!("  report: {}", out.join("report.json").display());
+}
+
 fn run(cli: Cli) -> Result<std::process::ExitCode> {
     match cli.command {
         Command::Run {
             scenario,
             mode,
             out,
+            domain,
+            wake,
+            rt,
+            record_streams,
+            quiet,
         } => {
             let s = load(scenario.as_deref())?;
             std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
-            let report = match mode {
-                Mode::Inprocess => inprocess::run(&s, RunOptions::default()).report,
+            // The scenario as flown, for the record and for the child processes.
+            let scenario_file = out.join("scenario.toml");
+            let text = match &scenario {
+                Some(p) => std::fs::read_to_string(p)
+                    .with_context(|| format!("reading {}", p.display()))?,
+                None => shared_types::scenario::BUILTIN_DEFAULT.to_string(),
+            };
+            std::fs::write(&scenario_file, text)
+                .with_context(|| format!("writing {}", scenario_file.display()))?;
+            let (report, ok) = match mode {
+                Mode::Inprocess => (inprocess::run(&s, RunOptions::default()).report, true),
                 Mode::Realtime | Mode::Lockstep => {
-                    bail!("mode {mode:?} needs the multi-process pipeline, which is not built yet")
+                    let domain = domain.unwrap_or_else(|| format!("run{}", std::process::id()));
+                    shared_types::services::validate_domain(&domain).map_err(anyhow::Error::msg)?;
+                    let opts = launch::LaunchOptions {
+                        mode: if mode == Mode::Lockstep {
+                            PipelineMode::Lockstep
+                        } else {
+                            PipelineMode::Realtime
+                        },
+                        domain,
+                        wake,
+                        rt,
+                        out: out.clone(),
+                        record_streams,
+                        status: !quiet,
+                    };
+                    let stop = shared_types::cli::stop_flag();
+                    launch::run(&s, &scenario_file, &opts, &stop)?
                 }
             };
             write_json(&out.join("report.json"), &report)?;
-            println!("{}", serde_json::to_string_pretty(&report)?);
-            Ok(std::process::ExitCode::SUCCESS)
+            print_summary(&report, &out);
+            Ok(if ok && report.complete {
+                std::process::ExitCode::SUCCESS
+            } else {
+                std::process::ExitCode::FAILURE
+            })
         }
         Command::Campaign {
             scenarios,

@@ -221,6 +221,7 @@ impl Plant {
             cmd_tick: self.cmd_tick,
             layout_version: LAYOUT_VERSION,
             flags: 0,
+            cmd_received_ns: 0,
             gyro_radps: s.omega.into(),
             accel_mps2: f.into(),
             euler_rad: s.euler(),
@@ -248,6 +249,8 @@ impl Plant {
             rpm: self.motors.rpm,
             health_w: self.health_at(self.time_s()),
             wind_ned_mps: self.wind.velocity_ned(self.time_s()).into(),
+            cmd_deadline_misses: 0,
+            cmd_rejected: 0,
         }
     }
 

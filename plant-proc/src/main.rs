@@ -1,10 +1,13 @@
-//! `plant-proc`: the simulated vehicle as a process. Subcommand `open-loop` runs the plant alone
-//! from a CSV of motor speeds (DESIGN.md §5).
+//! `plant-proc`: the simulated vehicle as a process (the pipeline's clock), or, with
+//! `open-loop`, the plant alone from a CSV of motor speeds (DESIGN.md §5).
+
+mod node;
 
 use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
 use plant_proc::open_loop;
 use shared_types::Scenario;
+use shared_types::cli::ProcessArgs;
 use std::io::Write;
 use std::path::PathBuf;
 
@@ -12,11 +15,16 @@ use std::path::PathBuf;
 #[command(
     name = "plant-proc",
     version,
-    about = "quadfdi plant: the simulated quadrotor and its sensors"
+    about = "quadfdi plant: the simulated quadrotor and its sensors, the pipeline's clock"
 )]
 struct Cli {
     #[command(subcommand)]
-    command: Command,
+    command: Option<Command>,
+    #[command(flatten)]
+    args: ProcessArgs,
+    /// Peers to wait for before starting the clock.
+    #[arg(long, value_enum, value_delimiter = ',', default_values_t = [node::Peer::Controller, node::Peer::Fdi])]
+    wait_for: Vec<node::Peer>,
 }
 
 #[derive(Subcommand, Debug)]
@@ -37,46 +45,54 @@ enum Command {
 }
 
 fn main() -> std::process::ExitCode {
-    match run(Cli::parse()) {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Some(Command::OpenLoop { rpm, out, scenario }) => open_loop_cmd(rpm, out, scenario),
+        None => {
+            let stop = shared_types::cli::stop_flag();
+            node::run(&cli.args, &cli.wait_for, &stop).map(|s| {
+                eprintln!(
+                    "plant-proc: {} ticks, {} deadline misses, {} commands rejected{}",
+                    s.ticks,
+                    s.deadline_misses,
+                    s.rejected,
+                    if s.interrupted { " (interrupted)" } else { "" }
+                );
+            })
+        }
+    };
+    match result {
         Ok(()) => std::process::ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("plant-proc: {e:#}");
+            eprintln!("plant-proc: error: {e:#}");
             std::process::ExitCode::FAILURE
         }
     }
 }
 
-fn run(cli: Cli) -> Result<()> {
-    match cli.command {
-        Command::OpenLoop { rpm, out, scenario } => {
-            let scenario = match scenario {
-                Some(p) => Scenario::from_file(&p)?,
-                None => Scenario::from_toml_str(
-                    "name = \"open-loop\"\nduration_s = 1.0\n",
-                    "<open-loop>",
-                )?,
-            };
-            let text = std::fs::read_to_string(&rpm)
-                .with_context(|| format!("reading {}", rpm.display()))?;
-            let rows = open_loop::parse_rpm_csv(&text, &rpm.display().to_string())
-                .map_err(anyhow::Error::msg)?;
-            let states = open_loop::run(&scenario, &rows);
-            let mut w = std::io::BufWriter::new(
-                std::fs::File::create(&out)
-                    .with_context(|| format!("creating {}", out.display()))?,
-            );
-            writeln!(w, "{}", open_loop::STATE_HEADER)?;
-            for (t, s) in &states {
-                writeln!(w, "{}", open_loop::format_row(*t, s))?;
-            }
-            w.flush()
-                .with_context(|| format!("writing {}", out.display()))?;
-            eprintln!(
-                "plant-proc: {} rows written to {}",
-                states.len(),
-                out.display()
-            );
-            Ok(())
-        }
+fn open_loop_cmd(rpm: PathBuf, out: PathBuf, scenario: Option<PathBuf>) -> Result<()> {
+    let scenario = match scenario {
+        Some(p) => Scenario::from_file(&p)?,
+        None => Scenario::from_toml_str("name = \"open-loop\"\nduration_s = 1.0\n", "<open-loop>")?,
+    };
+    let text =
+        std::fs::read_to_string(&rpm).with_context(|| format!("reading {}", rpm.display()))?;
+    let rows =
+        open_loop::parse_rpm_csv(&text, &rpm.display().to_string()).map_err(anyhow::Error::msg)?;
+    let states = open_loop::run(&scenario, &rows);
+    let mut w = std::io::BufWriter::new(
+        std::fs::File::create(&out).with_context(|| format!("creating {}", out.display()))?,
+    );
+    writeln!(w, "{}", open_loop::STATE_HEADER)?;
+    for (t, s) in &states {
+        writeln!(w, "{}", open_loop::format_row(*t, s))?;
     }
+    w.flush()
+        .with_context(|| format!("writing {}", out.display()))?;
+    eprintln!(
+        "plant-proc: {} rows written to {}",
+        states.len(),
+        out.display()
+    );
+    Ok(())
 }

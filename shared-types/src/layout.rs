@@ -70,7 +70,18 @@ pub const LAYOUTS: &[Layout] = &[
                 "tick of the command applied over [t_k−1, t_k]; 2^64−1 none"
             ),
             f!(SensorSample, layout_version, "u32", "layout version (1)"),
-            f!(SensorSample, flags, "u32", "bit 0: injected sensor glitch"),
+            f!(
+                SensorSample,
+                flags,
+                "u32",
+                "bit 0: injected glitch, bit 1: last sample of the run"
+            ),
+            f!(
+                SensorSample,
+                cmd_received_ns,
+                "u64",
+                "CLOCK_MONOTONIC when the plant received command cmd_tick, ns"
+            ),
             f!(
                 SensorSample,
                 gyro_radps,
@@ -137,7 +148,12 @@ pub const LAYOUTS: &[Layout] = &[
             f!(CommandSample, saturated, "u8", "1: allocation saturated"),
             f!(CommandSample, _pad0, "u8", "reserved"),
             f!(CommandSample, throttle, "u8[4]", "throttle per motor 0–100"),
-            f!(CommandSample, _pad1, "u32", "reserved"),
+            f!(
+                CommandSample,
+                rejected,
+                "u32",
+                "samples the controller rejected so far"
+            ),
             f!(
                 CommandSample,
                 rpm_cmd,
@@ -294,6 +310,18 @@ pub const LAYOUTS: &[Layout] = &[
                 wind_ned_mps,
                 "f64[3]",
                 "wind velocity, m/s, NED"
+            ),
+            f!(
+                TruthSample,
+                cmd_deadline_misses,
+                "u32",
+                "ticks stepped without a fresh command"
+            ),
+            f!(
+                TruthSample,
+                cmd_rejected,
+                "u32",
+                "commands the plant rejected"
             ),
         ],
     },

@@ -19,11 +19,15 @@
 //! gives −yaw reaction torque), and the sign table 4.1 of the thesis follows from physics (a test
 //! in plant-proc proves it for all four motors).
 
+pub mod cli;
+pub mod latency;
 pub mod layout;
 pub mod params;
+pub mod rt;
 pub mod samples;
 pub mod scenario;
 pub mod services;
+pub mod transport;
 
 pub use params::VehicleParams;
 pub use samples::{CommandSample, FlightMode, HealthSample, SensorSample, TruthSample};

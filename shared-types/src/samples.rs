@@ -27,8 +27,10 @@ pub struct SensorSample {
     pub cmd_tick: u64,
     /// [`LAYOUT_VERSION`].
     pub layout_version: u32,
-    /// Bit 0: a sensor glitch was injected into this sample (test aid, never read by flight code).
+    /// [`SENSOR_FLAG_GLITCH`], [`SENSOR_FLAG_END`].
     pub flags: u32,
+    /// CLOCK_MONOTONIC when the plant received the command of `cmd_tick`, ns (0 in-process).
+    pub cmd_received_ns: u64,
     /// Body rates p, q, r, rad/s (FRD).
     pub gyro_radps: [f64; 3],
     /// Specific force (gravity excluded), m/s² (FRD); `[0, 0, −g]` at rest.
@@ -40,7 +42,12 @@ pub struct SensorSample {
     /// Velocity, m/s (NED).
     pub vel_ned_mps: [f64; 3],
 }
-const _: () = assert!(core::mem::size_of::<SensorSample>() == 152);
+const _: () = assert!(core::mem::size_of::<SensorSample>() == 160);
+
+/// SensorSample flag: a sensor glitch was injected (test aid; flight code never reads it).
+pub const SENSOR_FLAG_GLITCH: u32 = 1;
+/// SensorSample flag: the last sample of the run; receivers finish after it.
+pub const SENSOR_FLAG_END: u32 = 2;
 
 /// Flight mode, carried in every CommandSample (the FDI learns thresholds while `Disarmed` and
 /// initialises its observer on the transition to `Takeoff`, thesis §5.1.1).
@@ -116,8 +123,8 @@ pub struct CommandSample {
     pub _pad0: u8,
     /// Integer throttle per motor, 0–100 (eq. 3.9, ceil). What the ESCs get.
     pub throttle: [u8; 4],
-    /// Reserved, 0.
-    pub _pad1: u32,
+    /// Sensor and health samples the controller rejected so far.
+    pub rejected: u32,
     /// Motor speed the throttle commands, RPM (inverse of eq. 3.9).
     pub rpm_cmd: [f64; 4],
     /// Desired collective thrust N and torques N·m `[T, τφ, τθ, τψ]` after saturation.
@@ -260,8 +267,12 @@ pub struct TruthSample {
     pub health_w: [f64; 4],
     /// Wind velocity (steady + gust), m/s (NED).
     pub wind_ned_mps: [f64; 3],
+    /// Ticks for which no fresh command had arrived by the time the plant stepped (realtime).
+    pub cmd_deadline_misses: u32,
+    /// Command samples the plant rejected.
+    pub cmd_rejected: u32,
 }
-const _: () = assert!(core::mem::size_of::<TruthSample>() == 216);
+const _: () = assert!(core::mem::size_of::<TruthSample>() == 224);
 
 macro_rules! zeroed {
     ($t:ty, $($f:ident: $v:expr),* $(,)?) => {
@@ -274,11 +285,11 @@ macro_rules! zeroed {
     };
 }
 zeroed!(SensorSample, tick: 0, stamp_ns: 0, cmd_tick: NO_TICK, layout_version: LAYOUT_VERSION,
-    flags: 0, gyro_radps: [0.0; 3], accel_mps2: [0.0; 3], euler_rad: [0.0; 3],
+    flags: 0, cmd_received_ns: 0, gyro_radps: [0.0; 3], accel_mps2: [0.0; 3], euler_rad: [0.0; 3],
     pos_ned_m: [0.0; 3], vel_ned_mps: [0.0; 3]);
 zeroed!(CommandSample, tick: 0, stamp_ns: 0, sensor_stamp_ns: 0, health_tick: NO_TICK,
     layout_version: LAYOUT_VERSION, mode: 0, fault_tolerant: 0, saturated: 0, _pad0: 0,
-    throttle: [0; 4], _pad1: 0, rpm_cmd: [0.0; 4], u_cmd: [0.0; 4], pos_ref_ned_m: [0.0; 3],
+    throttle: [0; 4], rejected: 0, rpm_cmd: [0.0; 4], u_cmd: [0.0; 4], pos_ref_ned_m: [0.0; 3],
     yaw_ref_rad: 0.0);
 zeroed!(HealthSample, tick: 0, stamp_ns: 0, sensor_stamp_ns: 0, cmd_tick: NO_TICK,
     layout_version: LAYOUT_VERSION, fault_mask: 0, isolated_motor: 0, phase: 0, kind: 0,
@@ -287,7 +298,8 @@ zeroed!(HealthSample, tick: 0, stamp_ns: 0, sensor_stamp_ns: 0, cmd_tick: NO_TIC
     rejected: 0, _pad: 0);
 zeroed!(TruthSample, tick: 0, stamp_ns: 0, layout_version: LAYOUT_VERSION, on_ground: 0,
     crashed: 0, _pad: 0, pos_ned_m: [0.0; 3], vel_ned_mps: [0.0; 3], quat: [1.0, 0.0, 0.0, 0.0],
-    omega_radps: [0.0; 3], rpm: [0.0; 4], health_w: [1.0; 4], wind_ned_mps: [0.0; 3]);
+    omega_radps: [0.0; 3], rpm: [0.0; 4], health_w: [1.0; 4], wind_ned_mps: [0.0; 3],
+    cmd_deadline_misses: 0, cmd_rejected: 0);
 
 /// Why a received sample was refused.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

@@ -1,0 +1,517 @@
+//! Multi-process runs (DESIGN.md §1, §5): launch plant, controller and FDI as their own
+//! processes under one `--domain`, read every stream over iceoryx2, score the run, and stop them.
+//!
+//! The monitor never sits in the flight loop: the three flight processes do not depend on it.
+//! It joins the four streams by tick in a preallocated ring and hands each complete tick to the
+//! library's [`Scorer`]. Latencies come from the stamps the samples carry:
+//! detection loop = Health_k.stamp − Health_k.sensor_stamp; control loop =
+//! Sensor_{k+1}.cmd_received − Sensor_k.stamp; end to end = Health_k received here − Sensor_k.stamp.
+
+use anyhow::{Context, Result, bail};
+use monitor_proc::report::{Latency, LatencySummary, Report, Samples};
+use monitor_proc::score::Scorer;
+use shared_types::cli::PipelineMode;
+use shared_types::latency::LatencyRecorder;
+use shared_types::rt::now_ns;
+use shared_types::samples::{NO_TICK, SENSOR_FLAG_END};
+use shared_types::services::Stream;
+use shared_types::transport::{MONITOR_BUFFER, Transport, Wake};
+use shared_types::{
+    CommandSample, HealthSample, Scenario, SensorSample, TICK_NS, TICK_S, TruthSample,
+};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command};
+use std::sync::atomic::{AtomicBool, Ordering::Relaxed};
+
+/// Options of a multi-process run.
+#[derive(Debug, Clone)]
+pub struct LaunchOptions {
+    /// realtime or lockstep.
+    pub mode: PipelineMode,
+    /// iceoryx2 domain.
+    pub domain: String,
+    /// Wake-up strategy for every process.
+    pub wake: Wake,
+    /// `--rt` for every process.
+    pub rt: bool,
+    /// Output folder.
+    pub out: PathBuf,
+    /// Write every command and health sample to `commands.bin` / `health.bin`.
+    pub record_streams: bool,
+    /// Print a status line every second.
+    pub status: bool,
+}
+
+const RING: usize = 1024;
+
+#[derive(Clone, Copy)]
+struct Slot {
+    tick: u64,
+    sensor_stamp: u64,
+    truth: Option<TruthSample>,
+    cmd: Option<CommandSample>,
+    health: Option<HealthSample>,
+}
+
+const EMPTY: Slot = Slot {
+    tick: NO_TICK,
+    sensor_stamp: 0,
+    truth: None,
+    cmd: None,
+    health: None,
+};
+
+struct Proc {
+    name: &'static str,
+    child: Child,
+    exited: Option<std::process::ExitStatus>,
+}
+
+fn sibling(name: &str) -> Result<PathBuf> {
+    let exe = std::env::current_exe().context("locating monitor-proc")?;
+    let p = exe.with_file_name(name);
+    if !p.exists() {
+        bail!(
+            "{} not found next to {} (build the workspace: cargo build --release)",
+            p.display(),
+            exe.display()
+        );
+    }
+    Ok(p)
+}
+
+fn spawn(name: &'static str, scenario: &Path, o: &LaunchOptions, extra: &[&str]) -> Result<Proc> {
+    let mut c = Command::new(sibling(name)?);
+    c.arg("--scenario").arg(scenario).args([
+        "--domain",
+        &o.domain,
+        "--mode",
+        o.mode.name(),
+        "--wake",
+        &o.wake.to_arg(),
+    ]);
+    c.arg("--out").arg(&o.out);
+    if o.rt {
+        c.arg("--rt");
+    }
+    c.args(extra);
+    let child = c.spawn().with_context(|| format!("starting {name}"))?;
+    Ok(Proc {
+        name,
+        child,
+        exited: None,
+    })
+}
+
+fn describe(status: &std::process::ExitStatus) -> String {
+    use std::os::unix::process::ExitStatusExt;
+    match (status.code(), status.signal()) {
+        (Some(c), _) => format!("exit code {c}"),
+        (None, Some(s)) => format!("killed by signal {s}"),
+        _ => "unknown status".into(),
+    }
+}
+
+fn summarise(r: &LatencyRecorder) -> LatencySummary {
+    let (p50, p99, p999, max, count) = r.summary();
+    LatencySummary {
+        count,
+        p50,
+        p99,
+        p999,
+        max,
+    }
+}
+
+struct Collector {
+    ring: Vec<Slot>,
+    next: u64,
+    newest_sensor: u64,
+    last: [u64; 4],
+    lost: u64,
+    received: [u64; 4],
+    late_health: u64,
+    detection: LatencyRecorder,
+    control: LatencyRecorder,
+    end_to_end: LatencyRecorder,
+    plant_misses: u32,
+    rejected: u64,
+    end_seen: bool,
+    commands: Vec<CommandSample>,
+    healths: Vec<HealthSample>,
+    record_streams: bool,
+    realtime: bool,
+}
+
+impl Collector {
+    fn new(s: &Scenario, record: bool, realtime: bool) -> Self {
+        let secs = (s.duration_s.ceil() as usize) + 2;
+        let cap = if record { s.ticks() as usize + 1 } else { 0 };
+        Self {
+            ring: vec![EMPTY; RING],
+            next: 0,
+            newest_sensor: 0,
+            last: [NO_TICK; 4],
+            lost: 0,
+            received: [0; 4],
+            late_health: 0,
+            detection: LatencyRecorder::new(secs, 1000),
+            control: LatencyRecorder::new(secs, 1000),
+            end_to_end: LatencyRecorder::new(secs, 1000),
+            plant_misses: 0,
+            rejected: 0,
+            end_seen: false,
+            commands: Vec::with_capacity(cap),
+            healths: Vec::with_capacity(cap),
+            record_streams: record,
+            realtime,
+        }
+    }
+
+    fn seq(&mut self, stream: usize, tick: u64) {
+        let last = self.last[stream];
+        if last != NO_TICK && tick > last + 1 {
+            self.lost += tick - last - 1;
+        }
+        if last == NO_TICK && tick > 0 {
+            self.lost += tick;
+        }
+        self.last[stream] = tick;
+        self.received[stream] += 1;
+    }
+
+    fn slot(&mut self, tick: u64) -> &mut Slot {
+        let s = &mut self.ring[(tick % RING as u64) as usize];
+        if s.tick != tick {
+            *s = Slot { tick, ..EMPTY };
+        }
+        s
+    }
+
+    fn on_sensor(&mut self, s: &SensorSample) {
+        if s.flags & SENSOR_FLAG_END != 0 {
+            self.end_seen = true;
+            return;
+        }
+        self.seq(0, s.tick);
+        self.newest_sensor = self.newest_sensor.max(s.tick);
+        self.slot(s.tick).sensor_stamp = s.stamp_ns;
+        if s.cmd_tick != NO_TICK && s.cmd_received_ns != 0 {
+            let prev = self.ring[(s.cmd_tick % RING as u64) as usize];
+            if prev.tick == s.cmd_tick && prev.sensor_stamp != 0 {
+                self.control
+                    .record(s.cmd_received_ns.saturating_sub(prev.sensor_stamp));
+            }
+        }
+    }
+
+    fn on_truth(&mut self, t: &TruthSample) {
+        self.seq(1, t.tick);
+        self.plant_misses = t.cmd_deadline_misses;
+        self.slot(t.tick).truth = Some(*t);
+    }
+
+    fn on_command(&mut self, c: &CommandSample) {
+        self.seq(2, c.tick);
+        if self.record_streams && self.commands.len() < self.commands.capacity() {
+            self.commands.push(*c);
+        }
+        self.slot(c.tick).cmd = Some(*c);
+    }
+
+    fn on_health(&mut self, h: &HealthSample, rx_ns: u64) {
+        self.seq(3, h.tick);
+        let det = h.stamp_ns.saturating_sub(h.sensor_stamp_ns);
+        self.detection.record(det);
+        self.end_to_end
+            .record(rx_ns.saturating_sub(h.sensor_stamp_ns));
+        if self.realtime && det > TICK_NS {
+            self.late_health += 1;
+        }
+        if self.record_streams && self.healths.len() < self.healths.capacity() {
+            self.healths.push(*h);
+        }
+        self.slot(h.tick).health = Some(*h);
+    }
+
+    /// Hand complete ticks to the scorer, in order; give up on a tick 512 ticks behind.
+    fn flush(&mut self, scorer: &mut Scorer, all: bool, fdi_alive: bool) {
+        loop {
+            let s = self.ring[(self.next % RING as u64) as usize];
+            if s.tick != self.next {
+                if all || self.newest_sensor > self.next + 512 {
+                    if self.next > self.newest_sensor {
+                        return;
+                    }
+                    self.next += 1;
+                    continue;
+                }
+                return;
+            }
+            let complete =
+                s.truth.is_some() && s.cmd.is_some() && (s.health.is_some() || !fdi_alive);
+            if !(complete || all || self.newest_sensor > self.next + 512) {
+                return;
+            }
+            if let (Some(t), Some(c)) = (s.truth, s.cmd) {
+                scorer.record(&t, &c, s.health.as_ref());
+            }
+            self.next += 1;
+        }
+    }
+}
+
+/// Run `scenario` across processes. Returns the report and whether every process ended well.
+pub fn run(
+    scenario: &Scenario,
+    scenario_file: &Path,
+    o: &LaunchOptions,
+    stop: &AtomicBool,
+) -> Result<(Report, bool)> {
+    let t = Transport::new("monitor", &o.domain)?;
+    let sensor = t.inbox::<SensorSample>(Stream::Sensor, MONITOR_BUFFER)?;
+    let truth = t.inbox::<TruthSample>(Stream::Truth, MONITOR_BUFFER)?;
+    let command = t.inbox::<CommandSample>(Stream::Command, MONITOR_BUFFER)?;
+    let health = t.inbox::<HealthSample>(Stream::Health, MONITOR_BUFFER)?;
+
+    let mut procs = vec![
+        spawn("controller-proc", scenario_file, o, &[])?,
+        spawn("fdi-proc", scenario_file, o, &[])?,
+        spawn(
+            "plant-proc",
+            scenario_file,
+            o,
+            &["--wait-for", "controller,fdi,monitor"],
+        )?,
+    ];
+    let mut col = Collector::new(scenario, o.record_streams, o.mode == PipelineMode::Realtime);
+    let mut scorer = Scorer::new(scenario);
+    let mut notes = Vec::new();
+    let mut ok = true;
+    let mut interrupted = false;
+    let mut last_status = now_ns();
+    let mut last_child_check = 0u64;
+    let started = now_ns();
+    let never = AtomicBool::new(false);
+
+    loop {
+        if stop.load(Relaxed) && !interrupted {
+            interrupted = true;
+            notes.push(format!(
+                "interrupted by the user at t = {:.3} s",
+                col.newest_sensor as f64 * TICK_S
+            ));
+            terminate(&mut procs);
+        }
+        // Wake on health (the last stream of a tick), drain everything.
+        if let Some(h) = health.recv_until(Wake::Event, 0, now_ns() + 2_000_000, &never)? {
+            col.on_health(&h, now_ns());
+        }
+        while let Some(s) = sensor.try_recv()? {
+            col.on_sensor(&s);
+        }
+        while let Some(x) = truth.try_recv()? {
+            col.on_truth(&x);
+        }
+        while let Some(c) = command.try_recv()? {
+            col.on_command(&c);
+        }
+        while let Some(h) = health.try_recv()? {
+            col.on_health(&h, now_ns());
+        }
+        let fdi_alive = procs
+            .iter()
+            .any(|p| p.name == "fdi-proc" && p.exited.is_none());
+        col.flush(&mut scorer, false, fdi_alive);
+
+        let now = now_ns();
+        if now - last_child_check > 20_000_000 {
+            last_child_check = now;
+            for p in procs.iter_mut() {
+                if p.exited.is_none()
+                    && let Ok(Some(st)) = p.child.try_wait()
+                {
+                    p.exited = Some(st);
+                    let clean = st.success() && (col.end_seen || interrupted);
+                    if !clean {
+                        ok = false;
+                        notes.push(format!(
+                            "{} ended with {} at t = {:.3} s",
+                            p.name,
+                            describe(&st),
+                            col.newest_sensor as f64 * TICK_S
+                        ));
+                        eprintln!("monitor-proc: {} ended with {}", p.name, describe(&st));
+                        // Without a plant or a controller there is no flight: stop the rest.
+                        if p.name != "fdi-proc" {
+                            interrupted = true;
+                        }
+                    }
+                }
+            }
+            if interrupted && !procs.iter().all(|p| p.exited.is_some()) {
+                terminate(&mut procs);
+            }
+        }
+        if o.status && now - last_status > 1_000_000_000 {
+            last_status = now;
+            let (p50, p99, _, max, _) = col.detection.summary();
+            let last = scorer.records().last();
+            eprintln!(
+                "t {:>6.1} s  mode {:<8} pos [{}]  mask {:04b}  detection loop p50 {:.1} µs p99 {:.1} µs max {:.1} µs  lost {}  misses {}",
+                col.newest_sensor as f64 * TICK_S,
+                last.and_then(|r| shared_types::FlightMode::from_u8(r.mode))
+                    .map_or("-", |m| m.name()),
+                last.map_or(String::new(), |r| format!(
+                    "{:+.2} {:+.2} {:+.2}",
+                    r.pos[0], r.pos[1], r.pos[2]
+                )),
+                last.map_or(0, |r| r.mask),
+                p50 as f64 / 1e3,
+                p99 as f64 / 1e3,
+                max as f64 / 1e3,
+                col.lost,
+                col.plant_misses as u64 + col.late_health
+            );
+        }
+        let all_exited = procs.iter().all(|p| p.exited.is_some());
+        if all_exited && (col.end_seen || interrupted) {
+            break;
+        }
+        if all_exited && !col.end_seen {
+            notes.push("every process ended before the run finished".into());
+            ok = false;
+            break;
+        }
+        if (col.end_seen || interrupted) && now - started > 0 {
+            // Give the others a second to finish after the end marker.
+            if procs.iter().any(|p| p.exited.is_none()) && !wait_all(&mut procs, 1_000) {
+                for p in procs.iter_mut().filter(|p| p.exited.is_none()) {
+                    notes.push(format!(
+                        "{} did not stop within 1 s of the end; killed",
+                        p.name
+                    ));
+                    p.child.kill().ok();
+                    p.exited = p.child.wait().ok();
+                    ok = false;
+                }
+            }
+        }
+    }
+    // Drain what is left.
+    while let Some(h) = health.try_recv()? {
+        col.on_health(&h, now_ns());
+    }
+    while let Some(x) = truth.try_recv()? {
+        col.on_truth(&x);
+    }
+    while let Some(c) = command.try_recv()? {
+        col.on_command(&c);
+    }
+    col.flush(&mut scorer, true, false);
+
+    let complete = col.end_seen && !interrupted && ok;
+    let ticks = scenario.ticks();
+    let mut missing_at_end = 0;
+    for (i, n) in col.received.iter().enumerate() {
+        if complete && *n < ticks && (i != 3 || fdi_ran(&procs)) {
+            missing_at_end += ticks - n;
+        }
+    }
+    let report = Report {
+        scenario: scenario.name.clone(),
+        mode: o.mode.name().into(),
+        seed: scenario.seed,
+        duration_s: scenario.duration_s,
+        faults: scorer.faults(scenario),
+        false_alarms: scorer.false_alarms(),
+        tracking: scorer.tracking(),
+        latency_ns: Latency {
+            detection_loop: summarise(&col.detection),
+            control_loop: summarise(&col.control),
+            end_to_end: summarise(&col.end_to_end),
+        },
+        deadline_misses: u64::from(col.plant_misses) + col.late_health,
+        samples: Samples {
+            sensor_sent: col.received[0],
+            health_received: col.received[3],
+            lost: col.lost.max(missing_at_end),
+            rejected: col.rejected,
+        },
+        complete,
+        notes,
+    };
+    write_histograms(&o.out, &col)?;
+    if o.record_streams {
+        write_stream(&o.out.join("commands.bin"), &col.commands)?;
+        write_stream(&o.out.join("health.bin"), &col.healths)?;
+    }
+    Ok((report, ok && !interrupted))
+}
+
+fn fdi_ran(procs: &[Proc]) -> bool {
+    procs
+        .iter()
+        .any(|p| p.name == "fdi-proc" && p.exited.is_some_and(|s| s.success()))
+}
+
+fn terminate(procs: &mut [Proc]) {
+    use nix::sys::signal::{Signal, kill};
+    use nix::unistd::Pid;
+    for p in procs.iter().filter(|p| p.exited.is_none()) {
+        kill(Pid::from_raw(p.child.id() as i32), Signal::SIGTERM).ok();
+    }
+}
+
+fn wait_all(procs: &mut [Proc], ms: u64) -> bool {
+    let until = now_ns() + ms * 1_000_000;
+    while now_ns() < until {
+        for p in procs.iter_mut().filter(|p| p.exited.is_none()) {
+            if let Ok(Some(st)) = p.child.try_wait() {
+                p.exited = Some(st);
+            }
+        }
+        if procs.iter().all(|p| p.exited.is_some()) {
+            return true;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(5));
+    }
+    false
+}
+
+fn write_histograms(dir: &Path, c: &Collector) -> Result<()> {
+    for (name, h) in [
+        ("detection_loop", &c.detection),
+        ("control_loop", &c.control),
+        ("end_to_end", &c.end_to_end),
+    ] {
+        let p = dir.join(format!("{name}.hgrm"));
+        h.write_hgrm(
+            std::fs::File::create(&p).with_context(|| format!("creating {}", p.display()))?,
+        )?;
+        let p = dir.join(format!("{name}.hlog"));
+        h.write_interval_log(
+            std::fs::File::create(&p).with_context(|| format!("creating {}", p.display()))?,
+            1.0,
+            name,
+        )?;
+    }
+    Ok(())
+}
+
+/// Raw samples, back to back, in the layout of docs/LAYOUT.md.
+fn write_stream<T: Copy>(path: &Path, v: &[T]) -> Result<()> {
+    let mut bytes = Vec::with_capacity(std::mem::size_of_val(v));
+    for x in v {
+        bytes.extend_from_slice(as_bytes(x));
+    }
+    std::fs::write(path, bytes).with_context(|| format!("writing {}", path.display()))
+}
+
+#[allow(unsafe_code)]
+fn as_bytes<T: Copy>(x: &T) -> &[u8] {
+    // SAFETY: T is one of the #[repr(C)] samples, Copy, with explicit padding fields only (the
+    // layout test proves the fields tile the struct without gaps), so every byte is initialised;
+    // the slice borrows `x` and lives no longer than it.
+    unsafe { std::slice::from_raw_parts((x as *const T).cast::<u8>(), std::mem::size_of::<T>()) }
+}

@@ -1,0 +1,101 @@
+//! Command-line flags every process shares (DESIGN.md §5), and the stop flag that Ctrl-C and
+//! SIGTERM set.
+
+use crate::Scenario;
+use crate::rt::RtRequest;
+use crate::transport::{Delivery, Wake};
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::sync::atomic::AtomicBool;
+
+/// How the run is paced.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum PipelineMode {
+    /// Paced by the wall clock: late samples are deadline misses, never waited for.
+    Realtime,
+    /// The plant waits for the controller and the FDI each tick: as fast as the pipeline allows,
+    /// bit-identical to the in-process run.
+    Lockstep,
+}
+
+impl PipelineMode {
+    /// Publisher delivery policy for this mode.
+    pub fn delivery(self) -> Delivery {
+        match self {
+            Self::Realtime => Delivery::Drop,
+            Self::Lockstep => Delivery::Lossless,
+        }
+    }
+    /// Lower-case name.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Realtime => "realtime",
+            Self::Lockstep => "lockstep",
+        }
+    }
+}
+
+/// Flags of plant-proc, controller-proc and fdi-proc.
+#[derive(Debug, Clone, clap::Args)]
+pub struct ProcessArgs {
+    /// Scenario file (default: the built-in default scenario).
+    #[arg(long)]
+    pub scenario: Option<PathBuf>,
+    /// iceoryx2 domain: runs under different domains never see each other's samples.
+    #[arg(long, default_value = crate::services::DEFAULT_DOMAIN)]
+    pub domain: String,
+    /// realtime or lockstep.
+    #[arg(long, value_enum, default_value_t = PipelineMode::Realtime)]
+    pub mode: PipelineMode,
+    /// Wake-up strategy: event, spin, hybrid or hybrid:LEAD_US:WINDOW_US.
+    #[arg(long, default_value = "hybrid", value_parser = Wake::parse)]
+    pub wake: Wake,
+    /// Real-time scheduling: SCHED_FIFO, mlockall, CPU affinity (warns and goes on if refused).
+    #[arg(long)]
+    pub rt: bool,
+    /// CPU to pin to with --rt (default: the process's own choice).
+    #[arg(long)]
+    pub cpu: Option<usize>,
+    /// SCHED_FIFO priority with --rt (default: the process's own choice).
+    #[arg(long)]
+    pub priority: Option<i32>,
+    /// Folder for this process's latency histograms (.hgrm and interval log), written at exit.
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Give up if the pipeline has not started within this many seconds.
+    #[arg(long, default_value_t = 30.0)]
+    pub startup_timeout_s: f64,
+}
+
+impl ProcessArgs {
+    /// Load and validate the scenario (or the built-in default).
+    pub fn load_scenario(&self) -> Result<Scenario, crate::ScenarioError> {
+        match &self.scenario {
+            Some(p) => Scenario::from_file(p),
+            None => Ok(Scenario::builtin_default()),
+        }
+    }
+
+    /// Apply `--rt` with the process's defaults; prints one warning line per refusal.
+    pub fn apply_rt(&self, who: &str, priority: i32, cpu: Option<usize>) {
+        if !self.rt {
+            return;
+        }
+        let req = RtRequest {
+            priority: self.priority.unwrap_or(priority),
+            cpu: self.cpu.or(cpu),
+        };
+        for w in crate::rt::apply_rt(req) {
+            eprintln!("{who}: warning: {w}");
+        }
+    }
+}
+
+/// A flag that Ctrl-C (SIGINT) and SIGTERM set; loops poll it and end cleanly.
+pub fn stop_flag() -> Arc<AtomicBool> {
+    let flag = Arc::new(AtomicBool::new(false));
+    let f = flag.clone();
+    // Only fails if a handler is already installed (then the existing one stays in charge).
+    let _ = ctrlc::set_handler(move || f.store(true, core::sync::atomic::Ordering::SeqCst));
+    flag
+}

@@ -1,0 +1,426 @@
+//! iceoryx2 transport shared by the four binaries (DESIGN.md §1, §3).
+//!
+//! One publish-subscribe service per sample stream, `quadfdi/<domain>/<stream>`, plus one event
+//! service per stream, `quadfdi/<domain>/<stream>/ready`, that the publisher notifies after each
+//! sample so that receivers can sleep in the kernel instead of spinning.
+//!
+//! **Quality of service, chosen deliberately:**
+//! - *no safe overflow, delivery by mode* ([`Delivery`]): in `realtime` a full subscriber queue
+//!   refuses the new sample at once — the plant is the clock and never waits for a slow reader —
+//!   and the loss shows as a gap in the receiver's ticks, counted, never silent; in `lockstep` the
+//!   publisher retries (sleeping 20 µs between tries) until the reader has room, so nothing is
+//!   lost, and gives up after 2 s so a dead reader cannot hang the run.
+//! - *subscriber buffers*: 16 samples on the flight streams (16 ms of slack for a descheduled
+//!   reader before anything is dropped), 256 for the monitor (it may fall behind by a quarter of
+//!   a second while writing a status line);
+//! - *history 0*: a late joiner (a restarted FDI) starts from live data, never from stale samples;
+//! - at most 2 publishers per stream (the owner, plus a test publisher that injects bad samples),
+//!   8 subscribers, 16 nodes.
+//!
+//! **Wake-up strategies** ([`Wake`]): `event` blocks on the stream's event; `spin` polls the queue;
+//! `hybrid` sleeps on the event until shortly before a sample is due, polls for a bounded window
+//! around that instant, then falls back to the event.
+
+use crate::rt::now_ns;
+use crate::services::{Stream, service_name};
+use core::fmt::Debug;
+use core::time::Duration;
+use iceoryx2::node::NodeBuilder;
+use iceoryx2::port::listener::Listener;
+use iceoryx2::port::notifier::Notifier;
+use iceoryx2::port::publisher::Publisher;
+use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::prelude::*;
+use iceoryx2::service::port_factory::PortFactory;
+use iceoryx2::service::port_factory::publish_subscribe::PortFactory as PubSubFactory;
+
+/// The iceoryx2 service flavour: inter-process.
+pub type Svc = ipc::Service;
+
+/// Buffer of a flight process's subscriber, samples.
+pub const FLIGHT_BUFFER: usize = 16;
+/// Buffer of the monitor's subscribers, samples.
+pub const MONITOR_BUFFER: usize = 256;
+
+/// What a publisher does when a subscriber's queue is full.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Delivery {
+    /// Drop the sample for that subscriber at once (realtime).
+    Drop,
+    /// Wait for room, up to 2 s (lockstep).
+    Lossless,
+}
+
+/// How long a lossless publisher waits for a full queue before dropping.
+pub const LOSSLESS_GIVE_UP: Duration = Duration::from_secs(2);
+
+/// How a receiver waits for its next sample.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Wake {
+    /// Block on the iceoryx2 event until notified.
+    Event,
+    /// Poll the queue continuously.
+    Spin,
+    /// Event until `spin_lead_us` before the sample is due, then poll for up to
+    /// `spin_window_us`, then event again.
+    Hybrid {
+        /// Start polling this long before the expected arrival, µs.
+        spin_lead_us: u32,
+        /// Poll at most this long, µs.
+        spin_window_us: u32,
+    },
+}
+
+impl Wake {
+    /// The default hybrid window (see the pipeline bench for how it was chosen).
+    pub const HYBRID: Wake = Wake::Hybrid {
+        spin_lead_us: 20,
+        spin_window_us: 150,
+    };
+
+    /// Parse `event`, `spin`, `hybrid` or `hybrid:LEAD:WINDOW` (µs).
+    pub fn parse(s: &str) -> Result<Self, String> {
+        match s {
+            "event" => Ok(Self::Event),
+            "spin" => Ok(Self::Spin),
+            "hybrid" => Ok(Self::HYBRID),
+            _ => {
+                let p: Vec<&str> = s.split(':').collect();
+                if p.len() == 3 && p[0] == "hybrid" {
+                    let lead = p[1].parse().map_err(|_| {
+                        format!("--wake {s}: lead '{}' is not a number of µs", p[1])
+                    })?;
+                    let window = p[2].parse().map_err(|_| {
+                        format!("--wake {s}: window '{}' is not a number of µs", p[2])
+                    })?;
+                    Ok(Self::Hybrid {
+                        spin_lead_us: lead,
+                        spin_window_us: window,
+                    })
+                } else {
+                    Err(format!(
+                        "--wake '{s}': expected event, spin, hybrid or hybrid:LEAD_US:WINDOW_US"
+                    ))
+                }
+            }
+        }
+    }
+
+    /// Canonical text (inverse of [`Wake::parse`]).
+    pub fn to_arg(self) -> String {
+        match self {
+            Self::Event => "event".into(),
+            Self::Spin => "spin".into(),
+            Self::Hybrid {
+                spin_lead_us,
+                spin_window_us,
+            } => format!("hybrid:{spin_lead_us}:{spin_window_us}"),
+        }
+    }
+}
+
+/// A transport failure at start-up or run time, with context.
+#[derive(Debug, thiserror::Error)]
+#[error("{0}")]
+pub struct TransportError(pub String);
+
+fn err(ctx: impl core::fmt::Display, e: impl Debug) -> TransportError {
+    TransportError(format!("{ctx}: {e:?}"))
+}
+
+/// One process's iceoryx2 node in one domain.
+pub struct Transport {
+    node: Node<Svc>,
+    domain: String,
+}
+
+impl Transport {
+    /// Create the node `name` for `domain` and remove what dead processes of earlier runs left
+    /// behind (iceoryx2's dead-node clean-up), so a run after a crash needs no manual clean-up.
+    pub fn new(name: &str, domain: &str) -> Result<Self, TransportError> {
+        crate::services::validate_domain(domain).map_err(TransportError)?;
+        // iceoryx2 warns at every start that it runs on its built-in configuration, which is
+        // intended here; keep its errors (IOX2_LOG_LEVEL overrides).
+        set_log_level_from_env_or(LogLevel::Error);
+        let node_name: NodeName = format!("quadfdi-{domain}-{name}")
+            .as_str()
+            .try_into()
+            .map_err(|e| err(format!("node name for {name}"), e))?;
+        let node = NodeBuilder::new()
+            .name(&node_name)
+            .signal_handling_mode(SignalHandlingMode::Disabled)
+            .create::<Svc>()
+            .map_err(|e| err(format!("creating iceoryx2 node {name}"), e))?;
+        let t = Self {
+            node,
+            domain: domain.to_string(),
+        };
+        t.cleanup_dead_nodes();
+        Ok(t)
+    }
+
+    /// Remove the resources of dead nodes; returns how many were cleaned.
+    pub fn cleanup_dead_nodes(&self) -> u64 {
+        self.node.try_cleanup_dead_nodes().cleanups
+    }
+
+    fn pubsub<T: Debug + Copy + ZeroCopySend + 'static>(
+        &self,
+        stream: Stream,
+    ) -> Result<PubSubFactory<Svc, T, ()>, TransportError> {
+        let name = service_name(&self.domain, stream);
+        let sn: ServiceName = name.as_str().try_into().map_err(|e| err(&name, e))?;
+        let mut last = None;
+        // Several processes open the same service at once; iceoryx2 reports the loser of the
+        // creation race as "being created by another instance": retry briefly.
+        for _ in 0..50 {
+            match self
+                .node
+                .service_builder(&sn)
+                .publish_subscribe::<T>()
+                .enable_safe_overflow(false)
+                .history_size(0)
+                .subscriber_max_buffer_size(MONITOR_BUFFER)
+                .subscriber_max_borrowed_samples(4)
+                .max_publishers(2)
+                .max_subscribers(8)
+                .max_nodes(16)
+                .open_or_create()
+            {
+                Ok(f) => return Ok(f),
+                Err(e) => {
+                    last = Some(format!("{e:?}"));
+                    std::thread::sleep(Duration::from_millis(10));
+                }
+            }
+        }
+        Err(TransportError(format!(
+            "opening service {name}: {}",
+            last.unwrap_or_default()
+        )))
+    }
+
+    fn event(
+        &self,
+        stream: Stream,
+    ) -> Result<iceoryx2::service::port_factory::event::PortFactory<Svc>, TransportError> {
+        let name = format!("{}/ready", service_name(&self.domain, stream));
+        let sn: ServiceName = name.as_str().try_into().map_err(|e| err(&name, e))?;
+        let mut last = None;
+        for _ in 0..50 {
+            match self
+                .node
+                .service_builder(&sn)
+                .event()
+                .max_notifiers(4)
+                .max_listeners(8)
+                .max_nodes(16)
+                .open_or_create()
+            {
+                Ok(f) => return Ok(f),
+                Err(e) => {
+                    last = Some(format!("{e:?}"));
+                    std::thread::sleep(Duration::from_millis(10));
+                }
+            }
+        }
+        Err(TransportError(format!(
+            "opening event service {name}: {}",
+            last.unwrap_or_default()
+        )))
+    }
+
+    /// Publisher (and notifier) for `stream`.
+    pub fn outbox<T: Debug + Copy + ZeroCopySend + 'static>(
+        &self,
+        stream: Stream,
+        delivery: Delivery,
+    ) -> Result<Outbox<T>, TransportError> {
+        use iceoryx2::port::BackpressureAction;
+        use iceoryx2::port::backpressure_strategy::BackpressureStrategy;
+        let service = self.pubsub::<T>(stream)?;
+        let builder = service
+            .publisher_builder()
+            .max_loaned_samples(2)
+            .backpressure_strategy(BackpressureStrategy::DiscardData);
+        let builder = match delivery {
+            Delivery::Drop => builder,
+            Delivery::Lossless => {
+                builder.set_backpressure_handler(|info: &iceoryx2::port::BackpressureInfo| {
+                    if info.elapsed_time < LOSSLESS_GIVE_UP {
+                        std::thread::sleep(Duration::from_micros(20));
+                        BackpressureAction::Retry
+                    } else {
+                        BackpressureAction::DiscardData
+                    }
+                })
+            }
+        };
+        let publisher = builder
+            .create()
+            .map_err(|e| err(format!("publisher on {}", stream.leaf()), e))?;
+        let event = self.event(stream)?;
+        let notifier = event
+            .notifier_builder()
+            .create()
+            .map_err(|e| err(format!("notifier on {}", stream.leaf()), e))?;
+        Ok(Outbox {
+            publisher,
+            notifier,
+            service,
+            sent: 0,
+            notify: true,
+        })
+    }
+
+    /// Subscriber (and listener) for `stream`, queue of `buffer` samples.
+    pub fn inbox<T: Debug + Copy + ZeroCopySend + 'static>(
+        &self,
+        stream: Stream,
+        buffer: usize,
+    ) -> Result<Inbox<T>, TransportError> {
+        let service = self.pubsub::<T>(stream)?;
+        let subscriber = service
+            .subscriber_builder()
+            .buffer_size(buffer.clamp(1, MONITOR_BUFFER))
+            .create()
+            .map_err(|e| err(format!("subscriber on {}", stream.leaf()), e))?;
+        let event = self.event(stream)?;
+        let listener = event
+            .listener_builder()
+            .create()
+            .map_err(|e| err(format!("listener on {}", stream.leaf()), e))?;
+        Ok(Inbox {
+            subscriber,
+            listener,
+            service,
+        })
+    }
+}
+
+/// Sending side of one stream.
+pub struct Outbox<T: Debug + Copy + ZeroCopySend + 'static> {
+    publisher: Publisher<Svc, T, ()>,
+    notifier: Notifier<Svc>,
+    service: PubSubFactory<Svc, T, ()>,
+    sent: u64,
+    notify: bool,
+}
+
+impl<T: Debug + Copy + ZeroCopySend + 'static> Outbox<T> {
+    /// Do not send wake-up events (receivers spin).
+    pub fn without_events(mut self) -> Self {
+        self.notify = false;
+        self
+    }
+
+    /// Publish one sample (zero-copy loan, write, send) and notify its receivers.
+    pub fn send(&mut self, value: T) -> Result<(), TransportError> {
+        let sample = self.publisher.loan_uninit().map_err(|e| err("loan", e))?;
+        sample
+            .write_payload(value)
+            .send()
+            .map_err(|e| err("send", e))?;
+        self.sent += 1;
+        if self.notify {
+            self.notifier.notify().map_err(|e| err("notify", e))?;
+        }
+        Ok(())
+    }
+
+    /// Samples sent.
+    pub fn sent(&self) -> u64 {
+        self.sent
+    }
+
+    /// Subscribers currently connected to the stream.
+    pub fn subscribers(&self) -> usize {
+        self.service.dynamic_config().number_of_subscribers()
+    }
+}
+
+/// Receiving side of one stream.
+pub struct Inbox<T: Debug + Copy + ZeroCopySend + 'static> {
+    subscriber: Subscriber<Svc, T, ()>,
+    listener: Listener<Svc>,
+    service: PubSubFactory<Svc, T, ()>,
+}
+
+impl<T: Debug + Copy + ZeroCopySend + 'static> Inbox<T> {
+    /// The next queued sample, if any (copied out: samples are small and `Copy`).
+    pub fn try_recv(&self) -> Result<Option<T>, TransportError> {
+        match self.subscriber.receive() {
+            Ok(Some(s)) => Ok(Some(*s.payload())),
+            Ok(None) => Ok(None),
+            Err(e) => Err(err("receive", e)),
+        }
+    }
+
+    /// Publishers currently connected to the stream (0 once the producer is gone and cleaned up).
+    pub fn publishers(&self) -> usize {
+        self.service.dynamic_config().number_of_publishers()
+    }
+
+    /// Block on the stream's event for at most `timeout`; true if notified.
+    pub fn wait_event(&self, timeout: Duration) -> bool {
+        self.listener
+            .timed_wait(|_| {}, timeout)
+            .is_ok_and(|n| n > 0)
+    }
+
+    /// Wait for a sample with strategy `wake`: `expected_ns` is when it is due (CLOCK_MONOTONIC),
+    /// `deadline_ns` when to give up. Returns `None` at the deadline or when `stop` is set.
+    pub fn recv_until(
+        &self,
+        wake: Wake,
+        expected_ns: u64,
+        deadline_ns: u64,
+        stop: &core::sync::atomic::AtomicBool,
+    ) -> Result<Option<T>, TransportError> {
+        use core::sync::atomic::Ordering::Relaxed;
+        let mut spins: u32 = 0;
+        loop {
+            if let Some(v) = self.try_recv()? {
+                return Ok(Some(v));
+            }
+            let now = now_ns();
+            if now >= deadline_ns || stop.load(Relaxed) {
+                return Ok(None);
+            }
+            let spin = match wake {
+                Wake::Spin => true,
+                Wake::Event => false,
+                Wake::Hybrid {
+                    spin_lead_us,
+                    spin_window_us,
+                } => {
+                    let from = expected_ns.saturating_sub(u64::from(spin_lead_us) * 1000);
+                    let to = expected_ns + u64::from(spin_window_us) * 1000;
+                    if now < from {
+                        // Sleep on the event until the spin window opens.
+                        self.listener
+                            .timed_wait(
+                                |_| {},
+                                Duration::from_nanos((from - now).min(deadline_ns - now)),
+                            )
+                            .ok();
+                        continue;
+                    }
+                    now < to
+                }
+            };
+            if spin {
+                core::hint::spin_loop();
+                spins = spins.wrapping_add(1);
+                if spins.is_multiple_of(4096) {
+                    std::thread::yield_now();
+                }
+            } else {
+                let left = (deadline_ns - now).min(100_000_000);
+                self.listener
+                    .timed_wait(|_| {}, Duration::from_nanos(left))
+                    .ok();
+            }
+        }
+    }
+}
