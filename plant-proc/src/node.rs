@@ -160,7 +160,7 @@ pub fn run(args: &ProcessArgs, peers: &[Peer], stop: &AtomicBool) -> Result<Summ
             t0 + (k + 1) * TICK_NS
         };
         let wake = if lockstep { Wake::Event } else { args.wake };
-        while !newest.is_some_and(|c| c.tick >= k) {
+        while newest.is_none_or(|c| c.tick < k) {
             match p
                 .command
                 .recv_until(wake, s.stamp_ns + 30_000, deadline, stop)?
@@ -170,7 +170,7 @@ pub fn run(args: &ProcessArgs, peers: &[Peer], stop: &AtomicBool) -> Result<Summ
             }
         }
         if lockstep {
-            if !newest.is_some_and(|c| c.tick >= k) && !stop.load(Relaxed) {
+            if newest.is_none_or(|c| c.tick < k) && !stop.load(Relaxed) {
                 check_alive(&t, &p.command, "controller-proc")?;
                 bail!("controller-proc did not answer tick {k} within 2 s");
             }
