@@ -75,15 +75,17 @@ impl HealthRing {
 fn run(cli: &Cli, stop: &AtomicBool) -> Result<u64> {
     let args = &cli.args;
     let scenario = args.load_scenario()?;
-    let t = Transport::new("controller", &args.domain)?;
-    let sensor = t.inbox::<SensorSample>(Stream::Sensor, FLIGHT_BUFFER)?;
-    let health = t.inbox::<HealthSample>(Stream::Health, FLIGHT_BUFFER)?;
-    let mut command = t.outbox::<CommandSample>(Stream::Command, args.mode.delivery())?;
+    // Real-time set-up before the ports exist, so peers never see us half-ready.
     args.apply_rt(
         "controller-proc",
         shared_types::rt::priority::CONTROLLER,
         Some(0),
     );
+    let wake = args.wake();
+    let t = Transport::new("controller", &args.domain)?;
+    let sensor = t.inbox::<SensorSample>(Stream::Sensor, FLIGHT_BUFFER)?;
+    let health = t.inbox::<HealthSample>(Stream::Health, FLIGHT_BUFFER)?;
+    let mut command = t.outbox::<CommandSample>(Stream::Command, args.mode.delivery())?;
 
     let mut ctrl = Controller::new(&scenario).with_fault_tolerance(!cli.no_fault_tolerance);
     let mut ring = HealthRing { ring: [None; 4] };
@@ -98,8 +100,7 @@ fn run(cli: &Cli, stop: &AtomicBool) -> Result<u64> {
         } else {
             last_stamp + TICK_NS
         };
-        let Some(s) = sensor.recv_until(args.wake, expected, now_ns() + 1_000_000_000, stop)?
-        else {
+        let Some(s) = sensor.recv_until(wake, expected, now_ns() + 1_000_000_000, stop)? else {
             if stop.load(Relaxed) {
                 break;
             }

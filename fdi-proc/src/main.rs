@@ -73,11 +73,13 @@ impl CommandRing {
 
 fn run(args: &ProcessArgs, stop: &AtomicBool) -> Result<u64> {
     let scenario = args.load_scenario()?;
+    // Real-time set-up before the ports exist, so peers never see us half-ready.
+    args.apply_rt("fdi-proc", shared_types::rt::priority::FDI, Some(1));
+    let wake = args.wake();
     let t = Transport::new("fdi", &args.domain)?;
     let sensor = t.inbox::<SensorSample>(Stream::Sensor, FLIGHT_BUFFER)?;
     let command = t.inbox::<CommandSample>(Stream::Command, FLIGHT_BUFFER)?;
     let mut health = t.outbox::<HealthSample>(Stream::Health, args.mode.delivery())?;
-    args.apply_rt("fdi-proc", shared_types::rt::priority::FDI, Some(1));
 
     let mut fdi = Fdi::new(&scenario);
     let mut ring = CommandRing { ring: [None; 4] };
@@ -90,8 +92,7 @@ fn run(args: &ProcessArgs, stop: &AtomicBool) -> Result<u64> {
         } else {
             last_stamp + TICK_NS
         };
-        let Some(s) = sensor.recv_until(args.wake, expected, now_ns() + 1_000_000_000, stop)?
-        else {
+        let Some(s) = sensor.recv_until(wake, expected, now_ns() + 1_000_000_000, stop)? else {
             if stop.load(Relaxed) {
                 break;
             }

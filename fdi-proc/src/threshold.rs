@@ -1,8 +1,11 @@
 //! Adaptive thresholds δ = k_σ·σ (thesis eq. 4.24).
 //!
 //! σ is learned on the ground while disarmed (Welford mean/variance of the residual, §5.1.1) and
-//! then updated online in flight as an exponentially weighted RMS. Three rules keep a developing
-//! fault from teaching the threshold to accept it:
+//! then updated online in flight as an exponentially weighted variance *about an exponentially
+//! weighted mean*, while δ is compared with the raw residual. Four rules keep a developing fault
+//! from teaching the threshold to accept it:
+//! 0. a slowly growing bias moves the running mean, not σ — so it does not widen δ, and the raw
+//!    residual eventually crosses δ;
 //! 1. a sample updates σ only while it is inside `gate·δ` and no fault is suspected or declared;
 //! 2. σ may grow at most to `cap` times the ground value (or the floor), so slow drift cannot
 //!    inflate it without bound;
@@ -21,6 +24,7 @@ pub struct AdaptiveThreshold {
     n: u64,
     mean: f64,
     m2: f64,
+    flight_mean: f64,
     flight_var: f64,
 }
 
@@ -36,6 +40,7 @@ impl AdaptiveThreshold {
             n: 0,
             mean: 0.0,
             m2: 0.0,
+            flight_mean: 0.0,
             flight_var: 0.0,
         }
     }
@@ -58,15 +63,18 @@ impl AdaptiveThreshold {
         let d = x - self.mean;
         self.mean += d / self.n as f64;
         self.m2 += d * (x - self.mean);
+        self.flight_mean = self.mean;
         self.flight_var = self.ground_sigma().powi(2);
     }
 
     /// Learn from a flight sample when `allowed` (no suspicion, no declared fault).
     pub fn learn_flight(&mut self, x: f64, allowed: bool) {
-        if !allowed || !x.is_finite() || x.abs() > self.gate * self.delta() {
+        if !allowed || !x.is_finite() || (x - self.flight_mean).abs() > self.gate * self.delta() {
             return;
         }
-        self.flight_var += self.alpha * (x * x - self.flight_var);
+        self.flight_mean += self.alpha * (x - self.flight_mean);
+        let d = x - self.flight_mean;
+        self.flight_var += self.alpha * (d * d - self.flight_var);
         let ceiling = self.cap * self.ground_sigma().max(self.floor / self.k_sigma);
         self.flight_var = self.flight_var.min(ceiling * ceiling);
     }

@@ -30,8 +30,8 @@ pub struct LaunchOptions {
     pub mode: PipelineMode,
     /// iceoryx2 domain.
     pub domain: String,
-    /// Wake-up strategy for every process.
-    pub wake: Wake,
+    /// Wake-up strategy for every process (`auto`, `event`, `spin`, `hybrid`, `hybrid:L:W`).
+    pub wake: String,
     /// `--rt` for every process.
     pub rt: bool,
     /// Output folder.
@@ -88,7 +88,7 @@ fn spawn(name: &'static str, scenario: &Path, o: &LaunchOptions, extra: &[&str])
         "--mode",
         o.mode.name(),
         "--wake",
-        &o.wake.to_arg(),
+        &o.wake,
     ]);
     c.arg("--out").arg(&o.out);
     if o.rt {
@@ -268,6 +268,16 @@ pub fn run(
     o: &LaunchOptions,
     stop: &AtomicBool,
 ) -> Result<(Report, bool)> {
+    if o.rt {
+        // Low real-time priority: above ordinary processes, below every flight process.
+        let req = shared_types::rt::RtRequest {
+            priority: shared_types::rt::priority::MONITOR,
+            cpu: None,
+        };
+        for w in shared_types::rt::apply_rt(req) {
+            eprintln!("monitor-proc: warning: {w}");
+        }
+    }
     let t = Transport::new("monitor", &o.domain)?;
     let sensor = t.inbox::<SensorSample>(Stream::Sensor, MONITOR_BUFFER)?;
     let truth = t.inbox::<TruthSample>(Stream::Truth, MONITOR_BUFFER)?;
@@ -500,18 +510,7 @@ fn write_histograms(dir: &Path, c: &Collector) -> Result<()> {
 }
 
 /// Raw samples, back to back, in the layout of docs/LAYOUT.md.
-fn write_stream<T: Copy>(path: &Path, v: &[T]) -> Result<()> {
-    let mut bytes = Vec::with_capacity(std::mem::size_of_val(v));
-    for x in v {
-        bytes.extend_from_slice(as_bytes(x));
-    }
-    std::fs::write(path, bytes).with_context(|| format!("writing {}", path.display()))
-}
-
-#[allow(unsafe_code)]
-fn as_bytes<T: Copy>(x: &T) -> &[u8] {
-    // SAFETY: T is one of the #[repr(C)] samples, Copy, with explicit padding fields only (the
-    // layout test proves the fields tile the struct without gaps), so every byte is initialised;
-    // the slice borrows `x` and lives no longer than it.
-    unsafe { std::slice::from_raw_parts((x as *const T).cast::<u8>(), std::mem::size_of::<T>()) }
+fn write_stream<T: shared_types::encode::Le>(path: &Path, v: &[T]) -> Result<()> {
+    std::fs::write(path, shared_types::encode::encode_all(v))
+        .with_context(|| format!("writing {}", path.display()))
 }

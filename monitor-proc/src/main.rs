@@ -32,6 +32,16 @@ enum Mode {
     Inprocess,
 }
 
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+enum RtChoice {
+    /// Ordinary scheduling only.
+    Off,
+    /// --rt only.
+    On,
+    /// Both, side by side.
+    Both,
+}
+
 #[derive(Subcommand, Debug)]
 enum Command {
     /// Fly one scenario and write DIR/report.json.
@@ -47,9 +57,10 @@ enum Command {
         /// iceoryx2 domain of the run (default: unique to this monitor process).
         #[arg(long)]
         domain: Option<String>,
-        /// Wake-up strategy of every process: event, spin, hybrid or hybrid:LEAD_US:WINDOW_US.
-        #[arg(long, default_value = "hybrid", value_parser = shared_types::transport::Wake::parse)]
-        wake: shared_types::transport::Wake,
+        /// Wake-up strategy of every process: auto (hybrid with --rt, else event), event, spin,
+        /// hybrid or hybrid:LEAD_US:WINDOW_US.
+        #[arg(long, default_value = "auto", value_parser = check_wake)]
+        wake: String,
         /// Real-time scheduling for every process (SCHED_FIFO, mlockall, CPU affinity).
         #[arg(long)]
         rt: bool,
@@ -59,6 +70,26 @@ enum Command {
         /// No status line while running.
         #[arg(long)]
         quiet: bool,
+    },
+    /// Latency bench: the default disturbed scenario through all four processes in realtime, once
+    /// per wake-up strategy, with and without --rt; then once in lockstep for its speed. Prints a
+    /// table; each run's report and histograms go to DIR/<config>/.
+    Bench {
+        /// Realtime duration of each run, s.
+        #[arg(long, default_value_t = 60.0)]
+        duration_s: f64,
+        /// Wake-up strategies to compare.
+        #[arg(long, value_delimiter = ',', default_value = "event,hybrid,spin", value_parser = check_wake)]
+        wake: Vec<String>,
+        /// Run without --rt, with --rt, or both.
+        #[arg(long, value_enum, default_value_t = RtChoice::Both)]
+        rt: RtChoice,
+        /// Scenario (default: the built-in default).
+        #[arg(long)]
+        scenario: Option<PathBuf>,
+        /// Output folder.
+        #[arg(long, default_value = "runs/bench")]
+        out: PathBuf,
     },
     /// Fly many scenarios; write DIR/summary.json, DIR/summary.txt and DIR/<scenario>/report.json.
     Campaign {
@@ -123,6 +154,139 @@ fn load(path: Option<&Path>) -> Result<Scenario> {
 fn write_json(path: &Path, value: &impl serde::Serialize) -> Result<()> {
     let text = serde_json::to_string_pretty(value)?;
     std::fs::write(path, text + "\n").with_context(|| format!("writing {}", path.display()))
+}
+
+fn check_wake(s: &str) -> Result<String, String> {
+    shared_types::transport::Wake::parse(s).map(|_| s.to_string())
+}
+
+fn machine() -> String {
+    let cores = std::thread::available_parallelism().map_or(0, |n| n.get());
+    let kernel = std::fs::read_to_string("/proc/sys/kernel/osrelease").unwrap_or_default();
+    let cpu = std::fs::read_to_string("/proc/cpuinfo")
+        .unwrap_or_default()
+        .lines()
+        .find(|l| l.starts_with("model name"))
+        .and_then(|l| l.split(':').nth(1))
+        .unwrap_or("")
+        .trim()
+        .to_string();
+    format!("{cores} cores, {cpu}, Linux {}", kernel.trim())
+}
+
+fn bench(
+    duration_s: f64,
+    wakes: &[String],
+    rt: RtChoice,
+    scenario: Option<&Path>,
+    out: &Path,
+) -> Result<std::process::ExitCode> {
+    let mut s = load(scenario)?;
+    let rts: &[bool] = match rt {
+        RtChoice::Off => &[false],
+        RtChoice::On => &[true],
+        RtChoice::Both => &[false, true],
+    };
+    let stop = shared_types::cli::stop_flag();
+    println!("machine: {}", machine());
+    println!(
+        "scenario: {} for {duration_s} s realtime, four processes on this machine",
+        s.name
+    );
+    println!(
+        "{:<22} | {:>34} | {:>34} | {:>34} | {:>6} {:>5}",
+        "configuration",
+        "detection loop p50/p99/p99.9/max µs",
+        "control loop p50/p99/p99.9/max µs",
+        "end to end p50/p99/p99.9/max µs",
+        "misses",
+        "lost"
+    );
+    s.duration_s = duration_s;
+    // A shorter bench keeps only the faults that happen within it.
+    s.faults.retain(|f| f.start_s < duration_s);
+    s.mission.takeoff_at_s = s.mission.takeoff_at_s.min(duration_s / 2.0);
+    s.validate("bench scenario")?;
+    let us = |l: &monitor_proc::report::LatencySummary| {
+        format!(
+            "{:>7.1} {:>7.1} {:>8.1} {:>8.1}",
+            l.p50 as f64 / 1e3,
+            l.p99 as f64 / 1e3,
+            l.p999 as f64 / 1e3,
+            l.max as f64 / 1e3
+        )
+    };
+    let mut rows = Vec::new();
+    for &rt in rts {
+        for wake in wakes {
+            let name = format!("{}{}", wake.replace(':', "-"), if rt { "-rt" } else { "" });
+            let dir = out.join(&name);
+            std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
+            let file = dir.join("scenario.toml");
+            std::fs::write(&file, s.to_toml())?;
+            let opts = launch::LaunchOptions {
+                mode: PipelineMode::Realtime,
+                domain: format!("bench{}{}", std::process::id(), rows.len()),
+                wake: wake.clone(),
+                rt,
+                out: dir.clone(),
+                record_streams: false,
+                status: false,
+            };
+            let (r, ok) = launch::run(&s, &file, &opts, &stop)?;
+            write_json(&dir.join("report.json"), &r)?;
+            if !ok {
+                // A configuration that cannot run here (pure spinning at real-time priority
+                // starves the monitor on two cores) is a result, not a reason to stop.
+                println!("{name:<22} | FAILED: {}", r.notes.join("; "));
+                continue;
+            }
+            let l = &r.latency_ns;
+            println!(
+                "{:<22} | {} | {} | {} | {:>6} {:>5}",
+                name,
+                us(&l.detection_loop),
+                us(&l.control_loop),
+                us(&l.end_to_end),
+                r.deadline_misses,
+                r.samples.lost
+            );
+            rows.push(r);
+            if stop.load(std::sync::atomic::Ordering::Relaxed) {
+                return Ok(std::process::ExitCode::FAILURE);
+            }
+        }
+    }
+    // Lockstep speed.
+    let dir = out.join("lockstep");
+    std::fs::create_dir_all(&dir)?;
+    let file = dir.join("scenario.toml");
+    let mut ls = load(scenario)?;
+    ls.duration_s = 60.0;
+    std::fs::write(&file, ls.to_toml())?;
+    let opts = launch::LaunchOptions {
+        mode: PipelineMode::Lockstep,
+        domain: format!("bench{}ls", std::process::id()),
+        wake: "event".into(),
+        rt: false,
+        out: dir.clone(),
+        record_streams: false,
+        status: false,
+    };
+    let t0 = std::time::Instant::now();
+    let (r, _) = launch::run(&ls, &file, &opts, &stop)?;
+    let wall = t0.elapsed().as_secs_f64();
+    write_json(&dir.join("report.json"), &r)?;
+    let t1 = std::time::Instant::now();
+    let _ = inprocess::run(&ls, RunOptions::default());
+    let wall_in = t1.elapsed().as_secs_f64();
+    println!(
+        "lockstep, four processes: 60 s simulated in {wall:.2} s = {:.1}× real time ({:.0} ticks/s); in-process: {wall_in:.3} s = {:.0}× real time",
+        60.0 / wall,
+        60_000.0 / wall,
+        60.0 / wall_in
+    );
+    Ok(std::process::ExitCode::SUCCESS)
 }
 
 fn print_summary(r: &monitor_proc::report::Report, out: &Path) {
@@ -234,6 +398,13 @@ fn run(cli: Cli) -> Result<std::process::ExitCode> {
                 std::process::ExitCode::FAILURE
             })
         }
+        Command::Bench {
+            duration_s,
+            wake,
+            rt,
+            scenario,
+            out,
+        } => bench(duration_s, &wake, rt, scenario.as_deref(), &out),
         Command::Campaign {
             scenarios,
             thesis,

@@ -87,6 +87,9 @@ fn wait_for_peers(
 /// Run the plant until the scenario ends or `stop` is set.
 pub fn run(args: &ProcessArgs, peers: &[Peer], stop: &AtomicBool) -> Result<Summary> {
     let scenario = args.load_scenario()?;
+    // Real-time set-up first: a peer that sees our ports must find us ready (mlockall faults in
+    // every mapping, including the shared memory the ports create).
+    args.apply_rt("plant-proc", shared_types::rt::priority::PLANT, Some(0));
     let t = Transport::new("plant", &args.domain)?;
     let delivery = args.mode.delivery();
     let mut p = Ports {
@@ -95,7 +98,6 @@ pub fn run(args: &ProcessArgs, peers: &[Peer], stop: &AtomicBool) -> Result<Summ
         command: t.inbox(Stream::Command, FLIGHT_BUFFER)?,
         health: t.inbox(Stream::Health, FLIGHT_BUFFER)?,
     };
-    args.apply_rt("plant-proc", shared_types::rt::priority::PLANT, Some(0));
     wait_for_peers(&t, &p, peers, args.startup_timeout_s, stop).context("starting the pipeline")?;
 
     let mut plant = Plant::new(&scenario);
@@ -107,7 +109,7 @@ pub fn run(args: &ProcessArgs, peers: &[Peer], stop: &AtomicBool) -> Result<Summ
     let mut last_health = NO_TICK;
     let wait_fdi = peers.contains(&Peer::Fdi);
     let lockstep = args.mode == PipelineMode::Lockstep;
-    let t0 = now_ns() + 20 * TICK_NS;
+    let t0 = now_ns() + 100 * TICK_NS;
 
     for k in 0..=ticks {
         if stop.load(Relaxed) {
@@ -159,7 +161,9 @@ pub fn run(args: &ProcessArgs, peers: &[Peer], stop: &AtomicBool) -> Result<Summ
         } else {
             t0 + (k + 1) * TICK_NS
         };
-        let wake = if lockstep { Wake::Event } else { args.wake };
+        // Always block on the event here: the plant only needs the command before the next tick,
+        // and spinning at the plant's priority would starve the controller sharing its core.
+        let wake = Wake::Event;
         while newest.is_none_or(|c| c.tick < k) {
             match p
                 .command

@@ -47,9 +47,10 @@ pub struct ProcessArgs {
     /// realtime or lockstep.
     #[arg(long, value_enum, default_value_t = PipelineMode::Realtime)]
     pub mode: PipelineMode,
-    /// Wake-up strategy: event, spin, hybrid or hybrid:LEAD_US:WINDOW_US.
-    #[arg(long, default_value = "hybrid", value_parser = Wake::parse)]
-    pub wake: Wake,
+    /// Wake-up strategy: auto (hybrid with --rt, else event), event, spin, hybrid or
+    /// hybrid:LEAD_US:WINDOW_US.
+    #[arg(long, default_value = "auto", value_parser = check_wake)]
+    pub wake: String,
     /// Real-time scheduling: SCHED_FIFO, mlockall, CPU affinity (warns and goes on if refused).
     #[arg(long)]
     pub rt: bool,
@@ -67,7 +68,16 @@ pub struct ProcessArgs {
     pub startup_timeout_s: f64,
 }
 
+fn check_wake(s: &str) -> Result<String, String> {
+    Wake::parse(s).map(|_| s.to_string())
+}
+
 impl ProcessArgs {
+    /// The wake-up strategy, resolved after `--rt` was applied (`auto` depends on it).
+    pub fn wake(&self) -> Wake {
+        Wake::parse(&self.wake).unwrap_or(Wake::Event)
+    }
+
     /// Load and validate the scenario (or the built-in default).
     pub fn load_scenario(&self) -> Result<Scenario, crate::ScenarioError> {
         match &self.scenario {

@@ -20,6 +20,7 @@
 //! in plant-proc proves it for all four motors).
 
 pub mod cli;
+pub mod encode;
 pub mod latency;
 pub mod layout;
 pub mod params;

@@ -34,6 +34,18 @@ pub fn sleep_until_ns(deadline_ns: u64) {
     }
 }
 
+/// Timer slack this process asks for, ns. Linux lets an ordinary thread's timers fire up to
+/// 50 µs late to batch wake-ups; on a 1 ms loop that is the whole latency budget of a hybrid
+/// wake-up, so every quadfdi process asks for 1 ns (SCHED_FIFO threads get none anyway).
+pub const TIMER_SLACK_NS: u64 = 1;
+
+/// Ask for precise timers (see [`TIMER_SLACK_NS`]); returns a warning if refused.
+pub fn precise_timers() -> Option<String> {
+    nix::sys::prctl::set_timerslack(TIMER_SLACK_NS as _)
+        .err()
+        .map(|e| format!("timer slack refused ({e})"))
+}
+
 /// What `--rt` asks for.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct RtRequest {
@@ -83,6 +95,14 @@ pub fn apply_rt(req: RtRequest) -> Vec<String> {
         ));
     }
     warnings
+}
+
+/// True when the calling thread runs SCHED_FIFO.
+pub fn is_fifo() -> bool {
+    #[allow(unsafe_code)]
+    // SAFETY: sched_getscheduler(0) only reads the calling thread's policy.
+    let policy = unsafe { libc::sched_getscheduler(0) };
+    policy == libc::SCHED_FIFO
 }
 
 #[allow(unsafe_code)]

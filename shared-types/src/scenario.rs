@@ -3,7 +3,7 @@
 //! the file, the key and the reason, before anything starts.
 
 use crate::params::VehicleParams;
-use serde::Deserialize;
+use serde::{Deserialize, Serialize};
 use std::path::Path;
 
 /// A scenario file that could not be used.
@@ -25,7 +25,7 @@ pub enum ScenarioError {
 }
 
 /// One run: DESIGN.md §4.
-#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct Scenario {
     /// Name used in reports and folder names.
@@ -50,7 +50,7 @@ pub struct Scenario {
 }
 
 /// `[vehicle]`: overrides of the true vehicle's parameters.
-#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct VehicleConfig {
     /// Mass, kg.
@@ -85,7 +85,7 @@ impl Default for VehicleConfig {
 }
 
 /// Mission shape.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize)]
 #[serde(rename_all = "lowercase")]
 pub enum MissionKind {
     /// Take off, fly a square (north, east, south, west legs), return to the start point, hold.
@@ -95,7 +95,7 @@ pub enum MissionKind {
 }
 
 /// `[mission]` (thesis §5.2).
-#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct MissionConfig {
     /// Square or hover.
@@ -123,7 +123,7 @@ impl Default for MissionConfig {
 }
 
 /// `[disturbance]` (thesis Table 5.1). Everything defaults to 0, the "normal" condition.
-#[derive(Debug, Clone, PartialEq, Default, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Default, Deserialize, Serialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct Disturbance {
     /// Steady wind, m/s (NED).
@@ -151,7 +151,7 @@ pub struct Disturbance {
 }
 
 /// Fault kinds of DESIGN.md §4.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize)]
 #[serde(rename_all = "lowercase")]
 pub enum FaultKind {
     /// W drops to `effectiveness` at `start_s` (eq. 2.25).
@@ -183,7 +183,7 @@ impl FaultKind {
 }
 
 /// One `[[fault]]` entry.
-#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct FaultSpec {
     /// Motor 1–4 (1-based as in every user-facing file).
@@ -193,20 +193,28 @@ pub struct FaultSpec {
     /// Onset, s.
     pub start_s: f64,
     /// W after onset (step, ramp start, intermittent).
+    #[serde(skip_serializing_if = "Option::is_none")]
     pub effectiveness: Option<f64>,
     /// W at the end of a ramp.
+    #[serde(skip_serializing_if = "Option::is_none")]
     pub end_effectiveness: Option<f64>,
     /// Ramp duration, s.
+    #[serde(skip_serializing_if = "Option::is_none")]
     pub duration_s: Option<f64>,
     /// Staged levels of W.
+    #[serde(skip_serializing_if = "Option::is_none")]
     pub levels: Option<Vec<f64>>,
     /// Length of each stage, s.
+    #[serde(skip_serializing_if = "Option::is_none")]
     pub stage_s: Option<f64>,
     /// Stuck motor speed, RPM.
+    #[serde(skip_serializing_if = "Option::is_none")]
     pub rpm: Option<f64>,
     /// Intermittent period, s.
+    #[serde(skip_serializing_if = "Option::is_none")]
     pub period_s: Option<f64>,
     /// Intermittent duty, fraction of each period the fault is present.
+    #[serde(skip_serializing_if = "Option::is_none")]
     pub duty: Option<f64>,
 }
 
@@ -304,6 +312,11 @@ impl Scenario {
     pub fn builtin_default() -> Self {
         Self::from_toml_str(BUILTIN_DEFAULT, "<built-in default>")
             .expect("built-in scenario is valid")
+    }
+
+    /// The scenario as TOML text (round-trips through [`Scenario::from_toml_str`]).
+    pub fn to_toml(&self) -> String {
+        toml::to_string(self).expect("a scenario always serialises")
     }
 
     /// The true vehicle parameters of this scenario.
@@ -536,6 +549,12 @@ mod tests {
             .to_string()
     }
     const BASE: &str = "name = \"x\"\nduration_s = 10.0\n";
+
+    #[test]
+    fn scenarios_round_trip_through_toml() {
+        let s = Scenario::builtin_default();
+        assert_eq!(Scenario::from_toml_str(&s.to_toml(), "rt").unwrap(), s);
+    }
 
     #[test]
     fn builtin_default_parses() {

@@ -18,8 +18,9 @@
 //!   8 subscribers, 16 nodes.
 //!
 //! **Wake-up strategies** ([`Wake`]): `event` blocks on the stream's event; `spin` polls the queue;
-//! `hybrid` sleeps on the event until shortly before a sample is due, polls for a bounded window
-//! around that instant, then falls back to the event.
+//! `hybrid` sleeps on CLOCK_MONOTONIC until shortly before a sample is due, polls for a bounded
+//! window around that instant, then falls back to the event. (The event's own timeout cannot time
+//! the window: it is a socket receive timeout, rounded up to whole jiffies.)
 
 use crate::rt::now_ns;
 use crate::services::{Stream, service_name};
@@ -74,13 +75,23 @@ pub enum Wake {
 impl Wake {
     /// The default hybrid window (see the pipeline bench for how it was chosen).
     pub const HYBRID: Wake = Wake::Hybrid {
-        spin_lead_us: 20,
+        spin_lead_us: 30,
         spin_window_us: 150,
     };
 
-    /// Parse `event`, `spin`, `hybrid` or `hybrid:LEAD:WINDOW` (µs).
+    /// Parse `event`, `spin`, `hybrid`, `hybrid:LEAD:WINDOW` (µs) or `auto`.
+    ///
+    /// `auto` (the default) is `hybrid` for a process running SCHED_FIFO and `event` otherwise:
+    /// measured on the 2-core target, hybrid with `--rt` gives the lowest detection-loop latency,
+    /// while without real-time priority spinning processes compete with the plant for the cores
+    /// and the plain event has the shorter tail (see README "Performance").
     pub fn parse(s: &str) -> Result<Self, String> {
         match s {
+            "auto" => Ok(if crate::rt::is_fifo() {
+                Self::HYBRID
+            } else {
+                Self::Event
+            }),
             "event" => Ok(Self::Event),
             "spin" => Ok(Self::Spin),
             "hybrid" => Ok(Self::HYBRID),
@@ -142,6 +153,9 @@ impl Transport {
         // iceoryx2 warns at every start that it runs on its built-in configuration, which is
         // intended here; keep its errors (IOX2_LOG_LEVEL overrides).
         set_log_level_from_env_or(LogLevel::Error);
+        if let Some(w) = crate::rt::precise_timers() {
+            eprintln!("{name}: warning: {w}");
+        }
         let node_name: NodeName = format!("quadfdi-{domain}-{name}")
             .as_str()
             .try_into()
@@ -397,13 +411,10 @@ impl<T: Debug + Copy + ZeroCopySend + 'static> Inbox<T> {
                     let from = expected_ns.saturating_sub(u64::from(spin_lead_us) * 1000);
                     let to = expected_ns + u64::from(spin_window_us) * 1000;
                     if now < from {
-                        // Sleep on the event until the spin window opens.
-                        self.listener
-                            .timed_wait(
-                                |_| {},
-                                Duration::from_nanos((from - now).min(deadline_ns - now)),
-                            )
-                            .ok();
+                        // Sleep on the clock, not on the event: the event's timeout is a socket
+                        // SO_RCVTIMEO, which Linux rounds up to whole jiffies (1–4 ms) and would
+                        // oversleep the window. Nothing is due before `from` anyway.
+                        crate::rt::sleep_until_ns(from.min(deadline_ns));
                         continue;
                     }
                     now < to

@@ -21,3 +21,90 @@ pub fn step_fault(motor: u8, loss: f64) -> String {
         1.0 - loss
     )
 }
+
+/// Multi-process helpers: build the real binaries once, run them with a hard timeout.
+pub mod procs {
+    use std::path::PathBuf;
+    use std::process::{Command, Output, Stdio};
+    use std::sync::OnceLock;
+    use std::time::{Duration, Instant};
+
+    /// The release binaries, built once per test process (a no-op when CI built them already).
+    pub fn bin_dir() -> &'static PathBuf {
+        static DIR: OnceLock<PathBuf> = OnceLock::new();
+        DIR.get_or_init(|| {
+            let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..");
+            let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
+            let st = Command::new(cargo)
+                .current_dir(&root)
+                .args([
+                    "build",
+                    "--release",
+                    "--bins",
+                    "-p",
+                    "plant-proc",
+                    "-p",
+                    "controller-proc",
+                    "-p",
+                    "fdi-proc",
+                    "-p",
+                    "monitor-proc",
+                ])
+                .status()
+                .expect("running cargo build");
+            assert!(st.success(), "building the binaries failed");
+            let target =
+                std::env::var_os("CARGO_TARGET_DIR").map_or(root.join("target"), PathBuf::from);
+            target.join("release")
+        })
+    }
+
+    /// Path of one binary.
+    pub fn bin(name: &str) -> PathBuf {
+        bin_dir().join(name)
+    }
+
+    /// A domain name unique to this test.
+    pub fn domain(tag: &str) -> String {
+        format!("t{}{}", std::process::id(), tag)
+    }
+
+    /// A fresh output folder.
+    pub fn out_dir(tag: &str) -> PathBuf {
+        let d = std::env::temp_dir().join(format!("quadfdi-test-{}-{tag}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&d);
+        std::fs::create_dir_all(&d).unwrap();
+        d
+    }
+
+    /// Run `cmd` to completion, killing it after `limit` (the test then fails).
+    pub fn run_with_timeout(mut cmd: Command, limit: Duration) -> Output {
+        let mut child = cmd
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .expect("spawning");
+        let start = Instant::now();
+        loop {
+            if child.try_wait().expect("waiting").is_some() {
+                return child.wait_with_output().expect("collecting output");
+            }
+            if start.elapsed() > limit {
+                child.kill().ok();
+                let out = child.wait_with_output().expect("collecting output");
+                panic!(
+                    "{cmd:?} did not finish within {limit:?}\nstdout:\n{}\nstderr:\n{}",
+                    String::from_utf8_lossy(&out.stdout),
+                    String::from_utf8_lossy(&out.stderr)
+                );
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        }
+    }
+
+    /// Read a report.json.
+    pub fn report(dir: &std::path::Path) -> serde_json::Value {
+        let text = std::fs::read_to_string(dir.join("report.json")).expect("report.json written");
+        serde_json::from_str(&text).expect("report.json is JSON")
+    }
+}

@@ -1,0 +1,177 @@
+//! Issue 5: the real binaries, over real iceoryx2 shared memory, each run under its own domain
+//! with a hard timeout.
+
+use monitor_proc::inprocess::{RunOptions, run};
+use quadfdi_tests::procs::{bin, domain, out_dir, report, run_with_timeout};
+use shared_types::Scenario;
+use shared_types::encode::encode_all;
+use std::process::Command;
+use std::time::Duration;
+
+fn scenario_file(dir: &std::path::Path, s: &Scenario) -> std::path::PathBuf {
+    let p = dir.join("input.toml");
+    std::fs::write(&p, s.to_toml()).unwrap();
+    p
+}
+
+fn sudden_m3(duration_s: f64) -> Scenario {
+    let text = format!(
+        "name = \"sudden-m3-lockstep\"\nduration_s = {duration_s:.1}\nseed = 11\n{}\n[[fault]]\nmotor = 3\nkind = \"step\"\nstart_s = 12.0\neffectiveness = 0.8\n",
+        monitor_proc::campaign::DISTURBED
+    );
+    Scenario::from_toml_str(&text, "test").unwrap()
+}
+
+/// Zero what legitimately differs between processes and one thread: the clock stamps.
+fn unstamped_health(mut v: Vec<shared_types::HealthSample>) -> Vec<shared_types::HealthSample> {
+    for h in &mut v {
+        h.stamp_ns = 0;
+        h.sensor_stamp_ns = 0;
+    }
+    v
+}
+
+fn decode_len<T>(bytes: &[u8]) -> usize {
+    bytes.len() / std::mem::size_of::<T>()
+}
+
+#[test]
+fn a_lockstep_run_detects_exactly_as_the_in_process_run_bit_for_bit() {
+    let s = sudden_m3(16.0);
+    let dir = out_dir("lockstep");
+    let file = scenario_file(&dir, &s);
+    let mut cmd = Command::new(bin("monitor-proc"));
+    cmd.args([
+        "run",
+        "--mode",
+        "lockstep",
+        "--record-streams",
+        "--quiet",
+        "--domain",
+        &domain("ls"),
+    ])
+    .arg("--scenario")
+    .arg(&file)
+    .arg("--out")
+    .arg(&dir);
+    let out = run_with_timeout(cmd, Duration::from_secs(120));
+    assert!(
+        out.status.success(),
+        "monitor-proc failed:\n{}\n{}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+
+    let r = report(&dir);
+    let inproc = run(
+        &s,
+        RunOptions {
+            keep_streams: true,
+            ..RunOptions::default()
+        },
+    );
+    let f = &r["faults"][0];
+    assert_eq!(f["detected"], true);
+    assert_eq!(f["isolated_motor"], 3);
+    let det = f["detection_time_s"].as_f64().unwrap();
+    assert_eq!(
+        Some(det),
+        inproc.report.faults[0].detection_time_s,
+        "same detection tick as in-process"
+    );
+    assert!(det <= 0.05, "detected after {det} s");
+    assert_eq!(r["false_alarms"], 0);
+    assert_eq!(r["samples"]["lost"], 0);
+    assert_eq!(r["complete"], true);
+
+    // The streams, bit for bit (stamps aside, which only a clock can give).
+    let health = std::fs::read(dir.join("health.bin")).unwrap();
+    let commands = std::fs::read(dir.join("commands.bin")).unwrap();
+    assert_eq!(
+        decode_len::<shared_types::HealthSample>(&health),
+        s.ticks() as usize
+    );
+    let mut want_health = encode_all(&unstamped_health(inproc.healths.clone()));
+    let mut got_health = health.clone();
+    for buf in [&mut want_health, &mut got_health] {
+        for chunk in buf.chunks_mut(std::mem::size_of::<shared_types::HealthSample>()) {
+            chunk[8..24].fill(0); // stamp_ns, sensor_stamp_ns
+        }
+    }
+    assert!(got_health == want_health, "HealthSample streams differ");
+    let mut want_cmd = encode_all(&inproc.commands);
+    let mut got_cmd = commands.clone();
+    for buf in [&mut want_cmd, &mut got_cmd] {
+        for chunk in buf.chunks_mut(std::mem::size_of::<shared_types::CommandSample>()) {
+            chunk[8..24].fill(0);
+        }
+    }
+    assert_eq!(got_cmd.len(), want_cmd.len());
+    assert!(got_cmd == want_cmd, "CommandSample streams differ");
+}
+
+#[test]
+fn a_short_realtime_run_completes_with_zero_lost_samples() {
+    let s = Scenario::from_toml_str("name = \"rt-short\"\nduration_s = 4.0\nseed = 3\n[mission]\nkind = \"hover\"\ntakeoff_at_s = 1.0\n", "test").unwrap();
+    let dir = out_dir("realtime");
+    let file = scenario_file(&dir, &s);
+    let mut cmd = Command::new(bin("monitor-proc"));
+    cmd.args([
+        "run",
+        "--mode",
+        "realtime",
+        "--quiet",
+        "--domain",
+        &domain("rt"),
+    ])
+    .arg("--scenario")
+    .arg(&file)
+    .arg("--out")
+    .arg(&dir);
+    let out = run_with_timeout(cmd, Duration::from_secs(60));
+    assert!(
+        out.status.success(),
+        "monitor-proc failed:\n{}\n{}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let r = report(&dir);
+    assert_eq!(r["complete"], true);
+    assert_eq!(r["samples"]["sensor_sent"], 4000);
+    assert_eq!(r["samples"]["health_received"], 4000);
+    assert_eq!(r["samples"]["lost"], 0, "{r}");
+    assert_eq!(r["latency_ns"]["detection_loop"]["count"], 4000);
+    for name in ["detection_loop", "control_loop", "end_to_end"] {
+        let hgrm = std::fs::read_to_string(dir.join(format!("{name}.hgrm"))).unwrap();
+        assert!(
+            hgrm.contains("Percentile") && hgrm.contains("#[Max"),
+            "{name}.hgrm"
+        );
+        assert!(dir.join(format!("{name}.hlog")).exists());
+    }
+}
+
+#[test]
+fn a_bad_scenario_is_refused_before_any_process_starts() {
+    let dir = out_dir("bad");
+    let file = dir.join("bad.toml");
+    std::fs::write(
+        &file,
+        "name = \"bad\"\nduration_s = 5.0\n[[fault]]\nmotor = 5\nkind = \"total\"\nstart_s = 1.0\n",
+    )
+    .unwrap();
+    let mut cmd = Command::new(bin("monitor-proc"));
+    cmd.args(["run", "--mode", "realtime", "--quiet"])
+        .arg("--scenario")
+        .arg(&file)
+        .arg("--out")
+        .arg(&dir);
+    let out = run_with_timeout(cmd, Duration::from_secs(20));
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("bad.toml") && err.contains("fault[0].motor"),
+        "{err}"
+    );
+    assert!(!dir.join("report.json").exists());
+}
