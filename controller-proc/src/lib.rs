@@ -108,7 +108,7 @@ impl Default for Gains {
 pub const RATE_INT_LIMIT: f64 = 5.0;
 
 /// Health samples older than this many ticks are ignored (nominal allocation).
-pub const HEALTH_STALE_TICKS: u64 = 20;
+pub const HEALTH_STALE_TICKS: u64 = 10;
 
 /// Desired roll and pitch for a desired thrust direction, NED (eq. 3.3 resolved for z down).
 ///

@@ -91,9 +91,10 @@ fn run(cli: &Cli, stop: &AtomicBool) -> Result<u64> {
     let mut ring = HealthRing { ring: [None; 4] };
     let mut compute = LatencyRecorder::new(1, u64::MAX);
     let mut rejected: u32 = 0;
+    let mut last_cmd = CommandSample::zeroed();
+    let mut health_fresh = false;
     let mut last_stamp = 0u64;
     let mut last_seen = now_ns();
-    let started = now_ns();
     while !stop.load(Relaxed) {
         let expected = if last_stamp == 0 {
             0
@@ -122,7 +123,15 @@ fn run(cli: &Cli, stop: &AtomicBool) -> Result<u64> {
             break;
         }
         if s.validate().is_err() {
+            // Rejected, never propagated: the tick is still answered, holding the last command
+            // (or motors off before the first), so the plant and the FDI see no gap.
             rejected = rejected.saturating_add(1);
+            let mut held = last_cmd;
+            held.tick = s.tick;
+            held.sensor_stamp_ns = s.stamp_ns;
+            held.rejected = rejected;
+            held.stamp_ns = now_ns();
+            command.send(held)?;
             continue;
         }
         last_stamp = s.stamp_ns;
@@ -137,9 +146,23 @@ fn run(cli: &Cli, stop: &AtomicBool) -> Result<u64> {
         cmd.rejected = rejected;
         cmd.stamp_ns = now_ns();
         command.send(cmd)?;
+        // Say once when the FDI falls silent (or comes back): the allocation is then nominal.
+        let fresh = cmd.health_tick != shared_types::samples::NO_TICK;
+        if fresh != health_fresh && s.tick > 0 {
+            if fresh {
+                eprintln!("controller-proc: health samples resumed at tick {}", s.tick);
+            } else {
+                eprintln!(
+                    "controller-proc: no health sample for {} ticks at tick {}: nominal allocation",
+                    controller_proc::HEALTH_STALE_TICKS,
+                    s.tick
+                );
+            }
+            health_fresh = fresh;
+        }
+        last_cmd = cmd;
         compute.record(cmd.stamp_ns - s.stamp_ns);
     }
-    let _ = started;
     if let Some(dir) = &args.out {
         std::fs::create_dir_all(dir)?;
         compute.write_hgrm(std::fs::File::create(dir.join("controller_publish.hgrm"))?)?;

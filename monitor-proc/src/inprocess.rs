@@ -133,6 +133,7 @@ pub fn run(scenario: &Scenario, opts: RunOptions) -> RunOutput {
         },
         complete: true,
         notes: Vec::new(),
+        processes: Vec::new(),
     };
     RunOutput {
         report,

@@ -40,6 +40,8 @@ pub struct LaunchOptions {
     pub record_streams: bool,
     /// Print a status line every second.
     pub status: bool,
+    /// Extra arguments for plant-proc (test aids such as `--glitch-ticks`).
+    pub plant_args: Vec<String>,
 }
 
 const RING: usize = 1024;
@@ -65,6 +67,22 @@ struct Proc {
     name: &'static str,
     child: Child,
     exited: Option<std::process::ExitStatus>,
+    ended_at_s: Option<f64>,
+    rss_start_kb: u64,
+    rss_end_kb: u64,
+}
+
+/// Resident set size of `pid`, kB (0 if unreadable).
+fn rss_kb(pid: u32) -> u64 {
+    std::fs::read_to_string(format!("/proc/{pid}/status"))
+        .ok()
+        .and_then(|s| {
+            s.lines()
+                .find(|l| l.starts_with("VmRSS:"))
+                .and_then(|l| l.split_whitespace().nth(1))
+                .and_then(|v| v.parse().ok())
+        })
+        .unwrap_or(0)
 }
 
 fn sibling(name: &str) -> Result<PathBuf> {
@@ -100,6 +118,9 @@ fn spawn(name: &'static str, scenario: &Path, o: &LaunchOptions, extra: &[&str])
         name,
         child,
         exited: None,
+        ended_at_s: None,
+        rss_start_kb: 0,
+        rss_end_kb: 0,
     })
 }
 
@@ -135,7 +156,8 @@ struct Collector {
     control: LatencyRecorder,
     end_to_end: LatencyRecorder,
     plant_misses: u32,
-    rejected: u64,
+    /// Samples rejected by plant, controller and FDI (their running counts).
+    rejected_by: [u64; 3],
     end_seen: bool,
     commands: Vec<CommandSample>,
     healths: Vec<HealthSample>,
@@ -159,7 +181,7 @@ impl Collector {
             control: LatencyRecorder::new(secs, 1000),
             end_to_end: LatencyRecorder::new(secs, 1000),
             plant_misses: 0,
-            rejected: 0,
+            rejected_by: [0; 3],
             end_seen: false,
             commands: Vec::with_capacity(cap),
             healths: Vec::with_capacity(cap),
@@ -208,11 +230,13 @@ impl Collector {
     fn on_truth(&mut self, t: &TruthSample) {
         self.seq(1, t.tick);
         self.plant_misses = t.cmd_deadline_misses;
+        self.rejected_by[0] = u64::from(t.cmd_rejected);
         self.slot(t.tick).truth = Some(*t);
     }
 
     fn on_command(&mut self, c: &CommandSample) {
         self.seq(2, c.tick);
+        self.rejected_by[1] = u64::from(c.rejected);
         if self.record_streams && self.commands.len() < self.commands.capacity() {
             self.commands.push(*c);
         }
@@ -221,6 +245,7 @@ impl Collector {
 
     fn on_health(&mut self, h: &HealthSample, rx_ns: u64) {
         self.seq(3, h.tick);
+        self.rejected_by[2] = u64::from(h.rejected);
         let det = h.stamp_ns.saturating_sub(h.sensor_stamp_ns);
         self.detection.record(det);
         self.end_to_end
@@ -284,15 +309,12 @@ pub fn run(
     let command = t.inbox::<CommandSample>(Stream::Command, MONITOR_BUFFER)?;
     let health = t.inbox::<HealthSample>(Stream::Health, MONITOR_BUFFER)?;
 
+    let mut plant_extra = vec!["--wait-for", "controller,fdi,monitor"];
+    plant_extra.extend(o.plant_args.iter().map(String::as_str));
     let mut procs = vec![
         spawn("controller-proc", scenario_file, o, &[])?,
         spawn("fdi-proc", scenario_file, o, &[])?,
-        spawn(
-            "plant-proc",
-            scenario_file,
-            o,
-            &["--wait-for", "controller,fdi,monitor"],
-        )?,
+        spawn("plant-proc", scenario_file, o, &plant_extra)?,
     ];
     let mut col = Collector::new(scenario, o.record_streams, o.mode == PipelineMode::Realtime);
     let mut scorer = Scorer::new(scenario);
@@ -337,11 +359,23 @@ pub fn run(
         let now = now_ns();
         if now - last_child_check > 20_000_000 {
             last_child_check = now;
+            let flying = col.newest_sensor > 0;
             for p in procs.iter_mut() {
+                if p.exited.is_none() {
+                    // Memory: first reading once the run ticks, last reading while alive.
+                    let rss = rss_kb(p.child.id());
+                    if flying && p.rss_start_kb == 0 {
+                        p.rss_start_kb = rss;
+                    }
+                    if rss > 0 {
+                        p.rss_end_kb = rss;
+                    }
+                }
                 if p.exited.is_none()
                     && let Ok(Some(st)) = p.child.try_wait()
                 {
                     p.exited = Some(st);
+                    p.ended_at_s = Some(col.newest_sensor as f64 * TICK_S);
                     let clean = st.success() && (col.end_seen || interrupted);
                     if !clean {
                         ok = false;
@@ -353,7 +387,12 @@ pub fn run(
                         ));
                         eprintln!("monitor-proc: {} ended with {}", p.name, describe(&st));
                         // Without a plant or a controller there is no flight: stop the rest.
-                        if p.name != "fdi-proc" {
+                        if p.name == "fdi-proc" {
+                            notes.push(
+                                "the flight went on without health samples (nominal allocation)"
+                                    .into(),
+                            );
+                        } else {
                             interrupted = true;
                         }
                     }
@@ -420,7 +459,9 @@ pub fn run(
     }
     col.flush(&mut scorer, true, false);
 
-    let complete = col.end_seen && !interrupted && ok;
+    // Complete: the flight ran to its end. A process that died is still reported (notes,
+    // processes) and makes the launcher exit non-zero.
+    let complete = col.end_seen && !interrupted;
     let ticks = scenario.ticks();
     let mut missing_at_end = 0;
     for (i, n) in col.received.iter().enumerate() {
@@ -446,10 +487,21 @@ pub fn run(
             sensor_sent: col.received[0],
             health_received: col.received[3],
             lost: col.lost.max(missing_at_end),
-            rejected: col.rejected,
+            rejected: col.rejected_by.iter().sum(),
         },
         complete,
         notes,
+        processes: procs
+            .iter()
+            .map(|p| monitor_proc::report::ProcessReport {
+                name: p.name.to_string(),
+                pid: p.child.id(),
+                exit: p.exited.as_ref().map_or("running".into(), describe),
+                ended_at_s: p.ended_at_s,
+                rss_start_kb: p.rss_start_kb,
+                rss_end_kb: p.rss_end_kb,
+            })
+            .collect(),
     };
     write_histograms(&o.out, &col)?;
     if o.record_streams {

@@ -70,6 +70,9 @@ enum Command {
         /// No status line while running.
         #[arg(long)]
         quiet: bool,
+        /// Extra argument passed to plant-proc (repeatable), e.g. `--plant-arg=--glitch-ticks=5000`.
+        #[arg(long, allow_hyphen_values = true)]
+        plant_arg: Vec<String>,
     },
     /// Latency bench: the default disturbed scenario through all four processes in realtime, once
     /// per wake-up strategy, with and without --rt; then once in lockstep for its speed. Prints a
@@ -232,6 +235,7 @@ fn bench(
                 out: dir.clone(),
                 record_streams: false,
                 status: false,
+                plant_args: Vec::new(),
             };
             let (r, ok) = launch::run(&s, &file, &opts, &stop)?;
             write_json(&dir.join("report.json"), &r)?;
@@ -272,6 +276,7 @@ fn bench(
         out: dir.clone(),
         record_streams: false,
         status: false,
+        plant_args: Vec::new(),
     };
     let t0 = std::time::Instant::now();
     let (r, _) = launch::run(&ls, &file, &opts, &stop)?;
@@ -342,6 +347,12 @@ fn print_summary(r: &monitor_proc::report::Report, out: &Path) {
     for n in &r.notes {
         println!("  note: {n}");
     }
+    for p in &r.processes {
+        println!(
+            "  {:<16} pid {:>7}  {:<20} resident {} kB -> {} kB",
+            p.name, p.pid, p.exit, p.rss_start_kb, p.rss_end_kb
+        );
+    }
     println!("  report: {}", out.join("report.json").display());
 }
 
@@ -356,6 +367,7 @@ fn run(cli: Cli) -> Result<std::process::ExitCode> {
             rt,
             record_streams,
             quiet,
+            plant_arg,
         } => {
             let s = load(scenario.as_deref())?;
             std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
@@ -385,6 +397,7 @@ fn run(cli: Cli) -> Result<std::process::ExitCode> {
                         out: out.clone(),
                         record_streams,
                         status: !quiet,
+                        plant_args: plant_arg,
                     };
                     let stop = shared_types::cli::stop_flag();
                     launch::run(&s, &scenario_file, &opts, &stop)?

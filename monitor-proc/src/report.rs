@@ -81,6 +81,23 @@ pub struct Samples {
     pub rejected: u64,
 }
 
+/// One launched process.
+#[derive(Debug, Clone, Default, PartialEq, Serialize)]
+pub struct ProcessReport {
+    /// Binary name.
+    pub name: String,
+    /// PID.
+    pub pid: u32,
+    /// How it ended ("exit code 0", "killed by signal 9", "running" if the monitor gave up).
+    pub exit: String,
+    /// When it ended, s of simulated time (as far as the monitor had seen).
+    pub ended_at_s: Option<f64>,
+    /// Resident memory soon after start, kB.
+    pub rss_start_kb: u64,
+    /// Resident memory just before the end, kB.
+    pub rss_end_kb: u64,
+}
+
 /// The whole report.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Report {
@@ -108,4 +125,6 @@ pub struct Report {
     pub complete: bool,
     /// What went wrong, if anything.
     pub notes: Vec<String>,
+    /// The processes of a multi-process run (empty in-process).
+    pub processes: Vec<ProcessReport>,
 }

@@ -25,6 +25,9 @@ struct Cli {
     /// Peers to wait for before starting the clock.
     #[arg(long, value_enum, value_delimiter = ',', default_values_t = [node::Peer::Controller, node::Peer::Fdi])]
     wait_for: Vec<node::Peer>,
+    /// Test aid: corrupt the sensor samples of these ticks (NaN gyro, impossible acceleration).
+    #[arg(long, value_delimiter = ',')]
+    glitch_ticks: Vec<u64>,
 }
 
 #[derive(Subcommand, Debug)]
@@ -50,7 +53,7 @@ fn main() -> std::process::ExitCode {
         Some(Command::OpenLoop { rpm, out, scenario }) => open_loop_cmd(rpm, out, scenario),
         None => {
             let stop = shared_types::cli::stop_flag();
-            node::run(&cli.args, &cli.wait_for, &stop).map(|s| {
+            node::run(&cli.args, &cli.wait_for, &cli.glitch_ticks, &stop).map(|s| {
                 eprintln!(
                     "plant-proc: {} ticks, {} deadline misses, {} commands rejected{}",
                     s.ticks,

@@ -85,7 +85,12 @@ fn wait_for_peers(
 }
 
 /// Run the plant until the scenario ends or `stop` is set.
-pub fn run(args: &ProcessArgs, peers: &[Peer], stop: &AtomicBool) -> Result<Summary> {
+pub fn run(
+    args: &ProcessArgs,
+    peers: &[Peer],
+    glitch_ticks: &[u64],
+    stop: &AtomicBool,
+) -> Result<Summary> {
     let scenario = args.load_scenario()?;
     // Real-time set-up first: a peer that sees our ports must find us ready (mlockall faults in
     // every mapping, including the shared memory the ports create).
@@ -107,7 +112,7 @@ pub fn run(args: &ProcessArgs, peers: &[Peer], stop: &AtomicBool) -> Result<Summ
     let mut newest: Option<CommandSample> = None;
     let mut received_ns = 0u64;
     let mut last_health = NO_TICK;
-    let wait_fdi = peers.contains(&Peer::Fdi);
+    let mut wait_fdi = peers.contains(&Peer::Fdi);
     let lockstep = args.mode == PipelineMode::Lockstep;
     let t0 = now_ns() + 100 * TICK_NS;
 
@@ -134,6 +139,13 @@ pub fn run(args: &ProcessArgs, peers: &[Peer], stop: &AtomicBool) -> Result<Summ
             step_hist.record(now_ns() - t_step);
         }
         let mut s = plant.sense();
+        if glitch_ticks.contains(&k) {
+            // Test aid: a sensor glitch (NaN gyro, impossible acceleration) that every receiver
+            // must reject and count.
+            s.gyro_radps[0] = f64::NAN;
+            s.accel_mps2[2] = 1e6;
+            s.flags |= shared_types::samples::SENSOR_FLAG_GLITCH;
+        }
         s.cmd_received_ns = if newest.is_some_and(|c| c.tick == s.cmd_tick) {
             received_ns
         } else {
@@ -179,15 +191,26 @@ pub fn run(args: &ProcessArgs, peers: &[Peer], stop: &AtomicBool) -> Result<Summ
                 bail!("controller-proc did not answer tick {k} within 2 s");
             }
             if wait_fdi {
+                let give_up = now_ns() + 2_000_000_000;
                 while last_health < k || last_health == NO_TICK {
                     match p
                         .health
-                        .recv_until(Wake::Event, 0, now_ns() + 2_000_000_000, stop)?
+                        .recv_until(Wake::Event, 0, now_ns() + 100_000_000, stop)?
                     {
                         Some(h) => last_health = h.tick,
                         None if stop.load(Relaxed) => break,
                         None => {
-                            check_alive(&t, &p.health, "fdi-proc")?;
+                            // The flight never depends on the FDI: if it is gone, go on without it.
+                            if check_alive(&t, &p.health, "fdi-proc").is_err() {
+                                eprintln!(
+                                    "plant-proc: fdi-proc is gone at tick {k}; lockstep goes on without it"
+                                );
+                                wait_fdi = false;
+                                break;
+                            }
+                            if now_ns() < give_up {
+                                continue;
+                            }
                             bail!("fdi-proc did not answer tick {k} within 2 s");
                         }
                     }

@@ -108,3 +108,73 @@ pub mod procs {
         serde_json::from_str(&text).expect("report.json is JSON")
     }
 }
+
+/// Finding and signalling the processes of one run (by their `--domain`).
+pub mod signals {
+    /// PIDs of processes named `name` (a binary file name) running with `--domain <domain>`.
+    pub fn pids(name: &str, domain: &str) -> Vec<i32> {
+        let mut out = Vec::new();
+        let Ok(dir) = std::fs::read_dir("/proc") else {
+            return out;
+        };
+        for e in dir.flatten() {
+            let Ok(pid) = e.file_name().to_string_lossy().parse::<i32>() else {
+                continue;
+            };
+            let Ok(cmd) = std::fs::read(format!("/proc/{pid}/cmdline")) else {
+                continue;
+            };
+            let args: Vec<String> = cmd
+                .split(|b| *b == 0)
+                .map(|a| String::from_utf8_lossy(a).into_owned())
+                .collect();
+            let is_name = args
+                .first()
+                .is_some_and(|a| a.ends_with(&format!("/{name}")) || a == name);
+            let in_domain = args
+                .windows(2)
+                .any(|w| w[0] == "--domain" && w[1] == domain);
+            if is_name && in_domain {
+                out.push(pid);
+            }
+        }
+        out
+    }
+
+    /// Wait up to `ms` for a process of `name` in `domain` to appear; its PID.
+    pub fn wait_for(name: &str, domain: &str, ms: u64) -> i32 {
+        let until = std::time::Instant::now() + std::time::Duration::from_millis(ms);
+        loop {
+            if let Some(p) = pids(name, domain).first() {
+                return *p;
+            }
+            assert!(
+                std::time::Instant::now() < until,
+                "{name} never started in domain {domain}"
+            );
+            std::thread::sleep(std::time::Duration::from_millis(10));
+        }
+    }
+
+    /// Send `sig` to `pid`.
+    pub fn send(pid: i32, sig: nix::sys::signal::Signal) {
+        let _ = nix::sys::signal::kill(nix::unistd::Pid::from_raw(pid), sig);
+    }
+
+    /// True once no process of `name` in `domain` is left (within `ms`).
+    pub fn gone_within(name: &str, domain: &str, ms: u64) -> bool {
+        let until = std::time::Instant::now() + std::time::Duration::from_millis(ms);
+        while std::time::Instant::now() < until {
+            // A zombie (exited, not yet reaped by its parent) counts as gone.
+            let alive = pids(name, domain).into_iter().any(|p| {
+                std::fs::read_to_string(format!("/proc/{p}/stat"))
+                    .is_ok_and(|s| !s.contains(") Z "))
+            });
+            if !alive {
+                return true;
+            }
+            std::thread::sleep(std::time::Duration::from_millis(10));
+        }
+        false
+    }
+}
