@@ -2,6 +2,7 @@
 //! processes (realtime or lockstep) or flies the libraries in one thread (inprocess).
 
 mod launch;
+mod transport_bench;
 
 use anyhow::{Context, Result, bail};
 use clap::{Parser, Subcommand, ValueEnum};
@@ -93,6 +94,30 @@ enum Command {
         /// Output folder.
         #[arg(long, default_value = "runs/bench")]
         out: PathBuf,
+    },
+    /// Transport comparison: 1 kHz ping-pong of the real SensorSample over iceoryx2, a Unix
+    /// datagram socket and an in-process channel, blocking and spinning; percentiles and ratios.
+    BenchTransport {
+        /// Round trips per configuration.
+        #[arg(long, default_value_t = 5000)]
+        round_trips: u64,
+        /// Working folder (socket files).
+        #[arg(long, default_value = "runs/bench-transport")]
+        out: PathBuf,
+    },
+    /// (internal) The echoing side of bench-transport.
+    #[command(hide = true)]
+    TransportEcho {
+        #[arg(long, value_enum)]
+        kind: transport_bench::Kind,
+        #[arg(long, default_value = "")]
+        domain: String,
+        #[arg(long)]
+        spin: bool,
+        #[arg(long)]
+        dir: PathBuf,
+        #[arg(long)]
+        n: u64,
     },
     /// Fly many scenarios; write DIR/summary.json, DIR/summary.txt and DIR/<scenario>/report.json.
     Campaign {
@@ -418,6 +443,26 @@ fn run(cli: Cli) -> Result<std::process::ExitCode> {
             scenario,
             out,
         } => bench(duration_s, &wake, rt, scenario.as_deref(), &out),
+        Command::BenchTransport { round_trips, out } => {
+            println!("machine: {}", machine());
+            println!(
+                "1 kHz ping-pong, {round_trips} round trips per configuration, {}-byte SensorSample",
+                std::mem::size_of::<shared_types::SensorSample>()
+            );
+            let rows = transport_bench::run(round_trips, &out)?;
+            transport_bench::print(&rows);
+            Ok(std::process::ExitCode::SUCCESS)
+        }
+        Command::TransportEcho {
+            kind,
+            domain,
+            spin,
+            dir,
+            n,
+        } => {
+            transport_bench::echo(kind, &domain, spin, &dir, n)?;
+            Ok(std::process::ExitCode::SUCCESS)
+        }
         Command::Campaign {
             scenarios,
             thesis,
