@@ -31,7 +31,7 @@
 //! The attitude bandwidth (12 rad/s) sits well below the motor pole (1/τ_m = 50 rad/s), and the
 //! position bandwidth a decade below the attitude's, so the cascade separates.
 
-#![deny(unsafe_code)]
+#![forbid(unsafe_code)]
 
 pub mod allocation;
 pub mod mission;

@@ -50,7 +50,7 @@ fn main() -> std::process::ExitCode {
 
 /// Newest valid health samples, kept so that the one of an *earlier* tick can be chosen.
 struct HealthRing {
-    ring: [Option<HealthSample>; 4],
+    ring: [Option<HealthSample>; FLIGHT_BUFFER],
 }
 
 impl HealthRing {
@@ -88,11 +88,14 @@ fn run(cli: &Cli, stop: &AtomicBool) -> Result<u64> {
     let mut command = t.outbox::<CommandSample>(Stream::Command, args.mode.delivery())?;
 
     let mut ctrl = Controller::new(&scenario).with_fault_tolerance(!cli.no_fault_tolerance);
-    let mut ring = HealthRing { ring: [None; 4] };
+    let mut ring = HealthRing {
+        ring: [None; FLIGHT_BUFFER],
+    };
     let mut compute = LatencyRecorder::new(1, u64::MAX);
     let mut rejected: u32 = 0;
     let mut last_cmd = CommandSample::zeroed();
     let mut health_fresh = false;
+    let mut announced_stale = false;
     let mut last_stamp = 0u64;
     let mut last_seen = now_ns();
     while !stop.load(Relaxed) {
@@ -150,8 +153,11 @@ fn run(cli: &Cli, stop: &AtomicBool) -> Result<u64> {
         let fresh = cmd.health_tick != shared_types::samples::NO_TICK;
         if fresh != health_fresh && s.tick > 0 {
             if fresh {
-                eprintln!("controller-proc: health samples resumed at tick {}", s.tick);
+                if announced_stale {
+                    eprintln!("controller-proc: health samples resumed at tick {}", s.tick);
+                }
             } else {
+                announced_stale = true;
                 eprintln!(
                     "controller-proc: no health sample for {} ticks at tick {}: nominal allocation",
                     controller_proc::HEALTH_STALE_TICKS,

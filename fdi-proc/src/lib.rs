@@ -22,8 +22,16 @@
 //!   wait until the vehicle is airborne and the observer has converged ([`FdiConfig::settle_s`]);
 //!   the thrust trim and the health σ are learned once clear of the ground.
 //! - *Monitoring*, then *FastEstimate* / *SlowEstimate* after a declaration.
+//!
+//! **Rejoining.** An FDI started while the vehicle already flies (a restart after a crash of the
+//! process) sees no ground phase: it initialises the observer from the first measurement as at
+//! take-off, and during its settling window learns the threshold statistics from the flight data
+//! (the only data there is) instead of the ground's. It decides again after
+//! [`FdiConfig::settle_s`]. A fault already present while it rejoins would be learned as normal;
+//! that is the price of having no history, and the reason the controller keeps the last
+//! allocation only while health samples are fresh.
 
-#![deny(unsafe_code)]
+#![forbid(unsafe_code)]
 
 pub mod decision;
 pub mod filters;
@@ -121,7 +129,16 @@ pub struct Fdi {
     rejected: u32,
     last: HealthSample,
     last_estimate: HealthEstimate,
+    ground_ticks: u64,
+    rejoined: bool,
+    held_cmd: Option<CommandSample>,
 }
+
+/// Ticks after a filter restart before its output is learned from.
+pub const FILTER_SETTLE_TICKS: u64 = 200;
+
+/// Fewer ground samples than this before arming means the FDI joined an armed vehicle.
+pub const MIN_GROUND_TICKS: u64 = 500;
 
 impl Fdi {
     /// FDI for `scenario` with the autopilot's model (the scenario's model errors applied).
@@ -160,6 +177,9 @@ impl Fdi {
             rejected: 0,
             last: HealthSample::zeroed(),
             last_estimate: HealthEstimate::default(),
+            ground_ticks: 0,
+            rejoined: false,
+            held_cmd: None,
         }
     }
 
@@ -173,6 +193,11 @@ impl Fdi {
         self.trim
     }
 
+    /// True when this FDI joined an armed vehicle (no ground phase).
+    pub fn rejoined(&self) -> bool {
+        self.rejoined
+    }
+
     /// Sensor samples rejected so far.
     pub fn rejected(&self) -> u32 {
         self.rejected
@@ -181,6 +206,12 @@ impl Fdi {
     /// Advance the motor model (eq. 4.23) with the command applied over the last tick; returns the
     /// interval-mean expected ω² per motor, RPM².
     fn advance_motors(&mut self, cmd: Option<&CommandSample>) -> ([f64; 4], bool) {
+        // No command for this tick: the plant holds the last one (zero-order hold), so does the
+        // model. Only a command that says so disarms.
+        if let Some(c) = cmd {
+            self.held_cmd = Some(*c);
+        }
+        let cmd = self.held_cmd.as_ref();
         let armed = cmd.is_some_and(|c| c.flight_mode().is_some_and(FlightMode::is_armed));
         let mut mean_sq = [0.0; 4];
         for m in 0..4 {
@@ -225,6 +256,7 @@ impl Fdi {
             self.health.reset();
             self.phase = FdiPhase::Settling;
             self.armed_tick = s.tick;
+            self.rejoined = self.ground_ticks < MIN_GROUND_TICKS;
         }
         let alt = -s.pos_ned_m[2];
         let clear = alt > self.cfg.clear_alt_m;
@@ -264,13 +296,17 @@ impl Fdi {
 
         match self.phase {
             FdiPhase::Learning => {
+                self.ground_ticks += 1;
                 for i in 0..3 {
                     self.thr_rate[i].learn_ground(rate[i]);
                     self.thr_att[i].learn_ground(r.att_rad[i]);
                 }
             }
             FdiPhase::Settling => {
-                if clear && est.thrust_exp > 0.5 * weight {
+                // The health filters restart at take-off (or on rejoining): learn nothing from
+                // them until they have settled (10 time constants of the 20 Hz filter).
+                let filters_settled = s.tick.saturating_sub(self.armed_tick) >= FILTER_SETTLE_TICKS;
+                if clear && filters_settled && est.thrust_exp > 0.5 * weight {
                     // Converge the trim quickly while clear of the ground and not yet deciding.
                     let ratio = est.thrust_est / est.thrust_exp;
                     if !self.trim_primed {
@@ -278,6 +314,13 @@ impl Fdi {
                         self.trim_primed = true;
                     } else {
                         self.trim += (TICK_S / 0.3) * (ratio - self.trim);
+                    }
+                    if self.rejoined {
+                        // No ground phase to learn from: the flight is the baseline.
+                        for i in 0..3 {
+                            self.thr_rate[i].learn_ground(rate[i]);
+                            self.thr_att[i].learn_ground(r.att_rad[i]);
+                        }
                     }
                     self.learn(&rate, &r.att_rad, &est, true);
                 }

@@ -40,9 +40,10 @@ fn main() -> std::process::ExitCode {
     }
 }
 
-/// The last few commands, so the one the plant applied can be picked by tick.
+/// The last commands (as many as the subscriber can queue), so the one the plant applied can
+/// be picked by tick even when this process lags behind.
 struct CommandRing {
-    ring: [Option<CommandSample>; 4],
+    ring: [Option<CommandSample>; FLIGHT_BUFFER],
 }
 
 impl CommandRing {
@@ -82,7 +83,9 @@ fn run(args: &ProcessArgs, stop: &AtomicBool) -> Result<u64> {
     let mut health = t.outbox::<HealthSample>(Stream::Health, args.mode.delivery())?;
 
     let mut fdi = Fdi::new(&scenario);
-    let mut ring = CommandRing { ring: [None; 4] };
+    let mut ring = CommandRing {
+        ring: [None; FLIGHT_BUFFER],
+    };
     let mut compute = LatencyRecorder::new(1, u64::MAX);
     let mut last_stamp = 0u64;
     let mut last_seen = now_ns();

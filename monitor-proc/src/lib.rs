@@ -7,7 +7,7 @@
 //!   command applied over [t_{k−1}, t_k]) — the deterministic reference for the multi-process run;
 //! - [`campaign`]: many scenarios, a summary.
 
-#![deny(unsafe_code)]
+#![forbid(unsafe_code)]
 
 pub mod campaign;
 pub mod inprocess;

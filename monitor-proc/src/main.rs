@@ -58,9 +58,9 @@ enum Command {
         /// iceoryx2 domain of the run (default: unique to this monitor process).
         #[arg(long)]
         domain: Option<String>,
-        /// Wake-up strategy of every process: auto (hybrid with --rt, else event), event, spin,
-        /// hybrid or hybrid:LEAD_US:WINDOW_US.
-        #[arg(long, default_value = "auto", value_parser = check_wake)]
+        /// Wake-up strategy of every process: event (measured best, see README), spin, hybrid
+        /// or hybrid:LEAD_US:WINDOW_US.
+        #[arg(long, default_value = "event", value_parser = check_wake)]
         wake: String,
         /// Real-time scheduling for every process (SCHED_FIFO, mlockall, CPU affinity).
         #[arg(long)]

@@ -15,7 +15,7 @@
 //! - [`sensors`]: seeded Gaussian noise on gyro, accelerometer (specific force), attitude,
 //!   position and velocity.
 
-#![deny(unsafe_code)]
+#![forbid(unsafe_code)]
 
 pub mod dynamics;
 pub mod motors;

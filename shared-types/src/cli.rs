@@ -47,9 +47,9 @@ pub struct ProcessArgs {
     /// realtime or lockstep.
     #[arg(long, value_enum, default_value_t = PipelineMode::Realtime)]
     pub mode: PipelineMode,
-    /// Wake-up strategy: auto (hybrid with --rt, else event), event, spin, hybrid or
+    /// Wake-up strategy: event (measured best, see README), spin, hybrid or
     /// hybrid:LEAD_US:WINDOW_US.
-    #[arg(long, default_value = "auto", value_parser = check_wake)]
+    #[arg(long, default_value = "event", value_parser = check_wake)]
     pub wake: String,
     /// Real-time scheduling: SCHED_FIFO, mlockall, CPU affinity (warns and goes on if refused).
     #[arg(long)]
@@ -73,7 +73,7 @@ fn check_wake(s: &str) -> Result<String, String> {
 }
 
 impl ProcessArgs {
-    /// The wake-up strategy, resolved after `--rt` was applied (`auto` depends on it).
+    /// The wake-up strategy.
     pub fn wake(&self) -> Wake {
         Wake::parse(&self.wake).unwrap_or(Wake::Event)
     }

@@ -97,14 +97,6 @@ pub fn apply_rt(req: RtRequest) -> Vec<String> {
     warnings
 }
 
-/// True when the calling thread runs SCHED_FIFO.
-pub fn is_fifo() -> bool {
-    #[allow(unsafe_code)]
-    // SAFETY: sched_getscheduler(0) only reads the calling thread's policy.
-    let policy = unsafe { libc::sched_getscheduler(0) };
-    policy == libc::SCHED_FIFO
-}
-
 #[allow(unsafe_code)]
 fn set_fifo(priority: i32) -> Result<(), std::io::Error> {
     let param = libc::sched_param {

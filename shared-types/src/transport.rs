@@ -79,19 +79,13 @@ impl Wake {
         spin_window_us: 150,
     };
 
-    /// Parse `event`, `spin`, `hybrid`, `hybrid:LEAD:WINDOW` (µs) or `auto`.
+    /// Parse `event`, `spin`, `hybrid` or `hybrid:LEAD:WINDOW` (µs).
     ///
-    /// `auto` (the default) is `hybrid` for a process running SCHED_FIFO and `event` otherwise:
-    /// measured on the 2-core target, hybrid with `--rt` gives the lowest detection-loop latency,
-    /// while without real-time priority spinning processes compete with the plant for the cores
-    /// and the plain event has the shorter tail (see README "Performance").
+    /// The default is `event`: measured on the 2-core target (README "Performance"), it has the
+    /// shortest tail and the fewest deadline misses with and without `--rt`, and burns no CPU;
+    /// `hybrid --rt` has the lowest median (≈ 12 µs) at the price of a longer tail.
     pub fn parse(s: &str) -> Result<Self, String> {
         match s {
-            "auto" => Ok(if crate::rt::is_fifo() {
-                Self::HYBRID
-            } else {
-                Self::Event
-            }),
             "event" => Ok(Self::Event),
             "spin" => Ok(Self::Spin),
             "hybrid" => Ok(Self::HYBRID),

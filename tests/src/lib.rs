@@ -178,3 +178,52 @@ pub mod signals {
         false
     }
 }
+
+/// Watching a live run from a test: its own subscriber on the run's sensor stream.
+pub mod watch {
+    use shared_types::SensorSample;
+    use shared_types::rt::now_ns;
+    use shared_types::services::Stream;
+    use shared_types::transport::{Inbox, MONITOR_BUFFER, Transport, Wake};
+
+    /// A subscriber on `domain`'s sensor stream.
+    pub struct Ticks {
+        _t: Transport,
+        inbox: Inbox<SensorSample>,
+        last: u64,
+    }
+
+    impl Ticks {
+        /// Subscribe (before the run starts, or while it runs).
+        pub fn new(domain: &str) -> Self {
+            let t = Transport::new("test-watch", domain).expect("test transport");
+            let inbox = t
+                .inbox(Stream::Sensor, MONITOR_BUFFER)
+                .expect("test subscriber");
+            Self {
+                _t: t,
+                inbox,
+                last: 0,
+            }
+        }
+
+        /// Block until the run reaches `tick` (panics after `timeout_s`).
+        pub fn wait_tick(&mut self, tick: u64, timeout_s: f64) {
+            let stop = std::sync::atomic::AtomicBool::new(false);
+            let give_up = now_ns() + (timeout_s * 1e9) as u64;
+            while self.last < tick {
+                assert!(
+                    now_ns() < give_up,
+                    "the run never reached tick {tick} (at {})",
+                    self.last
+                );
+                if let Ok(Some(s)) =
+                    self.inbox
+                        .recv_until(Wake::Event, 0, now_ns() + 100_000_000, &stop)
+                {
+                    self.last = self.last.max(s.tick);
+                }
+            }
+        }
+    }
+}

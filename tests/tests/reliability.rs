@@ -3,6 +3,15 @@
 use nix::sys::signal::Signal;
 use quadfdi_tests::procs::{bin, domain, out_dir, report};
 use quadfdi_tests::signals::{gone_within, pids, send, wait_for};
+use quadfdi_tests::watch::Ticks;
+
+/// These tests each run a real-time flight; one at a time, so that they measure behaviour and not
+/// how 24 processes share two cores.
+static SERIAL: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+fn serial() -> std::sync::MutexGuard<'static, ()> {
+    SERIAL.lock().unwrap_or_else(|e| e.into_inner())
+}
 use shared_types::Scenario;
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
@@ -54,25 +63,18 @@ fn wait(child: &mut Child, limit: Duration) -> std::process::ExitStatus {
     }
 }
 
-/// Sleep until the run has reached `t_s` of flight time (it starts a little after launch).
-fn sleep_into_run(started: Instant, t_s: f64) {
-    let target = Duration::from_secs_f64(0.6 + t_s);
-    if let Some(d) = target.checked_sub(started.elapsed()) {
-        std::thread::sleep(d);
-    }
-}
-
 #[test]
 fn when_the_fdi_dies_mid_flight_the_vehicle_flies_on_and_the_report_says_so() {
+    let _serial = serial();
     let dir = out_dir("fdi-dies");
     let file = write(&dir, &hover(7.0, ""));
     let dom = domain("fdidies");
-    let t0 = Instant::now();
+    let mut ticks = Ticks::new(&dom);
+    let seed = Instant::now().elapsed().subsec_nanos() ^ std::process::id();
     let mut run = start("realtime", &file, &dir, &dom, &[]);
     let fdi = wait_for("fdi-proc", &dom, 5000);
-    // A tick somewhere after take-off (1 s) and the climb: 3.0–4.0 s, varying with the clock.
-    let when = 3.0 + f64::from(t0.elapsed().subsec_micros() % 1000) / 1000.0;
-    sleep_into_run(t0, when);
+    // A random tick after take-off (1 s): 3.0–4.0 s.
+    ticks.wait_tick(3000 + u64::from(seed % 1000), 30.0);
     send(fdi, Signal::SIGKILL);
     let st = wait(&mut run, Duration::from_secs(30));
     assert!(
@@ -114,13 +116,14 @@ fn when_the_fdi_dies_mid_flight_the_vehicle_flies_on_and_the_report_says_so() {
 
 #[test]
 fn when_the_plant_dies_the_others_stop_within_a_second() {
+    let _serial = serial();
     let dir = out_dir("plant-dies");
     let file = write(&dir, &hover(20.0, ""));
     let dom = domain("plantdies");
-    let t0 = Instant::now();
+    let mut ticks = Ticks::new(&dom);
     let mut run = start("realtime", &file, &dir, &dom, &[]);
     let plant = wait_for("plant-proc", &dom, 5000);
-    sleep_into_run(t0, 2.5);
+    ticks.wait_tick(2500, 30.0);
     send(plant, Signal::SIGKILL);
     let killed = Instant::now();
     let st = wait(&mut run, Duration::from_secs(10));
@@ -142,13 +145,15 @@ fn when_the_plant_dies_the_others_stop_within_a_second() {
 
 #[test]
 fn after_every_process_is_killed_the_next_run_in_that_domain_needs_no_clean_up() {
+    let _serial = serial();
     let dir = out_dir("stale");
     let file = write(&dir, &hover(30.0, ""));
     let dom = domain("stale");
-    let t0 = Instant::now();
+    let mut ticks = Ticks::new(&dom);
     let mut run = start("realtime", &file, &dir, &dom, &[]);
     wait_for("plant-proc", &dom, 5000);
-    sleep_into_run(t0, 1.5);
+    ticks.wait_tick(1500, 30.0);
+    drop(ticks);
     for name in ["monitor-proc", "plant-proc", "controller-proc", "fdi-proc"] {
         for p in pids(name, &dom) {
             send(p, Signal::SIGKILL);
@@ -173,6 +178,7 @@ fn after_every_process_is_killed_the_next_run_in_that_domain_needs_no_clean_up()
 
 #[test]
 fn two_runs_at_once_under_different_domains_do_not_see_each_other() {
+    let _serial = serial();
     let fault = |m: u8| {
         format!("[[fault]]\nmotor = {m}\nkind = \"step\"\nstart_s = 6.0\neffectiveness = 0.75\n")
     };
@@ -199,6 +205,7 @@ fn two_runs_at_once_under_different_domains_do_not_see_each_other() {
 
 #[test]
 fn glitched_sensor_samples_are_rejected_counted_and_change_nothing() {
+    let _serial = serial();
     let text = format!(
         "{}[[fault]]\nmotor = 3\nkind = \"step\"\nstart_s = 5.0\neffectiveness = 0.8\n",
         hover(8.0, "")
@@ -233,5 +240,54 @@ fn glitched_sensor_samples_are_rejected_counted_and_change_nothing() {
     assert!(
         det <= clean_det + 0.002,
         "detection {det} vs clean {clean_det}"
+    );
+}
+
+#[test]
+fn an_fdi_restarted_by_hand_rejoins_the_flight_and_detects_a_later_fault() {
+    let _serial = serial();
+    let fault = "[[fault]]\nmotor = 2\nkind = \"step\"\nstart_s = 10.0\neffectiveness = 0.8\n";
+    let dir = out_dir("restart");
+    let file = write(&dir, &hover(12.0, fault));
+    let dom = domain("restart");
+    let mut ticks = Ticks::new(&dom);
+    let mut run = start("realtime", &file, &dir, &dom, &[]);
+    let fdi = wait_for("fdi-proc", &dom, 5000);
+    ticks.wait_tick(3000, 30.0);
+    send(fdi, Signal::SIGKILL);
+    ticks.wait_tick(3500, 30.0);
+    let mut again = Command::new(bin("fdi-proc"))
+        .args(["--domain", &dom, "--mode", "realtime"])
+        .arg("--scenario")
+        .arg(&file)
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let _ = wait(&mut run, Duration::from_secs(40));
+    assert!(
+        again.wait().unwrap().success(),
+        "the restarted FDI ends cleanly at the end of the run"
+    );
+    let r = report(&dir);
+    assert_eq!(r["complete"], true, "{r}");
+    assert_eq!(r["false_alarms"], 0, "no false alarm after rejoining: {r}");
+    let f = &r["faults"][0];
+    assert_eq!(
+        f["isolated_motor"], 2,
+        "the fault 6 s after the restart was found: {r}"
+    );
+    assert!(f["detection_time_s"].as_f64().unwrap() <= 0.15);
+    let died = r["processes"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|p| p["name"] == "fdi-proc")
+        .unwrap()["ended_at_s"]
+        .as_f64()
+        .unwrap();
+    assert!(
+        died > 2.5 && died < 4.0,
+        "the first FDI died in flight, at {died} s"
     );
 }

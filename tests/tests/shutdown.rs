@@ -55,14 +55,6 @@ fn wait(child: &mut Child, limit: Duration) -> std::process::ExitStatus {
     }
 }
 
-/// Sleep until the run has reached `t_s` of flight time (it starts a little after launch).
-fn sleep_into_run(started: Instant, t_s: f64) {
-    let target = Duration::from_secs_f64(0.6 + t_s);
-    if let Some(d) = target.checked_sub(started.elapsed()) {
-        std::thread::sleep(d);
-    }
-}
-
 fn shm_files() -> Vec<String> {
     let mut v: Vec<String> = std::fs::read_dir("/dev/shm")
         .map(|d| {
@@ -83,11 +75,24 @@ fn sigint_or_sigterm_stops_all_four_within_a_second_and_leaves_nothing_behind() 
         let dir = out_dir(&format!("sig{i}"));
         let file = write(&dir, &hover(30.0, ""));
         let dom = domain(&format!("sig{i}"));
-        let t0 = Instant::now();
+        let mut ticks = quadfdi_tests::watch::Ticks::new(&dom);
         let mut run = start("realtime", &file, &dir, &dom, &[]);
         let mon = wait_for("monitor-proc", &dom, 5000);
         wait_for("plant-proc", &dom, 5000);
-        sleep_into_run(t0, 1.0 + i as f64);
+        ticks.wait_tick(1000 + 1000 * i as u64, 30.0);
+        drop(ticks); // the test's own subscriber must not count as a leftover
+        // While the run is live: every iceoryx2 file of it is the owner's alone.
+        use std::os::unix::fs::PermissionsExt;
+        for f in shm_files().iter().filter(|f| !before.contains(f)) {
+            if let Ok(m) = std::fs::metadata(format!("/dev/shm/{f}")) {
+                assert_eq!(
+                    m.permissions().mode() & 0o077,
+                    0,
+                    "/dev/shm/{f} is readable by others: {:o}",
+                    m.permissions().mode()
+                );
+            }
+        }
         send(mon, sig);
         let sent = Instant::now();
         wait(&mut run, Duration::from_secs(10));
