@@ -10,7 +10,7 @@
 //!   and the loss shows as a gap in the receiver's ticks, counted, never silent; in `lockstep` the
 //!   publisher retries (sleeping 20 µs between tries) until the reader has room, so nothing is
 //!   lost, and gives up after 2 s so a dead reader cannot hang the run.
-//! - *subscriber buffers*: 16 samples on the flight streams (16 ms of slack for a descheduled
+//! - *subscriber buffers*: 64 samples on the flight streams (64 ms of slack for a descheduled
 //!   reader before anything is dropped), 256 for the monitor (it may fall behind by a quarter of
 //!   a second while writing a status line);
 //! - *history 0*: a late joiner (a restarted FDI) starts from live data, never from stale samples;
@@ -39,7 +39,7 @@ use iceoryx2::service::port_factory::publish_subscribe::PortFactory as PubSubFac
 pub type Svc = ipc::Service;
 
 /// Buffer of a flight process's subscriber, samples.
-pub const FLIGHT_BUFFER: usize = 16;
+pub const FLIGHT_BUFFER: usize = 64;
 /// Buffer of the monitor's subscribers, samples.
 pub const MONITOR_BUFFER: usize = 256;
 

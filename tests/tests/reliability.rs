@@ -291,3 +291,26 @@ fn an_fdi_restarted_by_hand_rejoins_the_flight_and_detects_a_later_fault() {
         "the first FDI died in flight, at {died} s"
     );
 }
+
+#[test]
+fn when_the_monitor_dies_the_three_flight_processes_fly_on_to_the_end() {
+    let _serial = serial();
+    let dir = out_dir("monitor-dies");
+    let file = write(&dir, &hover(6.0, ""));
+    let dom = domain("mondies");
+    let mut ticks = Ticks::new(&dom);
+    let mut run = start("realtime", &file, &dir, &dom, &[]);
+    let mon = wait_for("monitor-proc", &dom, 5000);
+    ticks.wait_tick(2000, 30.0);
+    send(mon, Signal::SIGKILL);
+    let _ = run.wait();
+    // Nobody depends on the monitor: the plant keeps its clock to the last tick...
+    ticks.wait_tick(5999, 15.0);
+    // ...and the three end by themselves at the end of the scenario.
+    for name in ["plant-proc", "controller-proc", "fdi-proc"] {
+        assert!(
+            gone_within(name, &dom, 5000),
+            "{name} did not finish after the monitor died"
+        );
+    }
+}
