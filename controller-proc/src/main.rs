@@ -7,17 +7,16 @@
 //! which the controller's integrators then fly on. A missing plant (no sensor sample for 1 s and
 //! the plant's node gone) ends the process with an error.
 
-use anyhow::{Result, bail};
+use anyhow::Result;
 use clap::Parser;
 use controller_proc::Controller;
 use shared_types::cli::ProcessArgs;
 use shared_types::latency::LatencyRecorder;
 use shared_types::rt::now_ns;
-use shared_types::samples::SENSOR_FLAG_END;
 use shared_types::services::Stream;
-use shared_types::transport::{FLIGHT_BUFFER, Transport};
-use shared_types::{CommandSample, HealthSample, SensorSample, TICK_NS};
-use std::sync::atomic::{AtomicBool, Ordering::Relaxed};
+use shared_types::transport::{FLIGHT_BUFFER, SensorFeed, TickRing, Transport};
+use shared_types::{CommandSample, HealthSample};
+use std::sync::atomic::AtomicBool;
 
 #[derive(Parser, Debug)]
 #[command(
@@ -48,30 +47,6 @@ fn main() -> std::process::ExitCode {
     }
 }
 
-/// Newest valid health samples, kept so that the one of an *earlier* tick can be chosen.
-struct HealthRing {
-    ring: [Option<HealthSample>; FLIGHT_BUFFER],
-}
-
-impl HealthRing {
-    fn push(&mut self, h: HealthSample) {
-        if let Some(slot) = self
-            .ring
-            .iter_mut()
-            .min_by_key(|s| s.map_or(0, |h| h.tick + 1))
-        {
-            *slot = Some(h);
-        }
-    }
-    fn before(&self, tick: u64) -> Option<&HealthSample> {
-        self.ring
-            .iter()
-            .flatten()
-            .filter(|h| h.tick < tick)
-            .max_by_key(|h| h.tick)
-    }
-}
-
 fn run(cli: &Cli, stop: &AtomicBool) -> Result<u64> {
     let args = &cli.args;
     let scenario = args.load_scenario()?;
@@ -83,48 +58,18 @@ fn run(cli: &Cli, stop: &AtomicBool) -> Result<u64> {
     );
     let wake = args.wake();
     let t = Transport::new("controller", &args.domain)?;
-    let sensor = t.inbox::<SensorSample>(Stream::Sensor, FLIGHT_BUFFER)?;
+    let mut sensor = SensorFeed::new(&t, wake, args.startup_timeout_s)?;
     let health = t.inbox::<HealthSample>(Stream::Health, FLIGHT_BUFFER)?;
     let mut command = t.outbox::<CommandSample>(Stream::Command, args.mode.delivery())?;
 
     let mut ctrl = Controller::new(&scenario).with_fault_tolerance(!cli.no_fault_tolerance);
-    let mut ring = HealthRing {
-        ring: [None; FLIGHT_BUFFER],
-    };
+    let mut ring = TickRing::<HealthSample>::default();
     let mut compute = LatencyRecorder::new(1, u64::MAX);
     let mut rejected: u32 = 0;
     let mut last_cmd = CommandSample::zeroed();
     let mut health_fresh = false;
     let mut announced_stale = false;
-    let mut last_stamp = 0u64;
-    let mut last_seen = now_ns();
-    while !stop.load(Relaxed) {
-        let expected = if last_stamp == 0 {
-            0
-        } else {
-            last_stamp + TICK_NS
-        };
-        let Some(s) = sensor.recv_until(wake, expected, now_ns() + 1_000_000_000, stop)? else {
-            if stop.load(Relaxed) {
-                break;
-            }
-            t.cleanup_dead_nodes();
-            let quiet_s = (now_ns() - last_seen) as f64 * 1e-9;
-            if last_stamp == 0 && quiet_s < args.startup_timeout_s {
-                continue; // the plant waits for every peer before its first tick
-            }
-            if sensor.publishers() == 0 {
-                bail!("plant-proc is gone: no sensor sample for {quiet_s:.1} s and no publisher");
-            }
-            if quiet_s > 5.0 {
-                bail!("no sensor sample for {quiet_s:.1} s");
-            }
-            continue;
-        };
-        last_seen = now_ns();
-        if s.flags & SENSOR_FLAG_END != 0 {
-            break;
-        }
+    while let Some(s) = sensor.next(&t, stop)? {
         if s.validate().is_err() {
             // Rejected, never propagated: the tick is still answered, holding the last command
             // (or motors off before the first), so the plant and the FDI see no gap.
@@ -137,7 +82,6 @@ fn run(cli: &Cli, stop: &AtomicBool) -> Result<u64> {
             command.send(held)?;
             continue;
         }
-        last_stamp = s.stamp_ns;
         while let Some(h) = health.try_recv()? {
             if h.validate().is_ok() {
                 ring.push(h);
@@ -145,7 +89,7 @@ fn run(cli: &Cli, stop: &AtomicBool) -> Result<u64> {
                 rejected = rejected.saturating_add(1);
             }
         }
-        let mut cmd = ctrl.step(&s, ring.before(s.tick));
+        let mut cmd = ctrl.step(&s, ring.newest_before(s.tick));
         cmd.rejected = rejected;
         cmd.stamp_ns = now_ns();
         command.send(cmd)?;

@@ -429,3 +429,138 @@ impl<T: Debug + Copy + ZeroCopySend + 'static> Inbox<T> {
         }
     }
 }
+
+/// A sample that carries its tick.
+pub trait Ticked: Copy {
+    /// The tick.
+    fn tick(&self) -> u64;
+}
+
+impl Ticked for crate::CommandSample {
+    fn tick(&self) -> u64 {
+        self.tick
+    }
+}
+
+impl Ticked for crate::HealthSample {
+    fn tick(&self) -> u64 {
+        self.tick
+    }
+}
+
+/// The newest samples of a stream, as many as a flight queue holds, so that a process that lags
+/// behind can still pick the one of a given tick. Fixed size: nothing allocates.
+#[derive(Debug, Clone)]
+pub struct TickRing<T: Ticked> {
+    ring: [Option<T>; FLIGHT_BUFFER],
+}
+
+impl<T: Ticked> Default for TickRing<T> {
+    fn default() -> Self {
+        Self {
+            ring: [None; FLIGHT_BUFFER],
+        }
+    }
+}
+
+impl<T: Ticked> TickRing<T> {
+    /// Keep `v`, dropping the oldest.
+    pub fn push(&mut self, v: T) {
+        if let Some(slot) = self
+            .ring
+            .iter_mut()
+            .min_by_key(|s| s.map_or(0, |x| x.tick() + 1))
+        {
+            *slot = Some(v);
+        }
+    }
+
+    /// The sample of `tick`, if held.
+    pub fn at(&self, tick: u64) -> Option<&T> {
+        self.ring.iter().flatten().find(|x| x.tick() == tick)
+    }
+
+    /// The newest sample of a tick before `tick`.
+    pub fn newest_before(&self, tick: u64) -> Option<&T> {
+        self.ring
+            .iter()
+            .flatten()
+            .filter(|x| x.tick() < tick)
+            .max_by_key(|x| x.tick())
+    }
+}
+
+/// The plant's sensor stream as the controller and the FDI consume it: the next sample, woken
+/// by `wake` around the expected arrival, with the plant's liveness watched while it is quiet.
+pub struct SensorFeed {
+    inbox: Inbox<crate::SensorSample>,
+    wake: Wake,
+    startup_timeout_s: f64,
+    last_stamp: u64,
+    last_seen: u64,
+}
+
+impl SensorFeed {
+    /// Subscribe to the sensor stream of `t`'s domain.
+    pub fn new(t: &Transport, wake: Wake, startup_timeout_s: f64) -> Result<Self, TransportError> {
+        Ok(Self {
+            inbox: t.inbox(Stream::Sensor, FLIGHT_BUFFER)?,
+            wake,
+            startup_timeout_s,
+            last_stamp: 0,
+            last_seen: now_ns(),
+        })
+    }
+
+    /// The next sensor sample; `Ok(None)` at the end of the run (the plant's end marker) or when
+    /// `stop` is set; an error when the plant is gone (no sample for 1 s and its node dead) or
+    /// silent for 5 s.
+    pub fn next(
+        &mut self,
+        t: &Transport,
+        stop: &core::sync::atomic::AtomicBool,
+    ) -> Result<Option<crate::SensorSample>, TransportError> {
+        use core::sync::atomic::Ordering::Relaxed;
+        loop {
+            if stop.load(Relaxed) {
+                return Ok(None);
+            }
+            let expected = if self.last_stamp == 0 {
+                0
+            } else {
+                self.last_stamp + crate::TICK_NS
+            };
+            match self
+                .inbox
+                .recv_until(self.wake, expected, now_ns() + 1_000_000_000, stop)?
+            {
+                Some(s) => {
+                    self.last_seen = now_ns();
+                    if s.flags & crate::samples::SENSOR_FLAG_END != 0 {
+                        return Ok(None);
+                    }
+                    self.last_stamp = s.stamp_ns;
+                    return Ok(Some(s));
+                }
+                None if stop.load(Relaxed) => return Ok(None),
+                None => {
+                    t.cleanup_dead_nodes();
+                    let quiet_s = (now_ns() - self.last_seen) as f64 * 1e-9;
+                    if self.last_stamp == 0 && quiet_s < self.startup_timeout_s {
+                        continue; // the plant waits for every peer before its first tick
+                    }
+                    if self.inbox.publishers() == 0 {
+                        return Err(TransportError(format!(
+                            "plant-proc is gone: no sensor sample for {quiet_s:.1} s and no publisher"
+                        )));
+                    }
+                    if quiet_s > 5.0 {
+                        return Err(TransportError(format!(
+                            "no sensor sample for {quiet_s:.1} s"
+                        )));
+                    }
+                }
+            }
+        }
+    }
+}

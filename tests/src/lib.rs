@@ -227,3 +227,62 @@ pub mod watch {
         }
     }
 }
+
+/// Launching monitor-proc runs from tests.
+pub mod runs {
+    use super::procs::bin;
+    use shared_types::Scenario;
+    use std::process::{Child, Command, Stdio};
+    use std::time::{Duration, Instant};
+
+    /// Write `text` (validated) as the run's scenario file.
+    pub fn write(dir: &std::path::Path, text: &str) -> std::path::PathBuf {
+        let s = Scenario::from_toml_str(text, "test").unwrap();
+        let p = dir.join("input.toml");
+        std::fs::write(&p, s.to_toml()).unwrap();
+        p
+    }
+
+    /// A hover scenario of `duration_s` with `fault` text appended.
+    pub fn hover(duration_s: f64, fault: &str) -> String {
+        format!(
+            "name = \"hover\"\nduration_s = {duration_s:.1}\nseed = 5\n[mission]\nkind = \"hover\"\ntakeoff_at_s = 1.0\n{fault}"
+        )
+    }
+
+    /// Start `monitor-proc run` in `mode` under `dom`, output to `out`.
+    pub fn start(
+        mode: &str,
+        file: &std::path::Path,
+        out: &std::path::Path,
+        dom: &str,
+        extra: &[&str],
+    ) -> Child {
+        Command::new(bin("monitor-proc"))
+            .args(["run", "--mode", mode, "--quiet", "--domain", dom])
+            .arg("--scenario")
+            .arg(file)
+            .arg("--out")
+            .arg(out)
+            .args(extra)
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .spawn()
+            .expect("starting monitor-proc")
+    }
+
+    /// Wait for `child`, killing it (and failing) after `limit`.
+    pub fn wait(child: &mut Child, limit: Duration) -> std::process::ExitStatus {
+        let t0 = Instant::now();
+        loop {
+            if let Some(st) = child.try_wait().unwrap() {
+                return st;
+            }
+            if t0.elapsed() > limit {
+                child.kill().ok();
+                panic!("monitor-proc did not finish within {limit:?}");
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        }
+    }
+}

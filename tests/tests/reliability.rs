@@ -2,6 +2,7 @@
 
 use nix::sys::signal::Signal;
 use quadfdi_tests::procs::{bin, domain, out_dir, report};
+use quadfdi_tests::runs::{hover, start, wait, write};
 use quadfdi_tests::signals::{gone_within, pids, send, wait_for};
 use quadfdi_tests::watch::Ticks;
 
@@ -13,55 +14,8 @@ fn serial() -> std::sync::MutexGuard<'static, ()> {
     SERIAL.lock().unwrap_or_else(|e| e.into_inner())
 }
 use shared_types::Scenario;
-use std::process::{Child, Command, Stdio};
+use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
-
-fn write(dir: &std::path::Path, text: &str) -> std::path::PathBuf {
-    let s = Scenario::from_toml_str(text, "test").unwrap();
-    let p = dir.join("input.toml");
-    std::fs::write(&p, s.to_toml()).unwrap();
-    p
-}
-
-fn hover(duration_s: f64, fault: &str) -> String {
-    format!(
-        "name = \"hover\"\nduration_s = {duration_s:.1}\nseed = 5\n[mission]\nkind = \"hover\"\ntakeoff_at_s = 1.0\n{fault}"
-    )
-}
-
-fn start(
-    mode: &str,
-    file: &std::path::Path,
-    out: &std::path::Path,
-    dom: &str,
-    extra: &[&str],
-) -> Child {
-    Command::new(bin("monitor-proc"))
-        .args(["run", "--mode", mode, "--quiet", "--domain", dom])
-        .arg("--scenario")
-        .arg(file)
-        .arg("--out")
-        .arg(out)
-        .args(extra)
-        .stdout(Stdio::null())
-        .stderr(Stdio::null())
-        .spawn()
-        .expect("starting monitor-proc")
-}
-
-fn wait(child: &mut Child, limit: Duration) -> std::process::ExitStatus {
-    let t0 = Instant::now();
-    loop {
-        if let Some(st) = child.try_wait().unwrap() {
-            return st;
-        }
-        if t0.elapsed() > limit {
-            child.kill().ok();
-            panic!("monitor-proc did not finish within {limit:?}");
-        }
-        std::thread::sleep(Duration::from_millis(20));
-    }
-}
 
 #[test]
 fn when_the_fdi_dies_mid_flight_the_vehicle_flies_on_and_the_report_says_so() {
