@@ -129,6 +129,25 @@ impl Wake {
 #[error("{0}")]
 pub struct TransportError(pub String);
 
+/// Open or create a service, retrying briefly: several processes open the same service at once,
+/// and iceoryx2 reports the loser of the creation race as "being created by another instance".
+fn open_with_retry<T, E: Debug>(
+    name: &str,
+    mut open: impl FnMut() -> Result<T, E>,
+) -> Result<T, TransportError> {
+    let mut last = String::new();
+    for _ in 0..50 {
+        match open() {
+            Ok(f) => return Ok(f),
+            Err(e) => {
+                last = format!("{e:?}");
+                std::thread::sleep(Duration::from_millis(10));
+            }
+        }
+    }
+    Err(TransportError(format!("opening service {name}: {last}")))
+}
+
 fn err(ctx: impl core::fmt::Display, e: impl Debug) -> TransportError {
     TransportError(format!("{ctx}: {e:?}"))
 }
@@ -178,12 +197,8 @@ impl Transport {
     ) -> Result<PubSubFactory<Svc, T, ()>, TransportError> {
         let name = service_name(&self.domain, stream);
         let sn: ServiceName = name.as_str().try_into().map_err(|e| err(&name, e))?;
-        let mut last = None;
-        // Several processes open the same service at once; iceoryx2 reports the loser of the
-        // creation race as "being created by another instance": retry briefly.
-        for _ in 0..50 {
-            match self
-                .node
+        open_with_retry(&name, || {
+            self.node
                 .service_builder(&sn)
                 .publish_subscribe::<T>()
                 .enable_safe_overflow(false)
@@ -194,18 +209,7 @@ impl Transport {
                 .max_subscribers(8)
                 .max_nodes(16)
                 .open_or_create()
-            {
-                Ok(f) => return Ok(f),
-                Err(e) => {
-                    last = Some(format!("{e:?}"));
-                    std::thread::sleep(Duration::from_millis(10));
-                }
-            }
-        }
-        Err(TransportError(format!(
-            "opening service {name}: {}",
-            last.unwrap_or_default()
-        )))
+        })
     }
 
     fn event(
@@ -214,28 +218,15 @@ impl Transport {
     ) -> Result<iceoryx2::service::port_factory::event::PortFactory<Svc>, TransportError> {
         let name = format!("{}/ready", service_name(&self.domain, stream));
         let sn: ServiceName = name.as_str().try_into().map_err(|e| err(&name, e))?;
-        let mut last = None;
-        for _ in 0..50 {
-            match self
-                .node
+        open_with_retry(&name, || {
+            self.node
                 .service_builder(&sn)
                 .event()
                 .max_notifiers(4)
                 .max_listeners(8)
                 .max_nodes(16)
                 .open_or_create()
-            {
-                Ok(f) => return Ok(f),
-                Err(e) => {
-                    last = Some(format!("{e:?}"));
-                    std::thread::sleep(Duration::from_millis(10));
-                }
-            }
-        }
-        Err(TransportError(format!(
-            "opening event service {name}: {}",
-            last.unwrap_or_default()
-        )))
+        })
     }
 
     /// Publisher (and notifier) for `stream`.
