@@ -271,7 +271,7 @@ fn check_alive<T: core::fmt::Debug + Copy + iceoryx2::prelude::ZeroCopySend + 's
     Ok(())
 }
 
-/// Write `<dir>/<name>.hgrm` and `<dir>/<name>.hlog`.
+/// Write `<dir>/<name>.hgrm` (the monitor writes the interval logs of the pipeline histograms).
 pub fn write_hist(dir: &std::path::Path, name: &str, h: &LatencyRecorder) -> Result<()> {
     std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     let path = dir.join(format!("{name}.hgrm"));

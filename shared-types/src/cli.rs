@@ -60,7 +60,7 @@ pub struct ProcessArgs {
     /// SCHED_FIFO priority with --rt (default: the process's own choice).
     #[arg(long)]
     pub priority: Option<i32>,
-    /// Folder for this process's latency histograms (.hgrm and interval log), written at exit.
+    /// Folder for this process's stage histogram (.hgrm), written at exit.
     #[arg(long)]
     pub out: Option<PathBuf>,
     /// Give up if the pipeline has not started within this many seconds.

@@ -22,13 +22,13 @@ fn sudden_m3(duration_s: f64) -> Scenario {
     Scenario::from_toml_str(&text, "test").unwrap()
 }
 
-/// Zero what legitimately differs between processes and one thread: the clock stamps.
-fn unstamped_health(mut v: Vec<shared_types::HealthSample>) -> Vec<shared_types::HealthSample> {
-    for h in &mut v {
-        h.stamp_ns = 0;
-        h.sensor_stamp_ns = 0;
+/// Zero what legitimately differs between processes and one thread: the clock stamps
+/// (`stamp_ns`, `sensor_stamp_ns`, bytes 8..24 of both CommandSample and HealthSample).
+fn unstamped<T>(mut bytes: Vec<u8>) -> Vec<u8> {
+    for chunk in bytes.chunks_mut(std::mem::size_of::<T>()) {
+        chunk[8..24].fill(0);
     }
-    v
+    bytes
 }
 
 fn decode_len<T>(bytes: &[u8]) -> usize {
@@ -91,21 +91,13 @@ fn a_lockstep_run_detects_exactly_as_the_in_process_run_bit_for_bit() {
         decode_len::<shared_types::HealthSample>(&health),
         s.ticks() as usize
     );
-    let mut want_health = encode_all(&unstamped_health(inproc.healths.clone()));
-    let mut got_health = health.clone();
-    for buf in [&mut want_health, &mut got_health] {
-        for chunk in buf.chunks_mut(std::mem::size_of::<shared_types::HealthSample>()) {
-            chunk[8..24].fill(0); // stamp_ns, sensor_stamp_ns
-        }
-    }
-    assert!(got_health == want_health, "HealthSample streams differ");
-    let mut want_cmd = encode_all(&inproc.commands);
-    let mut got_cmd = commands.clone();
-    for buf in [&mut want_cmd, &mut got_cmd] {
-        for chunk in buf.chunks_mut(std::mem::size_of::<shared_types::CommandSample>()) {
-            chunk[8..24].fill(0);
-        }
-    }
+    let want_health = unstamped::<shared_types::HealthSample>(encode_all(&inproc.healths));
+    assert!(
+        unstamped::<shared_types::HealthSample>(health) == want_health,
+        "HealthSample streams differ"
+    );
+    let want_cmd = unstamped::<shared_types::CommandSample>(encode_all(&inproc.commands));
+    let got_cmd = unstamped::<shared_types::CommandSample>(commands);
     assert_eq!(got_cmd.len(), want_cmd.len());
     assert!(got_cmd == want_cmd, "CommandSample streams differ");
 }
