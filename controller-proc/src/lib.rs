@@ -319,6 +319,7 @@ impl Controller {
             roll_d *= k;
             pitch_d *= k;
         }
+        cmd.att_ref_rad = [roll_d, pitch_d, yaw_ref];
         // Collective: the desired force projected on the current body z axis.
         let f_des = self.model.mass_kg * (Vector3::new(0.0, 0.0, GRAVITY_MPS2) - a_d);
         let b3 = self.body_z_ned();

@@ -65,11 +65,7 @@ impl BodyState {
 
     /// Roll, pitch, yaw from the quaternion, eq. 2.18–2.20 (pitch argument clamped to ±1).
     pub fn euler(&self) -> [f64; 3] {
-        let [q0, q1, q2, q3] = self.quat;
-        let roll = (2.0 * (q0 * q1 + q2 * q3)).atan2(1.0 - 2.0 * (q1 * q1 + q2 * q2));
-        let pitch = (2.0 * (q0 * q2 - q3 * q1)).clamp(-1.0, 1.0).asin();
-        let yaw = (2.0 * (q0 * q3 + q1 * q2)).atan2(1.0 - 2.0 * (q2 * q2 + q3 * q3));
-        [roll, pitch, yaw]
+        shared_types::euler_from_quat(self.quat)
     }
 
     /// Quaternion norm.

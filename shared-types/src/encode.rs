@@ -67,7 +67,8 @@ le_struct!(CommandSample {
     rpm_cmd,
     u_cmd,
     pos_ref_ned_m,
-    yaw_ref_rad
+    yaw_ref_rad,
+    att_ref_rad
 });
 le_struct!(HealthSample {
     tick,

@@ -69,7 +69,7 @@ pub const LAYOUTS: &[Layout] = &[
                 "u64",
                 "tick of the command applied over [t_k−1, t_k]; 2^64−1 none"
             ),
-            f!(SensorSample, layout_version, "u32", "layout version (1)"),
+            f!(SensorSample, layout_version, "u32", "layout version (2)"),
             f!(
                 SensorSample,
                 flags,
@@ -132,7 +132,7 @@ pub const LAYOUTS: &[Layout] = &[
                 "u64",
                 "tick of the health sample used; 2^64−1 none"
             ),
-            f!(CommandSample, layout_version, "u32", "layout version (1)"),
+            f!(CommandSample, layout_version, "u32", "layout version (2)"),
             f!(
                 CommandSample,
                 mode,
@@ -173,6 +173,12 @@ pub const LAYOUTS: &[Layout] = &[
                 "position reference, m, NED"
             ),
             f!(CommandSample, yaw_ref_rad, "f64", "yaw reference, rad"),
+            f!(
+                CommandSample,
+                att_ref_rad,
+                "f64[3]",
+                "inner-loop attitude reference roll pitch yaw, rad"
+            ),
         ],
     },
     Layout {
@@ -203,7 +209,7 @@ pub const LAYOUTS: &[Layout] = &[
                 "u64",
                 "tick of the command that drove the observer; 2^64−1 none"
             ),
-            f!(HealthSample, layout_version, "u32", "layout version (1)"),
+            f!(HealthSample, layout_version, "u32", "layout version (2)"),
             f!(
                 HealthSample,
                 fault_mask,
@@ -285,7 +291,7 @@ pub const LAYOUTS: &[Layout] = &[
                 "u64",
                 "CLOCK_MONOTONIC at publish, ns"
             ),
-            f!(TruthSample, layout_version, "u32", "layout version (1)"),
+            f!(TruthSample, layout_version, "u32", "layout version (2)"),
             f!(TruthSample, on_ground, "u8", "1: resting on the ground"),
             f!(TruthSample, crashed, "u8", "1: crashed (latched)"),
             f!(TruthSample, _pad, "u16", "reserved"),
@@ -332,7 +338,7 @@ pub fn render_markdown() -> String {
     let mut s = String::from(
         "# Sample layouts\n\nGenerated from `shared-types/src/layout.rs` (offsets computed by the compiler); \
          a test keeps this file equal to it. Little-endian, `f64` is IEEE-754 binary64, no padding \
-         beyond the fields listed. Layout version 1.\n",
+         beyond the fields listed. Layout version 2.\n",
     );
     for l in LAYOUTS {
         s.push_str(&format!("\n## {} ({} bytes)\n\n| offset | field | type | unit / meaning |\n|---:|---|---|---|\n", l.type_name, l.size));

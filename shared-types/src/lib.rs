@@ -42,3 +42,13 @@ pub const TICK_NS: u64 = 1_000_000;
 pub const GRAVITY_MPS2: f64 = 9.80665;
 /// Number of motors; indices are 0-based in code and 1-based in every user-facing file.
 pub const MOTORS: usize = 4;
+
+/// Roll, pitch, yaw (ZYX, rad) of the body → NED quaternion `[q0, q1, q2, q3]`, thesis eq.
+/// 2.18–2.20 (the pitch argument clamped to ±1 against rounding).
+pub fn euler_from_quat(q: [f64; 4]) -> [f64; 3] {
+    let [q0, q1, q2, q3] = q;
+    let roll = (2.0 * (q0 * q1 + q2 * q3)).atan2(1.0 - 2.0 * (q1 * q1 + q2 * q2));
+    let pitch = (2.0 * (q0 * q2 - q3 * q1)).clamp(-1.0, 1.0).asin();
+    let yaw = (2.0 * (q0 * q3 + q1 * q2)).atan2(1.0 - 2.0 * (q2 * q2 + q3 * q3));
+    [roll, pitch, yaw]
+}

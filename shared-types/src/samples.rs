@@ -8,7 +8,7 @@
 use iceoryx2::prelude::ZeroCopySend;
 
 /// Bumped whenever any sample's layout changes.
-pub const LAYOUT_VERSION: u32 = 1;
+pub const LAYOUT_VERSION: u32 = 2;
 
 /// Marks "no sample" in tick fields that refer to another stream.
 pub const NO_TICK: u64 = u64::MAX;
@@ -133,8 +133,10 @@ pub struct CommandSample {
     pub pos_ref_ned_m: [f64; 3],
     /// Yaw reference, rad.
     pub yaw_ref_rad: f64,
+    /// Attitude reference of the inner loop (roll, pitch after the tilt limit; yaw), rad.
+    pub att_ref_rad: [f64; 3],
 }
-const _: () = assert!(core::mem::size_of::<CommandSample>() == 144);
+const _: () = assert!(core::mem::size_of::<CommandSample>() == 168);
 
 impl CommandSample {
     /// Decoded flight mode, `None` for an unknown byte.
@@ -290,7 +292,7 @@ zeroed!(SensorSample, tick: 0, stamp_ns: 0, cmd_tick: NO_TICK, layout_version: L
 zeroed!(CommandSample, tick: 0, stamp_ns: 0, sensor_stamp_ns: 0, health_tick: NO_TICK,
     layout_version: LAYOUT_VERSION, mode: 0, fault_tolerant: 0, saturated: 0, _pad0: 0,
     throttle: [0; 4], rejected: 0, rpm_cmd: [0.0; 4], u_cmd: [0.0; 4], pos_ref_ned_m: [0.0; 3],
-    yaw_ref_rad: 0.0);
+    yaw_ref_rad: 0.0, att_ref_rad: [0.0; 3]);
 zeroed!(HealthSample, tick: 0, stamp_ns: 0, sensor_stamp_ns: 0, cmd_tick: NO_TICK,
     layout_version: LAYOUT_VERSION, fault_mask: 0, isolated_motor: 0, phase: 0, kind: 0,
     residual_rad: [0.0; 3], residual_radps: [0.0; 3], threshold_rad: [0.0; 3],
@@ -373,6 +375,7 @@ impl CommandSample {
             &self.u_cmd,
             &self.pos_ref_ned_m,
             &[self.yaw_ref_rad],
+            &self.att_ref_rad,
         ]) {
             return Err(SampleRejection::NonFinite);
         }
