@@ -7,7 +7,6 @@
 //! 2° / 2 °/s noise, 15 % inertia error, 5 % rotor-model error). The same text is shipped as
 //! `scenarios/thesis/*.toml` (a test keeps the files equal to [`thesis_matrix`]).
 
-use crate::inprocess::{self, RunOptions};
 use crate::report::Report;
 use serde::Serialize;
 use shared_types::Scenario;
@@ -86,21 +85,6 @@ pub fn thesis_scenarios() -> Vec<Scenario> {
         .iter()
         .map(|e| Scenario::from_toml_str(&e.toml, &e.file).expect("thesis matrix is valid"))
         .collect()
-}
-
-/// Run every scenario in-process and return the reports in order.
-pub fn run_inprocess(
-    scenarios: &[Scenario],
-    opts: RunOptions,
-    mut progress: impl FnMut(usize, &Report),
-) -> Vec<Report> {
-    let mut out = Vec::with_capacity(scenarios.len());
-    for (i, s) in scenarios.iter().enumerate() {
-        let r = inprocess::run(s, opts).report;
-        progress(i, &r);
-        out.push(r);
-    }
-    out
 }
 
 /// One row of summary.json.

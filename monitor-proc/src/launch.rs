@@ -286,13 +286,35 @@ impl Collector {
     }
 }
 
-/// Run `scenario` across processes. Returns the report and whether every process ended well.
+/// What a multi-process run produced.
+pub struct Outcome {
+    /// report.json content.
+    pub report: Report,
+    /// Every process ended well and the run was not interrupted.
+    pub ok: bool,
+    /// Per-tick records (timeseries.csv, report.html).
+    pub scorer: Scorer,
+    /// Detection loop, control loop and end-to-end histograms.
+    pub latency: [(&'static str, LatencyRecorder); 3],
+}
+
+impl Outcome {
+    /// The histograms by name, for the percentile plot.
+    pub fn curves(&self) -> Vec<(&'static str, &hdrhistogram::Histogram<u64>)> {
+        self.latency
+            .iter()
+            .map(|(n, r)| (*n, r.histogram()))
+            .collect()
+    }
+}
+
+/// Run `scenario` across processes.
 pub fn run(
     scenario: &Scenario,
     scenario_file: &Path,
     o: &LaunchOptions,
     stop: &AtomicBool,
-) -> Result<(Report, bool)> {
+) -> Result<Outcome> {
     if o.rt {
         // Low real-time priority: above ordinary processes, below every flight process.
         let req = shared_types::rt::RtRequest {
@@ -321,7 +343,9 @@ pub fn run(
     let mut notes = Vec::new();
     let mut ok = true;
     let mut interrupted = false;
-    let mut last_status = now_ns();
+    let mut live = crate::live::Live::new(o.status);
+    let mut events: Vec<String> = Vec::with_capacity(EVENTS + 1);
+    let (mut last_mode, mut last_mask) = (u8::MAX, 0u8);
     let mut last_child_check = 0u64;
     let started = now_ns();
     let never = AtomicBool::new(false);
@@ -385,7 +409,18 @@ pub fn run(
                             describe(&st),
                             col.newest_sensor as f64 * TICK_S
                         ));
-                        eprintln!("monitor-proc: {} ended with {}", p.name, describe(&st));
+                        event(
+                            &mut events,
+                            format!(
+                                "t {:7.3} s  {} ended with {}",
+                                col.newest_sensor as f64 * TICK_S,
+                                p.name,
+                                describe(&st)
+                            ),
+                        );
+                        if !matches!(live, crate::live::Live::Dashboard { .. }) {
+                            eprintln!("monitor-proc: {} ended with {}", p.name, describe(&st));
+                        }
                         // Without a plant or a controller there is no flight: stop the rest.
                         if p.name == "fdi-proc" {
                             notes.push(
@@ -402,26 +437,26 @@ pub fn run(
                 terminate(&mut procs);
             }
         }
-        if o.status && now - last_status > 1_000_000_000 {
-            last_status = now;
-            let (p50, p99, _, max, _) = col.detection.summary();
-            let last = scorer.records().last();
-            eprintln!(
-                "t {:>6.1} s  mode {:<8} pos [{}]  mask {:04b}  detection loop p50 {:.1} µs p99 {:.1} µs max {:.1} µs  lost {}  misses {}",
-                col.newest_sensor as f64 * TICK_S,
-                last.and_then(|r| shared_types::FlightMode::from_u8(r.mode))
-                    .map_or("-", |m| m.name()),
-                last.map_or(String::new(), |r| format!(
-                    "{:+.2} {:+.2} {:+.2}",
-                    r.pos[0], r.pos[1], r.pos[2]
-                )),
-                last.map_or(0, |r| r.mask),
-                p50 as f64 / 1e3,
-                p99 as f64 / 1e3,
-                max as f64 / 1e3,
-                col.lost,
-                col.plant_misses as u64 + col.late_health
-            );
+        if let Some(r) = scorer.records().last() {
+            let t = r.tick as f64 * TICK_S;
+            if r.mode != last_mode {
+                last_mode = r.mode;
+                let name = shared_types::FlightMode::from_u8(r.mode).map_or("?", |m| m.name());
+                event(&mut events, format!("t {t:7.3} s  mode {name}"));
+            }
+            let rising = r.mask & !last_mask;
+            last_mask = r.mask;
+            for m in 0..4 {
+                if rising & (1 << m) != 0 {
+                    event(
+                        &mut events,
+                        format!("t {t:7.3} s  motor {} declared faulty", m + 1),
+                    );
+                }
+            }
+        }
+        if live.due(now) {
+            live.show(now, &snapshot(scenario, &col, &scorer, &events));
         }
         let all_exited = procs.iter().all(|p| p.exited.is_some());
         if all_exited && (col.end_seen || interrupted) {
@@ -447,6 +482,7 @@ pub fn run(
             }
         }
     }
+    drop(live);
     // Drain what is left.
     while let Some(h) = health.try_recv()? {
         col.on_health(&h, now_ns());
@@ -508,7 +544,65 @@ pub fn run(
         write_stream(&o.out.join("commands.bin"), &col.commands)?;
         write_stream(&o.out.join("health.bin"), &col.healths)?;
     }
-    Ok((report, ok && !interrupted))
+    Ok(Outcome {
+        report,
+        ok: ok && !interrupted,
+        scorer,
+        latency: [
+            ("detection loop", col.detection),
+            ("control loop", col.control),
+            ("end to end", col.end_to_end),
+        ],
+    })
+}
+
+/// Events kept for the live view.
+const EVENTS: usize = 32;
+
+fn event(events: &mut Vec<String>, e: String) {
+    if events.len() == EVENTS {
+        events.remove(0);
+    }
+    events.push(e);
+}
+
+fn snapshot(
+    scenario: &Scenario,
+    col: &Collector,
+    scorer: &Scorer,
+    events: &[String],
+) -> crate::live::Snapshot {
+    let three = |r: &LatencyRecorder| {
+        let (p50, p99, _, max, _) = r.summary();
+        [p50, p99, max]
+    };
+    let mut s = crate::live::Snapshot {
+        scenario: scenario.name.clone(),
+        t_s: col.newest_sensor as f64 * TICK_S,
+        duration_s: scenario.duration_s,
+        mode: "-".into(),
+        detection: three(&col.detection),
+        control: three(&col.control),
+        lost: col.lost,
+        misses: u64::from(col.plant_misses) + col.late_health,
+        rejected: col.rejected_by.iter().sum(),
+        events: events.to_vec(),
+        ..Default::default()
+    };
+    if let Some(r) = scorer.records().last() {
+        s.mode = shared_types::FlightMode::from_u8(r.mode)
+            .map_or("?", |m| m.name())
+            .into();
+        s.pos = r.pos;
+        s.pos_ref = r.pos_ref;
+        s.w_est = r.w_est;
+        s.gamma = r.gamma_est;
+        s.w_true = r.w_true;
+        s.mask = r.mask;
+        s.residual_rate = r.residual_rate;
+        s.threshold_rate = r.threshold_rate;
+    }
+    s
 }
 
 fn fdi_ran(procs: &[Proc]) -> bool {

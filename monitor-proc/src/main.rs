@@ -2,10 +2,12 @@
 //! processes (realtime or lockstep) or flies the libraries in one thread (inprocess).
 
 mod launch;
+mod live;
 mod transport_bench;
 
 use anyhow::{Context, Result, bail};
 use clap::{Parser, Subcommand, ValueEnum};
+use monitor_proc::artifacts;
 use monitor_proc::campaign::{self, SummaryRow};
 use monitor_proc::inprocess::{self, RunOptions};
 use shared_types::Scenario;
@@ -74,6 +76,9 @@ enum Command {
         /// Extra argument passed to plant-proc (repeatable), e.g. `--plant-arg=--glitch-ticks=5000`.
         #[arg(long, allow_hyphen_values = true)]
         plant_arg: Vec<String>,
+        /// Do not write timeseries.csv (one row per tick, ~0.4 MB per simulated second).
+        #[arg(long)]
+        no_timeseries: bool,
     },
     /// Latency bench: the default disturbed scenario through all four processes in realtime, once
     /// per wake-up strategy, with and without --rt; then once in lockstep for its speed. Prints a
@@ -127,11 +132,19 @@ enum Command {
         /// The thesis matrix: nominal + sudden LoE ×4 + gradual LoE (ramp, staged) ×4, normal and disturbed.
         #[arg(long)]
         thesis: bool,
+        /// inprocess (fast, the default), lockstep (four processes as fast as they go) or
+        /// realtime (four processes at 1 kHz wall clock).
         #[arg(long, value_enum, default_value_t = Mode::Inprocess)]
         mode: Mode,
         /// Output folder.
         #[arg(long, default_value = "runs/campaign")]
         out: PathBuf,
+        /// Also write each run's timeseries.csv (~0.4 MB per simulated second).
+        #[arg(long)]
+        timeseries: bool,
+        /// Wake-up strategy of the processes (lockstep and realtime).
+        #[arg(long, default_value = "event", value_parser = check_wake)]
+        wake: String,
     },
 }
 
@@ -262,9 +275,16 @@ fn bench(
                 status: false,
                 plant_args: Vec::new(),
             };
-            let (r, ok) = launch::run(&s, &file, &opts, &stop)?;
-            write_json(&dir.join("report.json"), &r)?;
-            if !ok {
+            let outcome = launch::run(&s, &file, &opts, &stop)?;
+            artifacts::write_run(
+                &dir,
+                &outcome.report,
+                outcome.scorer.records(),
+                &outcome.curves(),
+                false,
+            )?;
+            let r = outcome.report;
+            if !outcome.ok {
                 // A configuration that cannot run here (pure spinning at real-time priority
                 // starves the monitor on two cores) is a result, not a reason to stop.
                 println!("{name:<22} | FAILED: {}", r.notes.join("; "));
@@ -304,9 +324,9 @@ fn bench(
         plant_args: Vec::new(),
     };
     let t0 = std::time::Instant::now();
-    let (r, _) = launch::run(&ls, &file, &opts, &stop)?;
+    let outcome = launch::run(&ls, &file, &opts, &stop)?;
     let wall = t0.elapsed().as_secs_f64();
-    write_json(&dir.join("report.json"), &r)?;
+    write_json(&dir.join("report.json"), &outcome.report)?;
     let t1 = std::time::Instant::now();
     let _ = inprocess::run(&ls, RunOptions::default());
     let wall_in = t1.elapsed().as_secs_f64();
@@ -378,7 +398,10 @@ fn print_summary(r: &monitor_proc::report::Report, out: &Path) {
             p.name, p.pid, p.exit, p.rss_start_kb, p.rss_end_kb
         );
     }
-    println!("  report: {}", out.join("report.json").display());
+    println!(
+        "  report: {} (and report.html beside it)",
+        out.join("report.json").display()
+    );
 }
 
 fn run(cli: Cli) -> Result<std::process::ExitCode> {
@@ -393,6 +416,7 @@ fn run(cli: Cli) -> Result<std::process::ExitCode> {
             record_streams,
             quiet,
             plant_arg,
+            no_timeseries,
         } => {
             let s = load(scenario.as_deref())?;
             std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
@@ -405,8 +429,16 @@ fn run(cli: Cli) -> Result<std::process::ExitCode> {
             };
             std::fs::write(&scenario_file, text)
                 .with_context(|| format!("writing {}", scenario_file.display()))?;
+            let written =
+                |report: &monitor_proc::report::Report, recs, curves: &artifacts::Curves| {
+                    artifacts::write_run(&out, report, recs, curves, !no_timeseries)
+                };
             let (report, ok) = match mode {
-                Mode::Inprocess => (inprocess::run(&s, RunOptions::default()).report, true),
+                Mode::Inprocess => {
+                    let o = inprocess::run(&s, RunOptions::default());
+                    written(&o.report, o.scorer.records(), &[])?;
+                    (o.report, true)
+                }
                 Mode::Realtime | Mode::Lockstep => {
                     let domain = domain.unwrap_or_else(|| format!("run{}", std::process::id()));
                     shared_types::services::validate_domain(&domain).map_err(anyhow::Error::msg)?;
@@ -425,10 +457,11 @@ fn run(cli: Cli) -> Result<std::process::ExitCode> {
                         plant_args: plant_arg,
                     };
                     let stop = shared_types::cli::stop_flag();
-                    launch::run(&s, &scenario_file, &opts, &stop)?
+                    let o = launch::run(&s, &scenario_file, &opts, &stop)?;
+                    written(&o.report, o.scorer.records(), &o.curves())?;
+                    (o.report, o.ok)
                 }
             };
-            write_json(&out.join("report.json"), &report)?;
             print_summary(&report, &out);
             Ok(if ok && report.complete {
                 std::process::ExitCode::SUCCESS
@@ -468,65 +501,132 @@ fn run(cli: Cli) -> Result<std::process::ExitCode> {
             thesis,
             mode,
             out,
+            timeseries,
+            wake,
         } => {
             let list = if thesis {
                 campaign::thesis_scenarios()
             } else {
                 load_dir(scenarios.as_deref().unwrap_or(Path::new("scenarios")))?
             };
-            if mode != Mode::Inprocess {
-                bail!(
-                    "campaign mode {mode:?} needs the multi-process pipeline, which is not built yet"
-                );
-            }
-            std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
-            let n = list.len();
-            let started = std::time::Instant::now();
-            let mut failed = Ok(());
-            let reports = campaign::run_inprocess(&list, RunOptions::default(), |i, r| {
-                let dir = out.join(&r.scenario);
-                let res = std::fs::create_dir_all(&dir)
-                    .with_context(|| format!("creating {}", dir.display()))
-                    .and_then(|()| write_json(&dir.join("report.json"), r));
-                if let Err(e) = res {
-                    failed = Err(e);
-                }
-                let row = SummaryRow::from_report(r);
-                eprintln!(
-                    "[{:>3}/{n}] {:<28} detected {:<5} worst detection {:>7} false alarms {} mission {}",
-                    i + 1,
-                    r.scenario,
-                    row.all_detected,
-                    row.detection_time_s
-                        .map_or("-".into(), |t| format!("{t:.3} s")),
-                    row.false_alarms,
-                    if row.mission_completed {
-                        "completed"
-                    } else {
-                        "NOT completed"
-                    }
-                );
-            });
-            failed?;
-            let rows: Vec<SummaryRow> = reports.iter().map(SummaryRow::from_report).collect();
-            write_json(&out.join("summary.json"), &rows)?;
-            let table = campaign::thesis_table(&reports);
-            std::fs::write(out.join("summary.txt"), &table)
-                .with_context(|| format!("writing {}", out.display()))?;
-            println!("{table}");
-            let bad = rows
-                .iter()
-                .filter(|r| !r.all_detected || r.false_alarms > 0 || !r.mission_completed)
-                .count();
-            println!(
-                "{n} scenarios in {:.1} s; {bad} with a missed fault, a false alarm or an incomplete mission",
-                started.elapsed().as_secs_f64()
-            );
-            Ok(if bad == 0 {
-                std::process::ExitCode::SUCCESS
-            } else {
-                std::process::ExitCode::FAILURE
-            })
+            run_campaign(&list, mode, &out, timeseries, &wake)
         }
+    }
+}
+
+/// Fly every scenario in `mode`; one folder per scenario (report.json, report.html, and
+/// timeseries.csv when asked), then summary.json, summary.txt and summary.html.
+fn run_campaign(
+    list: &[Scenario],
+    mode: Mode,
+    out: &Path,
+    timeseries: bool,
+    wake: &str,
+) -> Result<std::process::ExitCode> {
+    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    let n = list.len();
+    let started = std::time::Instant::now();
+    let stop = shared_types::cli::stop_flag();
+    let bar = indicatif::ProgressBar::new(n as u64);
+    bar.set_style(
+        indicatif::ProgressStyle::with_template(
+            "{spinner} [{elapsed_precise}] {bar:30} {pos}/{len} {msg} (eta {eta})",
+        )
+        .map_err(|e| anyhow::anyhow!("progress bar template: {e}"))?,
+    );
+    let mut reports = Vec::with_capacity(n);
+    for (i, s) in list.iter().enumerate() {
+        bar.set_message(s.name.clone());
+        let dir = out.join(&s.name);
+        std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
+        // The scenario as flown, for the record (and the child processes' --scenario).
+        let file = dir.join("scenario.toml");
+        std::fs::write(&file, s.to_toml())
+            .with_context(|| format!("writing {}", file.display()))?;
+        let report = match mode {
+            Mode::Inprocess => {
+                let o = inprocess::run(s, RunOptions::default());
+                artifacts::write_run(&dir, &o.report, o.scorer.records(), &[], timeseries)?;
+                o.report
+            }
+            Mode::Realtime | Mode::Lockstep => {
+                let opts = launch::LaunchOptions {
+                    mode: if mode == Mode::Lockstep {
+                        PipelineMode::Lockstep
+                    } else {
+                        PipelineMode::Realtime
+                    },
+                    domain: format!("camp{}n{i}", std::process::id()),
+                    wake: wake.to_string(),
+                    rt: false,
+                    out: dir.clone(),
+                    record_streams: false,
+                    status: false,
+                    plant_args: Vec::new(),
+                };
+                let o = launch::run(s, &file, &opts, &stop)?;
+                artifacts::write_run(&dir, &o.report, o.scorer.records(), &o.curves(), timeseries)?;
+                o.report
+            }
+        };
+        let row = SummaryRow::from_report(&report);
+        bar.suspend(|| {
+            eprintln!(
+                "[{:>3}/{n}] {:<28} detected {:<5} worst detection {:>7} false alarms {} mission {}",
+                i + 1,
+                report.scenario,
+                row.all_detected,
+                row.detection_time_s
+                    .map_or("-".into(), |t| format!("{t:.3} s")),
+                row.false_alarms,
+                if row.mission_completed {
+                    "completed"
+                } else {
+                    "NOT completed"
+                }
+            )
+        });
+        bar.inc(1);
+        reports.push(report);
+        if stop.load(std::sync::atomic::Ordering::Relaxed) {
+            bar.abandon_with_message("interrupted");
+            eprintln!(
+                "campaign interrupted after {} of {n} scenarios; the summary covers those",
+                i + 1
+            );
+            break;
+        }
+    }
+    bar.finish_and_clear();
+    let wall = started.elapsed().as_secs_f64();
+    let rows: Vec<SummaryRow> = reports.iter().map(SummaryRow::from_report).collect();
+    write_json(&out.join("summary.json"), &rows)?;
+    let table = campaign::thesis_table(&reports);
+    std::fs::write(out.join("summary.txt"), &table)
+        .with_context(|| format!("writing {}", out.display()))?;
+    artifacts::write_summary_html(out, &reports, wall, mode_name(mode))?;
+    println!("{table}");
+    let bad = rows
+        .iter()
+        .filter(|r| !r.all_detected || r.false_alarms > 0 || !r.mission_completed)
+        .count();
+    println!(
+        "{} scenarios in {wall:.1} s wall time ({} mode); {bad} with a missed fault, a false alarm or an incomplete mission",
+        reports.len(),
+        mode_name(mode)
+    );
+    println!("summary: {}", out.join("summary.html").display());
+    Ok(if bad == 0 && reports.len() == n {
+        std::process::ExitCode::SUCCESS
+    } else {
+        std::process::ExitCode::FAILURE
+    })
+}
+
+fn mode_name(m: Mode) -> &'static str {
+    match m {
+        Mode::Realtime => "realtime",
+        Mode::Lockstep => "lockstep",
+        Mode::Inprocess => "inprocess",
     }
 }

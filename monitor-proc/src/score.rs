@@ -10,12 +10,16 @@
 //! - tracking: RMS and maximum of |position − reference| from take-off to the end; mission
 //!   completed = back within 0.5 m of the start point by the end (and the vehicle never crashed).
 //!
-//! The scorer keeps one compact record per tick, preallocated for the whole run.
+//! The scorer keeps one compact record per tick (f32, ~200 bytes), preallocated for the whole
+//! run; the same records are the run's `timeseries.csv` and the plots of `report.html`.
 
 use crate::report::{FaultReport, Tracking};
 use shared_types::{
     CommandSample, FaultKind, FlightMode, HealthSample, Scenario, TICK_S, TruthSample,
 };
+
+/// `TickRecord::phase` of a tick without a health sample (FDI not running).
+pub const NO_HEALTH: u8 = 255;
 
 /// One tick as the scorer keeps it.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -28,12 +32,34 @@ pub struct TickRecord {
     pub pos: [f32; 3],
     /// Reference, m.
     pub pos_ref: [f32; 3],
+    /// True attitude roll, pitch, yaw, rad.
+    pub att: [f32; 3],
+    /// Inner-loop attitude reference, rad.
+    pub att_ref: [f32; 3],
     /// Fault mask.
     pub mask: u8,
+    /// FDI phase (HealthSample.phase; 255 without a health sample).
+    pub phase: u8,
+    /// Fault kind byte of the health sample.
+    pub kind: u8,
+    /// Thau attitude residuals, rad.
+    pub residual: [f32; 3],
+    /// Their adaptive thresholds, rad.
+    pub threshold: [f32; 3],
+    /// Thau rate residuals, rad/s.
+    pub residual_rate: [f32; 3],
+    /// Their adaptive thresholds, rad/s.
+    pub threshold_rate: [f32; 3],
+    /// Estimated W per motor.
+    pub w_est: [f32; 4],
     /// γ̂ per motor.
     pub gamma_est: [f32; 4],
     /// True W per motor.
     pub w_true: [f32; 4],
+    /// Actual motor speeds, RPM.
+    pub rpm: [f32; 4],
+    /// Throttle commands, 0–100.
+    pub throttle: [u8; 4],
     /// Crash flag.
     pub crashed: bool,
 }
@@ -69,17 +95,33 @@ impl Scorer {
             self.start_point = Some([p[0], p[1], -self.altitude_m]);
         }
         let f = |v: [f64; 3]| v.map(|x| x as f32);
+        let f4 = |v: [f64; 4]| v.map(|x| x as f32);
         if self.records.len() == self.records.capacity() {
             return; // never grow on the per-tick path
         }
+        let h = health.copied().unwrap_or(HealthSample {
+            phase: NO_HEALTH,
+            ..HealthSample::zeroed()
+        });
         self.records.push(TickRecord {
             tick: truth.tick,
             mode,
             pos: f(truth.pos_ned_m),
             pos_ref: f(cmd.pos_ref_ned_m),
-            mask: health.map_or(0, |h| h.fault_mask),
-            gamma_est: health.map_or([0.0; 4], |h| h.gamma.map(|g| g as f32)),
-            w_true: truth.health_w.map(|w| w as f32),
+            att: f(shared_types::euler_from_quat(truth.quat)),
+            att_ref: f(cmd.att_ref_rad),
+            mask: h.fault_mask,
+            phase: h.phase,
+            kind: h.kind,
+            residual: f(h.residual_rad),
+            threshold: f(h.threshold_rad),
+            residual_rate: f(h.residual_radps),
+            threshold_rate: f(h.threshold_radps),
+            w_est: f4(h.health_w),
+            gamma_est: f4(h.gamma),
+            w_true: f4(truth.health_w),
+            rpm: f4(truth.rpm),
+            throttle: cmd.throttle,
             crashed: truth.crashed != 0,
         });
     }

@@ -1,0 +1,593 @@
+//! What a run leaves in its folder beside report.json: `timeseries.csv` (every tick) and a
+//! self-contained `report.html` (inline SVG, no scripts, no network) with the plots of thesis
+//! Figures 5.2–5.18; and for a campaign, `summary.html` in the layout of Tables 5.3 / 5.4.
+//!
+//! Every link a page carries points at a file written before the page (the tests check it).
+
+use crate::campaign::SummaryRow;
+use crate::plots::{self, ALARM, DETECTION, FLAG, MOTOR, Marker, Panel, REFERENCE, Series};
+use crate::report::{LatencySummary, Report};
+use crate::score::{NO_HEALTH, TickRecord};
+use anyhow::{Context, Result};
+use shared_types::{FlightMode, TICK_S};
+use std::fmt::Write as _;
+use std::io::Write as _;
+use std::path::Path;
+
+/// Latency histograms of a multi-process run, by name.
+pub type Curves<'a> = [(&'a str, &'a hdrhistogram::Histogram<u64>)];
+
+const CSV_HEADER: &str = "t_s,mode,x_m,y_m,z_m,x_ref_m,y_ref_m,z_ref_m,roll_rad,pitch_rad,yaw_rad,\
+roll_ref_rad,pitch_ref_rad,yaw_ref_rad,res_roll_rad,res_pitch_rad,res_yaw_rad,thr_roll_rad,\
+thr_pitch_rad,thr_yaw_rad,res_p_radps,res_q_radps,res_r_radps,thr_p_radps,thr_q_radps,\
+thr_r_radps,w_est1,w_est2,w_est3,w_est4,gamma_est1,gamma_est2,gamma_est3,gamma_est4,w_true1,\
+w_true2,w_true3,w_true4,rpm1,rpm2,rpm3,rpm4,throttle1,throttle2,throttle3,throttle4,fault_mask,\
+fdi_phase,fault_kind,crashed";
+
+/// Write `timeseries.csv`: one row per tick, the columns of [`CSV_HEADER`] (SI units as named;
+/// `fdi_phase` 255 for a tick without a health sample).
+pub fn write_timeseries(path: &Path, records: &[TickRecord]) -> Result<()> {
+    let file =
+        std::fs::File::create(path).with_context(|| format!("creating {}", path.display()))?;
+    let mut w = std::io::BufWriter::with_capacity(1 << 20, file);
+    let io = |e: std::io::Error| anyhow::anyhow!("writing {}: {e}", path.display());
+    writeln!(w, "{CSV_HEADER}").map_err(io)?;
+    let mut line = String::with_capacity(512);
+    for r in records {
+        line.clear();
+        let _ = write!(line, "{:.3},{}", r.tick as f64 * TICK_S, r.mode);
+        for v in r
+            .pos
+            .iter()
+            .chain(&r.pos_ref)
+            .chain(&r.att)
+            .chain(&r.att_ref)
+            .chain(&r.residual)
+            .chain(&r.threshold)
+            .chain(&r.residual_rate)
+            .chain(&r.threshold_rate)
+            .chain(&r.w_est)
+            .chain(&r.gamma_est)
+            .chain(&r.w_true)
+            .chain(&r.rpm)
+        {
+            let _ = write!(line, ",{v}");
+        }
+        for t in r.throttle {
+            let _ = write!(line, ",{t}");
+        }
+        let _ = writeln!(
+            line,
+            ",{},{},{},{}",
+            r.mask,
+            r.phase,
+            r.kind,
+            u8::from(r.crashed)
+        );
+        w.write_all(line.as_bytes()).map_err(io)?;
+    }
+    w.flush().map_err(io)
+}
+
+/// Escape text for HTML.
+pub fn esc(s: &str) -> String {
+    s.replace('&', "&amp;")
+        .replace('<', "&lt;")
+        .replace('>', "&gt;")
+        .replace('"', "&quot;")
+}
+
+const STYLE: &str = "body{font-family:sans-serif;max-width:1000px;margin:1em auto;color:#222}\
+table{border-collapse:collapse;margin:.5em 0}td,th{border:1px solid #ccc;padding:3px 8px;\
+text-align:right}th{background:#f3f3f3}td.l,th.l{text-align:left}.bad{color:#b00;font-weight:bold}\
+.ok{color:#070}figure{margin:1.2em 0}figcaption{font-size:90%;color:#555}svg{max-width:100%;height:auto}";
+
+fn t_of(r: &TickRecord) -> f64 {
+    r.tick as f64 * TICK_S
+}
+
+fn markers(report: &Report) -> Vec<Marker> {
+    let mut v = Vec::new();
+    for f in &report.faults {
+        v.push(Marker {
+            x: f.onset_s,
+            color: ALARM,
+            label: format!("onset, motor {}", f.motor),
+        });
+        if let Some(d) = f.detection_time_s {
+            v.push(Marker {
+                x: f.onset_s + d,
+                color: DETECTION,
+                label: format!("detected, motor {}", f.motor),
+            });
+        }
+    }
+    v
+}
+
+fn series(
+    recs: &[TickRecord],
+    name: &str,
+    color: plotters::style::RGBColor,
+    f: impl Fn(&TickRecord) -> f64,
+) -> Series {
+    Series::new(name, color, recs.iter().map(|r| (t_of(r), f(r))))
+}
+
+/// The figures of one run, each an inline SVG with its caption.
+fn figures(report: &Report, recs: &[TickRecord], curves: &Curves) -> Result<Vec<(String, String)>> {
+    let mut out = Vec::new();
+    if recs.is_empty() {
+        return Ok(out);
+    }
+    let (x0, x1) = (t_of(&recs[0]), t_of(&recs[recs.len() - 1]));
+    let mk = markers(report);
+    let axes = ["north x", "east y", "down z"];
+    let pos: Vec<Panel> = (0..3)
+        .map(|i| Panel {
+            title: format!("Position {} against the reference", axes[i]),
+            y_label: "m".into(),
+            y_range: None,
+            series: vec![
+                series(recs, axes[i], MOTOR[0], |r| f64::from(r.pos[i])),
+                series(recs, "reference", REFERENCE, |r| f64::from(r.pos_ref[i])).dashed(),
+            ],
+        })
+        .collect();
+    out.push((
+        plots::stacked(&pos, &mk, x0, x1)?,
+        "Position against the reference (thesis Figs. 5.2, 5.6, 5.10): NED, true position from \
+         the plant."
+            .into(),
+    ));
+    let angles = ["roll", "pitch", "yaw"];
+    let deg = 180.0 / std::f64::consts::PI;
+    let att: Vec<Panel> = (0..3)
+        .map(|i| Panel {
+            title: format!("Attitude: {}", angles[i]),
+            y_label: "deg".into(),
+            y_range: None,
+            series: vec![
+                series(recs, angles[i], MOTOR[0], |r| f64::from(r.att[i]) * deg),
+                series(recs, "reference", REFERENCE, |r| {
+                    f64::from(r.att_ref[i]) * deg
+                })
+                .dashed(),
+            ],
+        })
+        .collect();
+    out.push((
+        plots::stacked(&att, &mk, x0, x1)?,
+        "Attitude against the inner loop's reference (thesis Figs. 5.3, 5.7, 5.11).".into(),
+    ));
+    let has_health = recs.iter().any(|r| r.phase != NO_HEALTH);
+    if has_health {
+        let res: Vec<Panel> = (0..3)
+            .map(|i| Panel {
+                title: format!("Thau attitude residual, {}", angles[i]),
+                y_label: "deg".into(),
+                y_range: None,
+                series: vec![
+                    series(recs, "residual", MOTOR[0], |r| {
+                        f64::from(r.residual[i]) * deg
+                    }),
+                    series(recs, "+threshold", ALARM, |r| {
+                        f64::from(r.threshold[i]) * deg
+                    })
+                    .dashed(),
+                    series(recs, "−threshold", ALARM, |r| {
+                        -f64::from(r.threshold[i]) * deg
+                    })
+                    .dashed(),
+                ],
+            })
+            .collect();
+        out.push((
+            plots::stacked(&res, &mk, x0, x1)?,
+            "The three attitude residuals with their adaptive thresholds (thesis Figs. 5.4, 5.8, \
+             5.12)."
+                .into(),
+        ));
+        let rates = ["p", "q", "r"];
+        let rr: Vec<Panel> = (0..3)
+            .map(|i| Panel {
+                title: format!("Thau rate residual, {} (the detection signal)", rates[i]),
+                y_label: "deg/s".into(),
+                y_range: None,
+                series: vec![
+                    series(recs, "residual", MOTOR[0], |r| {
+                        f64::from(r.residual_rate[i]) * deg
+                    }),
+                    series(recs, "+threshold", ALARM, |r| {
+                        f64::from(r.threshold_rate[i]) * deg
+                    })
+                    .dashed(),
+                    series(recs, "−threshold", ALARM, |r| {
+                        -f64::from(r.threshold_rate[i]) * deg
+                    })
+                    .dashed(),
+                ],
+            })
+            .collect();
+        out.push((
+            plots::stacked(&rr, &mk, x0, x1)?,
+            "Filtered rate residuals and their adaptive thresholds: the signals the decision \
+             votes on (Table 4.1)."
+                .into(),
+        ));
+        let health: Vec<Panel> = (0..4)
+            .map(|m| Panel {
+                title: format!("Motor {} health W", m + 1),
+                y_label: "W".into(),
+                // The observer's W is meaningless on the ground; keep the axis on [0, 1].
+                y_range: Some((-0.05, 1.3)),
+                series: vec![
+                    series(recs, "estimated W", MOTOR[m], |r| f64::from(r.w_est[m])),
+                    series(recs, "true W", REFERENCE, |r| f64::from(r.w_true[m])).dashed(),
+                    series(recs, "fault flag", FLAG, |r| f64::from((r.mask >> m) & 1)),
+                ],
+            })
+            .collect();
+        out.push((
+            plots::stacked(&health, &mk, x0, x1)?,
+            "Motor health from the dynamic-inversion observer against the injected \
+             effectiveness, with the fault flag (1 = declared) (thesis Figs. 5.5, 5.9, 5.13–5.18)."
+                .into(),
+        ));
+        let gamma_max = recs
+            .iter()
+            .flat_map(|r| r.w_true.iter().map(|w| 1.0 - f64::from(*w)))
+            .fold(0.2_f64, f64::max);
+        let gamma_top = (gamma_max * 1.25).min(1.05);
+        let mag: Vec<Panel> = (0..4)
+            .map(|m| Panel {
+                title: format!("Motor {} estimated magnitude γ̂", m + 1),
+                y_label: "γ".into(),
+                y_range: Some((-0.02, gamma_top)),
+                series: vec![
+                    series(recs, "γ̂", MOTOR[m], |r| f64::from(r.gamma_est[m])),
+                    series(recs, "true γ = 1 − W", REFERENCE, |r| {
+                        1.0 - f64::from(r.w_true[m])
+                    })
+                    .dashed(),
+                ],
+            })
+            .collect();
+        out.push((
+            plots::stacked(&mag, &mk, x0, x1)?,
+            "Estimated fault magnitude γ̂ (fraction of thrust lost) against the truth.".into(),
+        ));
+    }
+    let rpm = vec![Panel {
+        title: "Motor speeds".into(),
+        y_label: "RPM".into(),
+        y_range: None,
+        series: (0..4)
+            .map(|m| {
+                series(recs, &format!("motor {}", m + 1), MOTOR[m], |r| {
+                    f64::from(r.rpm[m])
+                })
+            })
+            .collect(),
+    }];
+    out.push((
+        plots::stacked(&rpm, &mk, x0, x1)?,
+        "Actual motor speeds (the fault-tolerant allocation raises the weak motor's command)."
+            .into(),
+    ));
+    if curves.iter().any(|(_, h)| !h.is_empty()) {
+        out.push((
+            plots::percentiles(curves)?,
+            "Latency percentiles of the run (from the .hgrm histograms): detection loop = health \
+             published − sensor stamped; control loop = command received by the plant − sensor \
+             stamped; end to end = health received by the monitor − sensor stamped."
+                .into(),
+        ));
+    }
+    Ok(out)
+}
+
+fn opt(v: Option<f64>, digits: usize) -> String {
+    v.map_or("–".into(), |x| format!("{x:.digits$}"))
+}
+
+fn latency_row(name: &str, l: &LatencySummary) -> String {
+    let us = |v: u64| format!("{:.1}", v as f64 / 1e3);
+    format!(
+        "<tr><td class=l>{name}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td></tr>",
+        l.count,
+        us(l.p50),
+        us(l.p99),
+        us(l.p999),
+        us(l.max)
+    )
+}
+
+/// Write `report.html` into `dir` (report.json, scenario.toml, timeseries.csv and any .hgrm
+/// files already there are linked).
+pub fn write_report_html(
+    dir: &Path,
+    report: &Report,
+    recs: &[TickRecord],
+    curves: &Curves,
+) -> Result<()> {
+    let mut h = String::with_capacity(1 << 20);
+    let _ = write!(
+        h,
+        "<!DOCTYPE html><html lang=en><head><meta charset=utf-8><title>quadfdi: {0}</title>\
+         <style>{STYLE}</style></head><body><h1>Run report: {0}</h1>",
+        esc(&report.scenario)
+    );
+    let status = if report.complete {
+        "<span class=ok>complete</span>"
+    } else {
+        "<span class=bad>INCOMPLETE</span>"
+    };
+    let _ = write!(
+        h,
+        "<p>mode <b>{}</b>, seed {}, {:.1} s simulated, {status}.</p>",
+        esc(&report.mode),
+        report.seed,
+        report.duration_s
+    );
+    let mut links = Vec::new();
+    for f in [
+        "report.json",
+        "scenario.toml",
+        "timeseries.csv",
+        "detection_loop.hgrm",
+        "control_loop.hgrm",
+        "end_to_end.hgrm",
+    ] {
+        if dir.join(f).exists() {
+            links.push(format!("<a href=\"{f}\">{f}</a>"));
+        }
+    }
+    let _ = write!(h, "<p>Files: {}</p>", links.join(" · "));
+    h.push_str(
+        "<h2>Faults</h2><table><tr><th>motor</th><th class=l>kind</th><th>onset [s]</th>\
+         <th>detection time [s]</th><th>isolated motor</th><th>γ true</th><th>γ̂</th>\
+         <th>magnitude error [pp]</th></tr>",
+    );
+    for f in &report.faults {
+        let det = match f.detection_time_s {
+            Some(t) => format!("{t:.3}"),
+            None => "<span class=bad>missed</span>".into(),
+        };
+        let _ = write!(
+            h,
+            "<tr><td>{}</td><td class=l>{}</td><td>{:.3}</td><td>{det}</td><td>{}</td><td>{:.3}</td>\
+             <td>{}</td><td>{}</td></tr>",
+            f.motor,
+            esc(&f.kind),
+            f.onset_s,
+            if f.isolation_correct {
+                f.isolated_motor.to_string()
+            } else {
+                "<span class=bad>wrong</span>".into()
+            },
+            f.magnitude_true,
+            opt(f.magnitude_est, 3),
+            opt(f.magnitude_error_pp, 2)
+        );
+    }
+    if report.faults.is_empty() {
+        h.push_str("<tr><td colspan=8 class=l>no fault injected</td></tr>");
+    }
+    h.push_str("</table>");
+    let t = &report.tracking;
+    let _ = write!(
+        h,
+        "<p>False alarms: <b>{}</b>. Tracking: RMS {:.3} m, max {:.3} m; back at the start within \
+         {:.3} m: {}{}.</p>",
+        report.false_alarms,
+        t.pos_rms_m,
+        t.pos_max_err_m,
+        t.return_error_m,
+        if t.mission_completed {
+            "<span class=ok>mission completed</span>"
+        } else {
+            "<span class=bad>mission NOT completed</span>"
+        },
+        if t.crashed {
+            ", <span class=bad>crashed</span>"
+        } else {
+            ""
+        }
+    );
+    if report.mode != "inprocess" {
+        let l = &report.latency_ns;
+        let _ = write!(
+            h,
+            "<h2>Latency</h2><table><tr><th class=l>stage</th><th>samples</th><th>p50 [µs]</th>\
+             <th>p99 [µs]</th><th>p99.9 [µs]</th><th>max [µs]</th></tr>{}{}{}</table>\
+             <p>Deadline misses {}; samples sent {}, health received {}, lost {}, rejected {}.</p>",
+            latency_row("detection loop", &l.detection_loop),
+            latency_row("control loop", &l.control_loop),
+            latency_row("end to end", &l.end_to_end),
+            report.deadline_misses,
+            report.samples.sensor_sent,
+            report.samples.health_received,
+            report.samples.lost,
+            report.samples.rejected
+        );
+    }
+    if !report.processes.is_empty() {
+        h.push_str(
+            "<h2>Processes</h2><table><tr><th class=l>process</th><th>pid</th><th class=l>exit</th>\
+             <th>resident at start [kB]</th><th>at end [kB]</th></tr>",
+        );
+        for p in &report.processes {
+            let _ = write!(
+                h,
+                "<tr><td class=l>{}</td><td>{}</td><td class=l>{}</td><td>{}</td><td>{}</td></tr>",
+                esc(&p.name),
+                p.pid,
+                esc(&p.exit),
+                p.rss_start_kb,
+                p.rss_end_kb
+            );
+        }
+        h.push_str("</table>");
+    }
+    if !report.notes.is_empty() {
+        h.push_str("<h2>Notes</h2><ul>");
+        for n in &report.notes {
+            let _ = write!(h, "<li>{}</li>", esc(n));
+        }
+        h.push_str("</ul>");
+    }
+    h.push_str("<h2>Figures</h2>");
+    let mode_changes = mode_summary(recs);
+    if !mode_changes.is_empty() {
+        let _ = write!(h, "<p>Flight modes: {}.</p>", esc(&mode_changes));
+    }
+    for (i, (svg, caption)) in figures(report, recs, curves)?.iter().enumerate() {
+        let _ = write!(
+            h,
+            "<figure id=fig{}>{svg}<figcaption>Figure {}. {}</figcaption></figure>",
+            i + 1,
+            i + 1,
+            esc(caption)
+        );
+    }
+    h.push_str("</body></html>\n");
+    let p = dir.join("report.html");
+    std::fs::write(&p, h).with_context(|| format!("writing {}", p.display()))
+}
+
+fn mode_summary(recs: &[TickRecord]) -> String {
+    let mut v = Vec::new();
+    let mut prev = u8::MAX;
+    for r in recs {
+        if r.mode != prev {
+            prev = r.mode;
+            let name = FlightMode::from_u8(r.mode).map_or("?", |m| m.name());
+            v.push(format!("{name} from {:.2} s", t_of(r)));
+        }
+    }
+    v.join(", ")
+}
+
+/// Everything of one run beside report.json: timeseries.csv (when `timeseries`) and report.html.
+pub fn write_run(
+    dir: &Path,
+    report: &Report,
+    recs: &[TickRecord],
+    curves: &Curves,
+    timeseries: bool,
+) -> Result<()> {
+    let text = serde_json::to_string_pretty(report)? + "\n";
+    let p = dir.join("report.json");
+    std::fs::write(&p, text).with_context(|| format!("writing {}", p.display()))?;
+    if timeseries {
+        write_timeseries(&dir.join("timeseries.csv"), recs)?;
+    }
+    write_report_html(dir, report, recs, curves)
+}
+
+/// Write `summary.html`: the Table 5.3 / 5.4 blocks (detection time, isolated motor, false
+/// alarms, magnitude error per motor, per condition) for the scenarios named like the thesis
+/// matrix, then every run; each cell links to its run's report.html.
+pub fn write_summary_html(dir: &Path, reports: &[Report], wall_s: f64, mode: &str) -> Result<()> {
+    let mut h = String::with_capacity(1 << 16);
+    let _ = write!(
+        h,
+        "<!DOCTYPE html><html lang=en><head><meta charset=utf-8><title>quadfdi campaign</title>\
+         <style>{STYLE}</style></head><body><h1>Campaign summary</h1><p>{} runs, mode {}, \
+         {wall_s:.1} s wall time. Files: <a href=\"summary.json\">summary.json</a> · \
+         <a href=\"summary.txt\">summary.txt</a></p>",
+        reports.len(),
+        esc(mode)
+    );
+    let link =
+        |r: &Report, text: &str| format!("<a href=\"{}/report.html\">{text}</a>", esc(&r.scenario));
+    for kind in ["sudden", "ramp", "staged"] {
+        for cond in ["normal", "disturbed"] {
+            let row: Vec<Option<&Report>> = (1..=4)
+                .map(|m| {
+                    reports
+                        .iter()
+                        .find(|r| r.scenario == format!("{kind}-m{m}-{cond}"))
+                })
+                .collect();
+            if row.iter().all(Option::is_none) {
+                continue;
+            }
+            let _ = write!(
+                h,
+                "<h2>{kind} LoE, {cond}</h2><table><tr><th class=l>Performance</th><th>Motor 1</th>\
+                 <th>Motor 2</th><th>Motor 3</th><th>Motor 4</th></tr>"
+            );
+            type Cell<'a> = &'a dyn Fn(&Report) -> String;
+            let det: Cell = &|r| {
+                r.faults
+                    .first()
+                    .and_then(|f| f.detection_time_s)
+                    .map_or("<span class=bad>missed</span>".into(), |t| {
+                        format!("{t:.3}")
+                    })
+            };
+            let iso: Cell = &|r| {
+                r.faults
+                    .first()
+                    .map_or("–".into(), |f| f.isolated_motor.to_string())
+            };
+            let fa: Cell = &|r| {
+                if r.false_alarms == 0 {
+                    "0".into()
+                } else {
+                    format!("<span class=bad>{}</span>", r.false_alarms)
+                }
+            };
+            let mag: Cell = &|r| opt(r.faults.first().and_then(|f| f.magnitude_error_pp), 2);
+            for (name, f) in [
+                ("Detection Time [s]", det),
+                ("Isolated motor", iso),
+                ("False Alarm", fa),
+                ("Fault Magnitude Error [pp]", mag),
+            ] {
+                let _ = write!(h, "<tr><td class=l>{name}</td>");
+                for r in &row {
+                    let _ = write!(h, "<td>{}</td>", r.map_or("–".into(), |r| link(r, &f(r))));
+                }
+                h.push_str("</tr>");
+            }
+            h.push_str("</table>");
+        }
+    }
+    h.push_str(
+        "<h2>Every run</h2><table><tr><th class=l>scenario</th><th>faults detected</th>\
+         <th>worst detection [s]</th><th>false alarms</th><th>worst magnitude error [pp]</th>\
+         <th>position RMS [m]</th><th>mission</th></tr>",
+    );
+    for r in reports {
+        let row = SummaryRow::from_report(r);
+        let _ = write!(
+            h,
+            "<tr><td class=l>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{:.3}</td><td>{}</td></tr>",
+            link(r, &esc(&r.scenario)),
+            if row.all_detected {
+                format!("{}/{}", r.faults.len(), r.faults.len())
+            } else {
+                format!(
+                    "<span class=bad>{}/{}</span>",
+                    r.faults.iter().filter(|f| f.detected).count(),
+                    r.faults.len()
+                )
+            },
+            opt(row.detection_time_s, 3),
+            row.false_alarms,
+            opt(row.magnitude_error_pp, 2),
+            row.pos_rms_m,
+            if row.mission_completed {
+                "<span class=ok>completed</span>"
+            } else {
+                "<span class=bad>NOT completed</span>"
+            }
+        );
+    }
+    h.push_str("</table></body></html>\n");
+    let p = dir.join("summary.html");
+    std::fs::write(&p, h).with_context(|| format!("writing {}", p.display()))
+}
