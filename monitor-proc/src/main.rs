@@ -3,6 +3,7 @@
 
 mod launch;
 mod live;
+mod payload_bench;
 mod transport_bench;
 
 use anyhow::{Context, Result, bail};
@@ -108,6 +109,46 @@ enum Command {
         round_trips: u64,
         /// Working folder (socket files).
         #[arg(long, default_value = "runs/bench-transport")]
+        out: PathBuf,
+    },
+    /// Detection-loop latency against payload size: sensor sample out, real FDI step, health
+    /// sample back, over iceoryx2 between two processes at 1 kHz, payloads of 384 B, 1 KiB, 64 KiB.
+    BenchPayload {
+        /// Round trips per size.
+        #[arg(long, default_value_t = 5000)]
+        round_trips: u64,
+    },
+    /// (internal) The echoing side of bench-payload.
+    #[command(hide = true)]
+    PayloadEcho {
+        #[arg(long)]
+        domain: String,
+        #[arg(long)]
+        pad: usize,
+        #[arg(long)]
+        in_place: bool,
+        #[arg(long)]
+        n: u64,
+    },
+    /// Scaling on this machine: N vehicles at once (N monitors, each with its own plant,
+    /// controller and FDI under its own domain) in realtime, for N = 1..=MAX_N; prints the
+    /// detection-loop percentiles (median of the vehicles' p50, worst p99.9 and max), deadline
+    /// misses and lost samples per N, and the largest N that stays within budget.
+    BenchScaling {
+        /// Largest number of vehicles.
+        #[arg(long, default_value_t = 4)]
+        max_n: usize,
+        /// Realtime duration of each run, s.
+        #[arg(long, default_value_t = 20.0)]
+        duration_s: f64,
+        /// Real-time scheduling for every process.
+        #[arg(long)]
+        rt: bool,
+        /// Scenario (default: the built-in default, shortened to the duration).
+        #[arg(long)]
+        scenario: Option<PathBuf>,
+        /// Output folder.
+        #[arg(long, default_value = "runs/bench-scaling")]
         out: PathBuf,
     },
     /// (internal) The echoing side of bench-transport.
@@ -222,7 +263,7 @@ fn bench(
     scenario: Option<&Path>,
     out: &Path,
 ) -> Result<std::process::ExitCode> {
-    let mut s = load(scenario)?;
+    let s = bench_scenario(scenario, duration_s)?;
     let rts: &[bool] = match rt {
         RtChoice::Off => &[false],
         RtChoice::On => &[true],
@@ -243,11 +284,6 @@ fn bench(
         "misses",
         "lost"
     );
-    s.duration_s = duration_s;
-    // A shorter bench keeps only the faults that happen within it.
-    s.faults.retain(|f| f.start_s < duration_s);
-    s.mission.takeoff_at_s = s.mission.takeoff_at_s.min(duration_s / 2.0);
-    s.validate("bench scenario")?;
     let us = |l: &monitor_proc::report::LatencySummary| {
         format!(
             "{:>7.1} {:>7.1} {:>8.1} {:>8.1}",
@@ -336,6 +372,111 @@ fn bench(
         60_000.0 / wall,
         60.0 / wall_in
     );
+    Ok(std::process::ExitCode::SUCCESS)
+}
+
+/// The bench scenario: `scenario` (or the default) cut to `duration_s`, keeping the faults within.
+fn bench_scenario(scenario: Option<&Path>, duration_s: f64) -> Result<Scenario> {
+    let mut s = load(scenario)?;
+    s.duration_s = duration_s;
+    s.faults.retain(|f| f.start_s < duration_s);
+    s.mission.takeoff_at_s = s.mission.takeoff_at_s.min(duration_s / 2.0);
+    s.validate("bench scenario")?;
+    Ok(s)
+}
+
+fn bench_scaling(
+    max_n: usize,
+    duration_s: f64,
+    rt: bool,
+    scenario: Option<&Path>,
+    out: &Path,
+) -> Result<std::process::ExitCode> {
+    let s = bench_scenario(scenario, duration_s)?;
+    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    let file = out.join("scenario.toml");
+    std::fs::write(&file, s.to_toml()).with_context(|| format!("writing {}", file.display()))?;
+    let exe = std::env::current_exe()?;
+    println!("machine: {}", machine());
+    println!(
+        "{} for {duration_s} s realtime per vehicle, {} processes per vehicle{}",
+        s.name,
+        4,
+        if rt { ", --rt" } else { "" }
+    );
+    println!(
+        "{:>2} {:>9} | {:>10} {:>12} {:>11} | {:>7} {:>5} {:>8}",
+        "N", "processes", "p50 µs", "p99.9 µs", "max µs", "misses", "lost", "in budget"
+    );
+    let stop = shared_types::cli::stop_flag();
+    let mut best = 0;
+    for n in 1..=max_n {
+        let mut children = Vec::new();
+        for v in 0..n {
+            let dir = out.join(format!("n{n}")).join(format!("v{v}"));
+            std::fs::create_dir_all(&dir)?;
+            let mut c = std::process::Command::new(&exe);
+            c.args(["run", "--quiet", "--no-timeseries", "--domain"])
+                .arg(format!("sc{}n{n}v{v}", std::process::id()))
+                .arg("--scenario")
+                .arg(&file)
+                .arg("--out")
+                .arg(&dir)
+                .stdout(std::process::Stdio::null());
+            if rt {
+                c.arg("--rt");
+            }
+            children.push((dir, c.spawn().context("starting a vehicle")?));
+        }
+        let (mut p50s, mut p999, mut max, mut misses, mut lost, mut failed) =
+            (Vec::new(), 0u64, 0u64, 0u64, 0u64, 0);
+        for (dir, mut child) in children {
+            let st = child.wait()?;
+            let text = std::fs::read_to_string(dir.join("report.json")).unwrap_or_default();
+            let Ok(r) = serde_json::from_str::<serde_json::Value>(&text) else {
+                failed += 1;
+                continue;
+            };
+            if !st.success() {
+                failed += 1;
+            }
+            let d = &r["latency_ns"]["detection_loop"];
+            p50s.push(d["p50"].as_u64().unwrap_or(0));
+            p999 = p999.max(d["p999"].as_u64().unwrap_or(0));
+            max = max.max(d["max"].as_u64().unwrap_or(0));
+            misses += r["deadline_misses"].as_u64().unwrap_or(0);
+            lost += r["samples"]["lost"].as_u64().unwrap_or(0);
+        }
+        p50s.sort_unstable();
+        let median = p50s.get(p50s.len() / 2).copied().unwrap_or(0);
+        let ok = failed == 0 && p999 < 1_000_000 && misses == 0;
+        if ok && best == n - 1 {
+            best = n;
+        }
+        println!(
+            "{n:>2} {:>9} | {:>10.1} {:>12.1} {:>11.1} | {misses:>7} {lost:>5} {:>8}{}",
+            4 * n,
+            median as f64 / 1e3,
+            p999 as f64 / 1e3,
+            max as f64 / 1e3,
+            if ok { "yes" } else { "no" },
+            if failed > 0 {
+                format!("  ({failed} vehicle(s) failed)")
+            } else {
+                String::new()
+            }
+        );
+        if stop.load(std::sync::atomic::Ordering::Relaxed) {
+            break;
+        }
+    }
+    println!(
+        "largest N with detection-loop p99.9 < 1 ms and no deadline miss: {best}{}",
+        if best == 0 { " (none)" } else { "" }
+    );
+    let p99_tail =
+        "p50 is the median of the vehicles' medians; p99.9 and max are the worst vehicle's";
+    println!("{p99_tail}");
     Ok(std::process::ExitCode::SUCCESS)
 }
 
@@ -486,6 +627,31 @@ fn run(cli: Cli) -> Result<std::process::ExitCode> {
             transport_bench::print(&rows);
             Ok(std::process::ExitCode::SUCCESS)
         }
+        Command::BenchPayload { round_trips } => {
+            println!("machine: {}", machine());
+            println!(
+                "detection loop in miniature over iceoryx2 (event wake-up, 1 kHz): sensor out, FDI step, health back; {round_trips} round trips per size"
+            );
+            let rows = payload_bench::run(round_trips)?;
+            payload_bench::print(&rows);
+            Ok(std::process::ExitCode::SUCCESS)
+        }
+        Command::PayloadEcho {
+            domain,
+            pad,
+            in_place,
+            n,
+        } => {
+            payload_bench::echo(&domain, pad, in_place, n)?;
+            Ok(std::process::ExitCode::SUCCESS)
+        }
+        Command::BenchScaling {
+            max_n,
+            duration_s,
+            rt,
+            scenario,
+            out,
+        } => bench_scaling(max_n, duration_s, rt, scenario.as_deref(), &out),
         Command::TransportEcho {
             kind,
             domain,

@@ -115,22 +115,20 @@ pub fn write_percentiles(h: &Histogram<u64>, w: &mut impl Write) -> std::io::Res
         "{:>12} {:>14} {:>10} {:>14}\n",
         "Value", "Percentile", "TotalCount", "1/(1-Percentile)"
     )?;
+    // TotalCount is cumulative, as HdrHistogram's own output (and its plotters) have it.
+    let mut total = 0u64;
     for v in h.iter_quantiles(5) {
+        total += v.count_since_last_iteration();
         let q = v.quantile_iterated_to();
         let value = v.value_iterated_to() as f64 / 1000.0;
         if q < 1.0 {
             writeln!(
                 w,
-                "{value:>12.3} {q:>14.12} {:>10} {:>14.2}",
-                v.count_since_last_iteration(),
+                "{value:>12.3} {q:>14.12} {total:>10} {:>14.2}",
                 1.0 / (1.0 - q)
             )?;
         } else {
-            writeln!(
-                w,
-                "{value:>12.3} {q:>14.12} {:>10}",
-                v.count_since_last_iteration()
-            )?;
+            writeln!(w, "{value:>12.3} {q:>14.12} {total:>10}")?;
         }
     }
     writeln!(
@@ -172,6 +170,19 @@ mod tests {
         r.write_hgrm(&mut hgrm).unwrap();
         let text = String::from_utf8(hgrm).unwrap();
         assert!(text.contains("Percentile") && text.contains("#[Max"));
+        // HdrHistogram's layout: TotalCount cumulative, ending at the number of samples on the
+        // 100th percentile line; values in µs.
+        let rows: Vec<Vec<&str>> = text
+            .lines()
+            .skip(2)
+            .take_while(|l| !l.starts_with('#'))
+            .map(|l| l.split_whitespace().collect())
+            .collect();
+        let counts: Vec<u64> = rows.iter().map(|r| r[2].parse().unwrap()).collect();
+        assert!(counts.windows(2).all(|w| w[0] <= w[1]), "{text}");
+        let last = rows.last().unwrap();
+        assert_eq!((last[1], last[2]), ("1.000000000000", "250"), "{text}");
+        assert!((3.48..=3.5).contains(&last[0].parse::<f64>().unwrap()));
         let mut log = Vec::new();
         r.write_interval_log(&mut log, 0.1, "detection_loop")
             .unwrap();

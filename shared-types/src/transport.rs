@@ -327,6 +327,23 @@ impl<T: Debug + Copy + ZeroCopySend + 'static> Outbox<T> {
         Ok(())
     }
 
+    /// Publish one sample written in place in shared memory: the slot is default-initialised,
+    /// `fill` writes it, then it is sent — no copy of the whole value through the stack, which
+    /// matters for large payloads (`monitor-proc bench-payload` measures the difference).
+    pub fn send_in_place(&mut self, fill: impl FnOnce(&mut T)) -> Result<(), TransportError>
+    where
+        T: Default,
+    {
+        let mut sample = self.publisher.loan().map_err(|e| err("loan", e))?;
+        fill(sample.payload_mut());
+        sample.send().map_err(|e| err("send", e))?;
+        self.sent += 1;
+        if self.notify {
+            self.notifier.notify().map_err(|e| err("notify", e))?;
+        }
+        Ok(())
+    }
+
     /// Samples sent.
     pub fn sent(&self) -> u64 {
         self.sent
@@ -350,6 +367,18 @@ impl<T: Debug + Copy + ZeroCopySend + 'static> Inbox<T> {
     pub fn try_recv(&self) -> Result<Option<T>, TransportError> {
         match self.subscriber.receive() {
             Ok(Some(s)) => Ok(Some(*s.payload())),
+            Ok(None) => Ok(None),
+            Err(e) => Err(err("receive", e)),
+        }
+    }
+
+    /// The next queued sample, if any, read in place in shared memory by `read`.
+    pub fn try_recv_with<R>(
+        &self,
+        read: impl FnOnce(&T) -> R,
+    ) -> Result<Option<R>, TransportError> {
+        match self.subscriber.receive() {
+            Ok(Some(s)) => Ok(Some(read(s.payload()))),
             Ok(None) => Ok(None),
             Err(e) => Err(err("receive", e)),
         }

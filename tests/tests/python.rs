@@ -1,0 +1,87 @@
+//! Issue 6: another tool reads the live HealthSamples — `examples/python/health_monitor.py`,
+//! through iceoryx2's own Python binding, against a real four-process realtime run.
+//!
+//! The interpreter is `$QUADFDI_PYTHON`, else `.venv/bin/python` at the workspace root (where
+//! `.ci/run` installs the binding), else `python3`. Without the binding the test says so and
+//! passes, unless `QUADFDI_REQUIRE_PYTHON=1` (set by `.ci/run`), where that is a failure.
+
+use quadfdi_tests::procs::{domain, out_dir, report};
+use quadfdi_tests::runs;
+use std::path::PathBuf;
+use std::process::{Command, Stdio};
+use std::time::Duration;
+
+fn python() -> Option<PathBuf> {
+    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..");
+    let candidates = [
+        std::env::var_os("QUADFDI_PYTHON").map(PathBuf::from),
+        Some(root.join(".venv/bin/python")),
+        Some(PathBuf::from("python3")),
+    ];
+    candidates.into_iter().flatten().find(|p| {
+        Command::new(p)
+            .args(["-c", "import iceoryx2"])
+            .stderr(Stdio::null())
+            .status()
+            .is_ok_and(|s| s.success())
+    })
+}
+
+#[test]
+fn the_python_example_reads_the_same_detection_as_report_json() {
+    let Some(py) = python() else {
+        assert!(
+            std::env::var("QUADFDI_REQUIRE_PYTHON").as_deref() != Ok("1"),
+            "QUADFDI_REQUIRE_PYTHON=1 but no interpreter with the iceoryx2 binding was found"
+        );
+        eprintln!("skipped: no Python with the iceoryx2 binding (pip install iceoryx2==0.10.0)");
+        return;
+    };
+    let script =
+        PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../examples/python/health_monitor.py");
+    let dir = out_dir("python");
+    let dom = domain("py");
+    let file = runs::write(
+        &dir,
+        &runs::hover(
+            10.0,
+            "[[fault]]\nmotor = 3\nkind = \"step\"\nstart_s = 6.0\neffectiveness = 0.75\n",
+        ),
+    );
+    // The reader first (it waits for the service), then the run.
+    let reader = Command::new(&py)
+        .arg(&script)
+        .args(["--domain", &dom, "--wait", "60"])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("starting the Python example");
+    let mut run = runs::start("realtime", &file, &dir, &dom, &[]);
+    let st = runs::wait(&mut run, Duration::from_secs(90));
+    assert!(st.success(), "the run failed: {st}");
+    let out = reader.wait_with_output().unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "the Python example failed:\n{stdout}\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let r = report(&dir);
+    let f = &r["faults"][0];
+    let expected = f["onset_s"].as_f64().unwrap() + f["detection_time_s"].as_f64().unwrap();
+    let detections: Vec<&str> = stdout
+        .lines()
+        .filter(|l| l.starts_with("detected"))
+        .collect();
+    assert_eq!(detections.len(), 1, "one declaration:\n{stdout}");
+    let expected_line = format!("detected motor {} at t = {expected:.3} s", f["motor"]);
+    assert!(
+        detections[0].starts_with(&expected_line),
+        "Python printed '{}', report.json says '{expected_line}'",
+        detections[0]
+    );
+    assert!(
+        stdout.contains("samples 10000, missing ticks 0, wrong layout 0"),
+        "every health sample read:\n{stdout}"
+    );
+}
