@@ -120,6 +120,79 @@ impl Allocator {
             saturated,
         }
     }
+
+    /// Allocation with motor `j` (0-based) stuck at effective squared speed `v_j`: the other
+    /// three produce the collective and the roll and pitch torques (3 equations, 3 unknowns);
+    /// yaw is given up — whatever the four rotors' drag torques add to is what the vehicle gets
+    /// (the reduced-attitude mode; the controller stops steering the heading). If the solution
+    /// leaves a motor's bounds, roll and pitch are scaled down (bisection) before the collective
+    /// is given up; the stuck motor is commanded its own speed so nothing jumps if it frees.
+    pub fn allocate_stuck(&self, u_d: &[f64; 4], w: &[f64; 4], j: usize, v_j: f64) -> Allocation {
+        let w = w.map(|x| {
+            if x.is_finite() {
+                x.clamp(MIN_EFFECTIVENESS, 1.0)
+            } else {
+                1.0
+            }
+        });
+        let free: [usize; 3] = match j {
+            0 => [1, 2, 3],
+            1 => [0, 2, 3],
+            2 => [0, 1, 3],
+            _ => [0, 1, 2],
+        };
+        let solve_for = |u: &[f64; 3]| -> [f64; 4] {
+            // Cramer's rule on the 3×3 system of the free motors.
+            let m: [[f64; 3]; 3] =
+                core::array::from_fn(|r| core::array::from_fn(|c| self.a[r][free[c]]));
+            let rhs: [f64; 3] = core::array::from_fn(|r| u[r] - self.a[r][j] * v_j);
+            let det = |m: &[[f64; 3]; 3]| {
+                m[0][0] * (m[1][1] * m[2][2] - m[1][2] * m[2][1])
+                    - m[0][1] * (m[1][0] * m[2][2] - m[1][2] * m[2][0])
+                    + m[0][2] * (m[1][0] * m[2][1] - m[1][1] * m[2][0])
+            };
+            let d = det(&m);
+            let mut v = [0.0; 4];
+            v[j] = v_j;
+            for (k, &motor) in free.iter().enumerate() {
+                let mut mk = m;
+                for r in 0..3 {
+                    mk[r][k] = rhs[r];
+                }
+                v[motor] = det(&mk) / d;
+            }
+            v
+        };
+        let fits = |v: &[f64; 4]| {
+            free.iter().all(|&i| {
+                v[i] >= w[i] * self.omega_sq_min - 1.0 && v[i] <= w[i] * self.omega_sq_max + 1.0
+            })
+        };
+        let mut saturated = false;
+        let mut v = solve_for(&[u_d[0], u_d[1], u_d[2]]);
+        if !fits(&v) {
+            saturated = true;
+            let (mut ok, mut bad) = (0.0, 1.0);
+            for _ in 0..20 {
+                let s = 0.5 * (ok + bad);
+                if fits(&solve_for(&[u_d[0], s * u_d[1], s * u_d[2]])) {
+                    ok = s
+                } else {
+                    bad = s
+                }
+            }
+            v = solve_for(&[u_d[0], ok * u_d[1], ok * u_d[2]]);
+        }
+        for &i in &free {
+            v[i] = v[i].clamp(w[i] * self.omega_sq_min, w[i] * self.omega_sq_max);
+        }
+        let achieved = mat_vec(&self.a, &v);
+        Allocation {
+            omega_sq: core::array::from_fn(|i| if i == j { v_j } else { v[i] / w[i] }),
+            achieved,
+            saturated,
+        }
+    }
 }
 
 #[cfg(test)]

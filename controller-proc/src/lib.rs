@@ -229,6 +229,23 @@ impl Controller {
         }
     }
 
+    /// The motor a fresh HealthSample classifies stuck and its effective squared speed, RPM².
+    fn stuck(&self, tick: u64) -> Option<(usize, f64)> {
+        let h = self.health.as_ref()?;
+        if !self.fault_tolerant || tick.saturating_sub(h.tick) > HEALTH_STALE_TICKS {
+            return None;
+        }
+        let rpm = f64::from(h.stuck_rpm);
+        (0..4)
+            .find(|&m| {
+                h.fault_mask & (1 << m) != 0
+                    && shared_types::samples::fault_kind::of(h.kind, m)
+                        == shared_types::samples::fault_kind::STUCK
+            })
+            .filter(|_| rpm > 0.0)
+            .map(|m| (m, rpm * rpm))
+    }
+
     /// One control step: SensorSample k (validated by the caller) and the newest HealthSample
     /// received for a tick before k, if any.
     pub fn step(&mut self, s: &SensorSample, health: Option<&HealthSample>) -> CommandSample {
@@ -285,7 +302,11 @@ impl Controller {
 
         let r = self.reference(s.tick, mode, pos);
         cmd.pos_ref_ned_m = r.pos.into();
-        let yaw_ref = 0.0;
+        // Reduced attitude (a stuck motor): the heading is not steered; roll and pitch are
+        // computed for the heading the vehicle has, so the thrust points where the outer loop
+        // wants whatever the yaw does.
+        let stuck = self.stuck(s.tick);
+        let yaw_ref = if stuck.is_some() { self.att.z } else { 0.0 };
         cmd.yaw_ref_rad = yaw_ref;
 
         // Outer loop, eq. 3.1–3.3.
@@ -358,7 +379,10 @@ impl Controller {
             omega_sq,
             achieved,
             saturated,
-        } = self.allocator.allocate(&u_d, &eff);
+        } = match stuck {
+            Some((j, v_j)) => self.allocator.allocate_stuck(&u_d, &eff, j, v_j),
+            None => self.allocator.allocate(&u_d, &eff),
+        };
         self.last_saturated = saturated;
         for i in 0..4 {
             let rpm = omega_sq[i].max(0.0).sqrt();

@@ -50,7 +50,7 @@ class HealthSample(ctypes.Structure):
         ("health_delta", ctypes.c_double),
         ("gamma", ctypes.c_double * 4),
         ("rejected", ctypes.c_uint32),
-        ("_pad", ctypes.c_uint32),
+        ("stuck_rpm", ctypes.c_float),
     ]
 
     @staticmethod

@@ -43,6 +43,9 @@ pub struct HealthEstimate {
     pub thrust_exp: f64,
     /// Filtered expected ω² per motor, RPM².
     pub omega_sq_exp: [f64; 4],
+    /// What the healthy model expected minus what was measured, trimmed: collective thrust (N),
+    /// roll and pitch torque (N·m) — the wrench the unknown losses took away.
+    pub deficit: [f64; 3],
 }
 
 /// The dynamic-inversion health observer.
@@ -153,12 +156,18 @@ impl HealthObserver {
             }
         });
         let w = core::array::from_fn(|m| (1.0 - gamma[m]) * w_new[m]);
+        let healthy = |r: usize| (0..4).map(|c| self.a[r][c] * v_exp[c]).sum::<f64>();
         HealthEstimate {
             w,
             w_new,
             thrust_est,
             thrust_exp,
             omega_sq_exp: v_exp,
+            deficit: [
+                trim * thrust_exp - thrust_est,
+                trim * healthy(1) - tau_est[0],
+                trim * healthy(2) - tau_est[1],
+            ],
         }
     }
 
@@ -167,11 +176,140 @@ impl HealthObserver {
     /// magnitude because it is free of the inertia error and of the yaw channel's noise; isolation
     /// has already said which motor it is.
     pub fn single_motor_loss(&self, est: &HealthEstimate, m: usize, trim: f64) -> f64 {
+        self.single(est, m, trim)
+    }
+
+    /// Losses of every motor in `mask` (bit i: motor i+1), estimated together. One motor: the
+    /// thrust channel alone, as [`Self::single_motor_loss`]. Several: least squares over the
+    /// thrust, roll and pitch deficits (each row scaled to N of one rotor, so the channels weigh
+    /// alike), `deficit_c = Σ_m A[c][m]·s·ω²_exp,m·γ_m` — a thrust deficit alone cannot say how
+    /// two motors share it, the torques can. Yaw is left out: its channel is 600× weaker and
+    /// low-passed at 2 Hz. In steady flight the measured torques are ≈ 0 whatever the inertia
+    /// error, so the torque deficit is the commanded imbalance the losses cancel. Motors outside
+    /// `mask` read 0.
+    pub fn losses(&self, est: &HealthEstimate, mask: u8, trim: f64) -> [f64; 4] {
+        let mut out = [0.0; 4];
+        let mut motors = [0usize; 4];
+        let mut k = 0;
+        for m in 0..4 {
+            if mask & (1 << m) != 0 {
+                motors[k] = m;
+                k += 1;
+            }
+        }
+        if k == 1 {
+            out[motors[0]] = self.single(est, motors[0], trim);
+            return out;
+        }
+        if k == 0 || k > 3 {
+            for &m in &motors[..k] {
+                out[m] = self.single(est, m, trim) / k.max(1) as f64;
+            }
+            return out;
+        }
+        // Normal equations (JᵀJ)γ = Jᵀy, k ≤ 3 unknowns.
+        let scale = |c: usize| self.a[c][0].abs();
+        let mut ata = [[0.0; 3]; 3];
+        let mut aty = [0.0; 3];
+        for c in 0..3 {
+            let y = est.deficit[c] / scale(c);
+            for i in 0..k {
+                let ji = self.a[c][motors[i]] * trim * est.omega_sq_exp[motors[i]] / scale(c);
+                aty[i] += ji * y;
+                for j in 0..k {
+                    let jj = self.a[c][motors[j]] * trim * est.omega_sq_exp[motors[j]] / scale(c);
+                    ata[i][j] += ji * jj;
+                }
+            }
+        }
+        if let Some(g) = solve(&mut ata, &mut aty, k) {
+            for i in 0..k {
+                out[motors[i]] = g[i];
+            }
+        }
+        out
+    }
+
+    fn single(&self, est: &HealthEstimate, m: usize, trim: f64) -> f64 {
         let base = trim * self.kt * est.omega_sq_exp[m];
         if base > 1e-3 {
             (trim * est.thrust_exp - est.thrust_est) / base
         } else {
             0.0
+        }
+    }
+}
+
+/// Solve the `k`×`k` system in place (Gaussian elimination, partial pivoting); `None` if singular.
+fn solve(a: &mut [[f64; 3]; 3], b: &mut [f64; 3], k: usize) -> Option<[f64; 3]> {
+    for col in 0..k {
+        let piv = (col..k).max_by(|&i, &j| a[i][col].abs().total_cmp(&a[j][col].abs()))?;
+        if a[piv][col].abs() < 1e-12 {
+            return None;
+        }
+        a.swap(col, piv);
+        b.swap(col, piv);
+        for row in col + 1..k {
+            let f = a[row][col] / a[col][col];
+            for c in col..k {
+                a[row][c] -= f * a[col][c];
+            }
+            b[row] -= f * b[col];
+        }
+    }
+    let mut x = [0.0; 3];
+    for row in (0..k).rev() {
+        let s: f64 = (row + 1..k).map(|c| a[row][c] * x[c]).sum();
+        x[row] = (b[row] - s) / a[row][row];
+    }
+    x.iter().all(|v| v.is_finite()).then_some(x)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn two_losses_are_told_apart_by_the_torques() {
+        let p = VehicleParams::default();
+        let obs = HealthObserver::new(&p, 1e-3);
+        let a = p.effectiveness();
+        let hover = 10_325.0_f64 * 10_325.0;
+        for (pair, g) in [
+            ((0, 1), [0.25, 0.3]),
+            ((0, 2), [0.2, 0.3]),
+            ((1, 3), [0.3, 0.1]),
+        ] {
+            let mut gamma = [0.0; 4];
+            gamma[pair.0] = g[0];
+            gamma[pair.1] = g[1];
+            let v = [hover; 4];
+            // What the IMU sees: the wrench of the weakened rotors.
+            let delivered: [f64; 4] =
+                core::array::from_fn(|r| (0..4).map(|c| a[r][c] * (1.0 - gamma[c]) * v[c]).sum());
+            let expected: [f64; 4] = core::array::from_fn(|r| (0..4).map(|c| a[r][c] * v[c]).sum());
+            let est = HealthEstimate {
+                omega_sq_exp: v,
+                thrust_exp: expected[0],
+                thrust_est: delivered[0],
+                deficit: [
+                    expected[0] - delivered[0],
+                    expected[1] - delivered[1],
+                    expected[2] - delivered[2],
+                ],
+                ..HealthEstimate::default()
+            };
+            let mask = (1 << pair.0) | (1 << pair.1);
+            let got = obs.losses(&est, mask, 1.0);
+            for m in 0..4 {
+                assert!(
+                    (got[m] - gamma[m]).abs() < 1e-9,
+                    "{pair:?}: {got:?} vs {gamma:?}"
+                );
+            }
+            // The thrust channel alone would give each motor the sum.
+            let single = obs.single_motor_loss(&est, pair.0, 1.0);
+            assert!((single - (g[0] + g[1])).abs() < 1e-9);
         }
     }
 }

@@ -36,6 +36,7 @@
 pub mod decision;
 pub mod filters;
 pub mod health;
+pub mod kind;
 pub mod magnitude;
 pub mod thau;
 pub mod threshold;
@@ -44,7 +45,7 @@ use decision::Isolator;
 use filters::Lpf1;
 use health::{HealthEstimate, HealthObserver};
 use magnitude::MagnitudeEstimator;
-use shared_types::samples::{FdiPhase, LAYOUT_VERSION, NO_TICK};
+use shared_types::samples::{FdiPhase, LAYOUT_VERSION, NO_TICK, fault_kind};
 use shared_types::{
     CommandSample, FlightMode, GRAVITY_MPS2, HealthSample, Scenario, SensorSample, TICK_S,
     VehicleParams,
@@ -117,6 +118,7 @@ pub struct Fdi {
     thr_w: AdaptiveThreshold,
     isolator: Isolator,
     mag: [MagnitudeEstimator; 4],
+    follow: [kind::CommandFollow; 4],
     rpm_exp: [f64; 4],
     motor_decay: f64,
     trim: f64,
@@ -126,6 +128,8 @@ pub struct Fdi {
     fault_mask: u8,
     isolated: u8,
     gamma: [f64; 4],
+    kind: u8,
+    quiet_until: u64,
     rejected: u32,
     last: HealthSample,
     last_estimate: HealthEstimate,
@@ -136,6 +140,12 @@ pub struct Fdi {
 
 /// Ticks after a filter restart before its output is learned from.
 pub const FILTER_SETTLE_TICKS: u64 = 200;
+
+/// No new declaration for this long after a motor's kind changed, ticks.
+pub const RECLASSIFY_QUIET_TICKS: u64 = 300;
+
+/// Estimated loss from which a fault counts as a total loss of the rotor.
+pub const TOTAL_LOSS: f64 = 0.85;
 
 /// Fewer ground samples than this before arming means the FDI joined an armed vehicle.
 pub const MIN_GROUND_TICKS: u64 = 500;
@@ -165,6 +175,7 @@ impl Fdi {
             thr_w: AdaptiveThreshold::new(cfg.k_sigma_w, cfg.floor_w, cfg.learn_tau_s, h),
             isolator: Isolator::new(cfg.persist_ticks),
             mag: core::array::from_fn(|_| MagnitudeEstimator::new()),
+            follow: [kind::CommandFollow::default(); 4],
             rpm_exp: [0.0; 4],
             motor_decay: (-h / model.motor_tau_s).exp(),
             trim: 1.0,
@@ -174,6 +185,8 @@ impl Fdi {
             fault_mask: 0,
             isolated: 0,
             gamma: [0.0; 4],
+            kind: 0,
+            quiet_until: 0,
             rejected: 0,
             last: HealthSample::zeroed(),
             last_estimate: HealthEstimate::default(),
@@ -231,7 +244,11 @@ impl Fdi {
     /// health is repeated for this tick and no state but the motor model moves.
     pub fn step(&mut self, s: &SensorSample, cmd: Option<&CommandSample>) -> HealthSample {
         let cmd = cmd.filter(|c| c.validate().is_ok());
-        let (omega_sq, armed) = self.advance_motors(cmd);
+        let (mut omega_sq, armed) = self.advance_motors(cmd);
+        if let Some(j) = self.stuck_motor() {
+            // A stuck motor turns at its own speed, not at its command's.
+            omega_sq[j] = self.follow[j].delivered() / self.trim.max(0.1);
+        }
         if s.validate().is_err() {
             self.rejected = self.rejected.saturating_add(1);
             let mut h = self.last;
@@ -331,16 +348,39 @@ impl Fdi {
             }
             _ => {
                 let delta: [f64; 3] = core::array::from_fn(|i| self.thr_rate[i].delta());
-                let votes = decision::votes(&rate, &delta);
                 let delta_w = self.thr_w.delta();
+                // A declared motor now giving *more* than its estimate says (its loss shrank or
+                // went away, and the allocation over-compensates) explains the residuals by
+                // itself until its estimate catches up: no new declaration meanwhile.
+                // Likewise for a while after a motor was classified stuck or total: the
+                // allocation changes its law and the vehicle settles into it.
+                let excused = s.tick < self.quiet_until
+                    || (0..4)
+                        .any(|j| self.fault_mask & (1 << j) != 0 && est.w_new[j] > 1.0 + delta_w);
+                let mut votes = if excused {
+                    [0; 3]
+                } else {
+                    decision::votes(&rate, &delta)
+                };
                 // Judged against what is already known: a declared loss leaves W_new ≈ 1.
+                let mut w_iso = est.w_new;
+                if let Some(j) = self.stuck_motor() {
+                    // Reduced attitude: the heading is not controlled, so neither the yaw
+                    // residual nor the yaw torque says anything about the rotors. The other
+                    // three motors' W follow from thrust, roll and pitch alone, the stuck
+                    // motor's thrust being known.
+                    votes[2] = 0;
+                    let g = self.health.losses(&est, 0b1111 & !(1 << j), self.trim);
+                    w_iso = core::array::from_fn(|m| if m == j { 1.0 } else { 1.0 - g[m] });
+                }
                 if let Some(m) = self
                     .isolator
-                    .update(&votes, &est.w_new, delta_w, self.fault_mask)
+                    .update(&votes, &w_iso, delta_w, self.fault_mask)
                 {
                     self.fault_mask |= 1 << m;
                     self.isolated = m as u8 + 1;
                     self.mag[m].start();
+                    self.follow[m].reset();
                 }
                 let quiet = !self.isolator.suspicious() && self.fault_mask == 0;
                 if quiet && est.thrust_exp > 0.5 * weight {
@@ -348,10 +388,17 @@ impl Fdi {
                     self.trim += (TICK_S / self.cfg.trim_tau_s) * (ratio - self.trim);
                 }
                 self.learn(&rate, &r.att_rad, &est, quiet);
+                let g = self.health.losses(&est, self.fault_mask, self.trim);
                 for m in 0..4 {
                     if self.fault_mask & (1 << m) != 0 {
-                        let g = self.health.single_motor_loss(&est, m, self.trim);
-                        self.gamma[m] = self.mag[m].update(g);
+                        self.gamma[m] = self.mag[m].update(g[m]);
+                        let x = self.trim * est.omega_sq_exp[m];
+                        self.follow[m].update(x, (1.0 - g[m]) * x);
+                        let k = self.classify(m);
+                        if k != fault_kind::of(self.kind, m) {
+                            self.quiet_until = s.tick + RECLASSIFY_QUIET_TICKS;
+                        }
+                        self.kind = fault_kind::with(self.kind, m, k);
                     }
                 }
                 self.phase = match self.isolated {
@@ -370,7 +417,7 @@ impl Fdi {
             fault_mask: self.fault_mask,
             isolated_motor: self.isolated,
             phase: self.phase as u8,
-            kind: 0,
+            kind: self.kind,
             residual_rad: r.att_rad,
             residual_radps: rate,
             threshold_rad: core::array::from_fn(|i| self.thr_att[i].delta()),
@@ -379,10 +426,44 @@ impl Fdi {
             health_delta: self.thr_w.delta(),
             gamma: self.gamma,
             rejected: self.rejected,
-            _pad: 0,
+            stuck_rpm: self.stuck_rpm() as f32,
         };
         self.last = h;
         h
+    }
+
+    /// Kind of declared motor `m` (0-based) from its loss estimate's history: stuck once its
+    /// thrust stopped following its command ([`kind`]); intermittent once the loss went away and
+    /// came back; total once the held or settled estimate reaches [`TOTAL_LOSS`]; else loss of
+    /// effectiveness. The first kind other than loss is kept (a stuck motor's apparent loss
+    /// changes with its command and would otherwise read as intermittent).
+    fn classify(&self, m: usize) -> u8 {
+        let now = fault_kind::of(self.kind, m);
+        let mag = &self.mag[m];
+        if now != fault_kind::LOSS {
+            now
+        } else if self.follow[m].stuck() {
+            fault_kind::STUCK
+        } else if mag.reappeared() > 0 {
+            fault_kind::INTERMITTENT
+        } else if mag.peak() >= TOTAL_LOSS {
+            fault_kind::TOTAL
+        } else {
+            fault_kind::LOSS
+        }
+    }
+
+    /// The first motor classified stuck (0-based).
+    fn stuck_motor(&self) -> Option<usize> {
+        (0..4).find(|&m| {
+            self.fault_mask & (1 << m) != 0 && fault_kind::of(self.kind, m) == fault_kind::STUCK
+        })
+    }
+
+    /// Effective speed of the first motor classified stuck, RPM (0 none).
+    fn stuck_rpm(&self) -> f64 {
+        self.stuck_motor()
+            .map_or(0.0, |m| self.follow[m].delivered().max(0.0).sqrt())
     }
 
     fn learn(&mut self, rate: &[f64; 3], att: &[f64; 3], est: &HealthEstimate, allowed: bool) {

@@ -7,8 +7,11 @@
 //!   window is full and μ has settled, `|dμ/dt| < th_γ` (eq. 4.25's condition), measured over
 //!   100 ms.
 //!
-//! A change of the fault (a new stage) shows as the fast mean leaving the slow one by more than
-//! `jump` for 20 ticks: the estimator returns to the fast phase and starts again.
+//! A change of the fault (a new stage, or an intermittent fault coming and going) shows as the
+//! fast mean leaving the current estimate — the slow mean, or the held fast value before the
+//! hand-over — by more than `JUMP` for 20 ticks: the estimator returns to the fast phase and
+//! starts again. The changes are counted ([`MagnitudeEstimator::vanished`],
+//! [`MagnitudeEstimator::reappeared`]) for the fault-kind classification.
 
 use crate::filters::Window;
 use shared_types::samples::FdiPhase;
@@ -35,6 +38,10 @@ pub struct MagnitudeEstimator {
     jump_count: u32,
     gamma: f64,
     active: bool,
+    peak: f64,
+    vanished: u32,
+    reappeared: u32,
+    level_before: Option<f64>,
 }
 
 impl Default for MagnitudeEstimator {
@@ -57,11 +64,43 @@ impl MagnitudeEstimator {
             jump_count: 0,
             gamma: 0.0,
             active: false,
+            peak: 0.0,
+            vanished: 0,
+            reappeared: 0,
+            level_before: None,
         }
+    }
+
+    /// Times the loss went (nearly) away after having been estimated.
+    pub fn vanished(&self) -> u32 {
+        self.vanished
+    }
+
+    /// Times it came back after vanishing.
+    pub fn reappeared(&self) -> u32 {
+        self.reappeared
+    }
+
+    /// Largest settled estimate so far.
+    pub fn peak(&self) -> f64 {
+        self.peak
+    }
+
+    /// True in the first fast window after a start or restart (the estimate is not yet held).
+    pub fn unsettled(&self) -> bool {
+        self.active && self.held_fast.is_none()
     }
 
     /// Start estimating (at the declaration).
     pub fn start(&mut self) {
+        self.peak = 0.0;
+        self.vanished = 0;
+        self.reappeared = 0;
+        self.level_before = None;
+        self.restart();
+    }
+
+    fn restart(&mut self) {
         self.fast.clear();
         self.slow.clear();
         self.held_fast = None;
@@ -101,29 +140,46 @@ impl MagnitudeEstimator {
             self.slope_ticks = 0;
             self.slow.resum();
         }
-        match self.phase {
+        let reference = match self.phase {
             FdiPhase::FastEstimate => {
                 if self.held_fast.is_none() && self.fast.full() {
-                    self.held_fast = Some(self.fast.mean());
+                    let held = self.fast.mean();
+                    self.held_fast = Some(held);
+                    // A new level after a change: did the loss go away, or come back?
+                    if let Some(before) = self.level_before.take() {
+                        let small = 0.25 * self.peak;
+                        if held < small && before >= small {
+                            self.vanished += 1;
+                        } else if before < small && held >= small && self.vanished > self.reappeared
+                        {
+                            self.reappeared += 1;
+                        }
+                    }
                 }
                 self.gamma = self.held_fast.unwrap_or(self.fast.mean());
                 if self.slow.full() && self.slope.abs() < TH_GAMMA_PER_S {
                     self.phase = FdiPhase::SlowEstimate;
                 }
+                self.held_fast
             }
             _ => {
                 self.gamma = self.slow.mean();
-                self.jump_count = if (self.fast.mean() - self.slow.mean()).abs() > JUMP {
-                    self.jump_count + 1
-                } else {
-                    0
-                };
-                if self.jump_count >= 20 {
-                    let keep = self.fast.mean();
-                    self.start();
-                    self.held_fast = None;
-                    self.gamma = keep;
-                }
+                Some(self.gamma)
+            }
+        };
+        if let Some(r) = reference {
+            let fast = self.fast.mean();
+            self.peak = self.peak.max(r);
+            self.jump_count = if (fast - r).abs() > JUMP {
+                self.jump_count + 1
+            } else {
+                0
+            };
+            if self.jump_count >= 20 {
+                // A new level: estimate afresh, and judge the change once the new level is held.
+                self.restart();
+                self.level_before = Some(r);
+                self.gamma = fast;
             }
         }
         self.gamma = self.gamma.clamp(0.0, 1.0);
@@ -161,5 +217,28 @@ mod tests {
         }
         assert_eq!(m.phase(), FdiPhase::SlowEstimate);
         assert!((m.update(0.35) - 0.35).abs() < 1e-9);
+        assert_eq!(
+            (m.vanished(), m.reappeared()),
+            (0, 0),
+            "a stage is not intermittence"
+        );
+    }
+
+    #[test]
+    fn a_loss_that_comes_and_goes_is_followed_and_counted() {
+        let mut m = MagnitudeEstimator::new();
+        m.start();
+        for cycle in 0..3 {
+            for _ in 0..1000 {
+                m.update(0.3);
+            }
+            assert!((m.update(0.3) - 0.3).abs() < 0.01, "present, cycle {cycle}");
+            for _ in 0..1000 {
+                m.update(0.0);
+            }
+            assert!(m.update(0.0) < 0.01, "gone, cycle {cycle}");
+        }
+        assert_eq!(m.vanished(), 3);
+        assert_eq!(m.reappeared(), 2);
     }
 }

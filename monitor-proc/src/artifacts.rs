@@ -347,7 +347,7 @@ pub fn write_report_html(
     h.push_str(
         "<h2>Faults</h2><table><tr><th>motor</th><th class=l>kind</th><th>onset [s]</th>\
          <th>detection time [s]</th><th>isolated motor</th><th>γ true</th><th>γ̂</th>\
-         <th>magnitude error [pp]</th></tr>",
+         <th>magnitude error [pp]</th><th class=l>kind (FDI)</th><th>classified after [s]</th></tr>",
     );
     for f in &report.faults {
         let det = match f.detection_time_s {
@@ -357,7 +357,7 @@ pub fn write_report_html(
         let _ = write!(
             h,
             "<tr><td>{}</td><td class=l>{}</td><td>{:.3}</td><td>{det}</td><td>{}</td><td>{:.3}</td>\
-             <td>{}</td><td>{}</td></tr>",
+             <td>{}</td><td>{}</td><td class=l>{}</td><td>{}</td></tr>",
             f.motor,
             esc(&f.kind),
             f.onset_s,
@@ -368,11 +368,17 @@ pub fn write_report_html(
             },
             f.magnitude_true,
             opt(f.magnitude_est, 3),
-            opt(f.magnitude_error_pp, 2)
+            opt(f.magnitude_error_pp, 2),
+            match &f.kind_classified {
+                Some(k) if *k == f.kind_expected => esc(k),
+                Some(k) => format!("<span class=bad>{}</span>", esc(k)),
+                None => "–".into(),
+            },
+            opt(f.classification_time_s, 3)
         );
     }
     if report.faults.is_empty() {
-        h.push_str("<tr><td colspan=8 class=l>no fault injected</td></tr>");
+        h.push_str("<tr><td colspan=10 class=l>no fault injected</td></tr>");
     }
     h.push_str("</table>");
     let t = &report.tracking;

@@ -23,8 +23,15 @@ pub struct FaultReport {
     pub magnitude_true: f64,
     /// Estimated γ̂, mean of the last 2 s.
     pub magnitude_est: Option<f64>,
-    /// Magnitude error, percentage points (see `score`).
+    /// Magnitude error, percentage points (see `score`; none for a stuck motor, whose loss
+    /// depends on the command).
     pub magnitude_error_pp: Option<f64>,
+    /// Kind the scenario injected, as the FDI names kinds: loss | total | stuck | intermittent.
+    pub kind_expected: String,
+    /// Kind the FDI gave the motor at the end of the run (none if never declared).
+    pub kind_classified: Option<String>,
+    /// When the FDI first gave the expected kind, s after onset.
+    pub classification_time_s: Option<f64>,
 }
 
 /// Tracking block.

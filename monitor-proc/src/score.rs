@@ -14,9 +14,20 @@
 //! run; the same records are the run's `timeseries.csv` and the plots of `report.html`.
 
 use crate::report::{FaultReport, Tracking};
+use shared_types::samples::fault_kind;
 use shared_types::{
     CommandSample, FaultKind, FlightMode, HealthSample, Scenario, TICK_S, TruthSample,
 };
+
+/// The FDI's name for what the scenario injected.
+pub fn expected_kind(k: FaultKind) -> u8 {
+    match k {
+        FaultKind::Step | FaultKind::Ramp | FaultKind::Staged => fault_kind::LOSS,
+        FaultKind::Total => fault_kind::TOTAL,
+        FaultKind::Stuck => fault_kind::STUCK,
+        FaultKind::Intermittent => fault_kind::INTERMITTENT,
+    }
+}
 
 /// `TickRecord::phase` of a tick without a health sample (FDI not running).
 pub const NO_HEALTH: u8 = 255;
@@ -70,15 +81,27 @@ pub struct Scorer {
     records: Vec<TickRecord>,
     start_point: Option<[f64; 3]>,
     altitude_m: f64,
+    /// Tick from which each motor is stuck (a stuck motor keeps W = 1 but is faulty).
+    stuck_from: [u64; 4],
 }
 
 impl Scorer {
     /// Preallocate for `scenario`'s duration.
     pub fn new(scenario: &Scenario) -> Self {
+        let mut stuck_from = [u64::MAX; 4];
+        for f in scenario
+            .faults
+            .iter()
+            .filter(|f| f.kind == FaultKind::Stuck)
+        {
+            let m = f.motor_index();
+            stuck_from[m] = stuck_from[m].min((f.start_s / TICK_S).round() as u64);
+        }
         Self {
             records: Vec::with_capacity(scenario.ticks() as usize + 1),
             start_point: None,
             altitude_m: scenario.mission.altitude_m,
+            stuck_from,
         }
     }
 
@@ -175,7 +198,8 @@ impl Scorer {
         for r in &self.records {
             let rising = r.mask & !prev;
             for m in 0..4 {
-                if rising & (1 << m) != 0 && r.w_true[m] >= 1.0 {
+                let faulty = r.w_true[m] < 1.0 || r.tick >= self.stuck_from[m];
+                if rising & (1 << m) != 0 && !faulty {
                     n += 1;
                 }
             }
@@ -204,6 +228,24 @@ impl Scorer {
             let isolated_motor = det.map_or(0, |_| u8::try_from(m + 1).unwrap_or(0));
             let gamma_true_end = 1.0 - f.effectiveness_at(scenario.duration_s);
             let (err_pp, gamma_est_end) = self.magnitude_error(scenario, f, m, det.map(|r| r.tick));
+            let err_pp = err_pp.filter(|_| f.kind != FaultKind::Stuck);
+            let expected = expected_kind(f.kind);
+            let classified = det.and_then(|_| {
+                self.records
+                    .iter()
+                    .rev()
+                    .find(|r| r.mask & (1 << m) != 0)
+                    .map(|r| fault_kind::of(r.kind, m))
+            });
+            let classification_time_s = self
+                .records
+                .iter()
+                .find(|r| {
+                    r.tick >= onset_tick
+                        && r.mask & (1 << m) != 0
+                        && fault_kind::of(r.kind, m) == expected
+                })
+                .map(|r| (r.tick - onset_tick) as f64 * TICK_S);
             out.push(FaultReport {
                 motor: f.motor,
                 kind: f.kind.name().to_string(),
@@ -215,6 +257,9 @@ impl Scorer {
                 magnitude_true: gamma_true_end,
                 magnitude_est: gamma_est_end,
                 magnitude_error_pp: err_pp,
+                kind_expected: fault_kind::name(expected).to_string(),
+                kind_classified: classified.map(|k| fault_kind::name(k).to_string()),
+                classification_time_s,
             });
         }
         out

@@ -19,7 +19,7 @@ macro_rules! le_prim {
         }
     )*};
 }
-le_prim!(u8, u16, u32, u64, f64);
+le_prim!(u8, u16, u32, u64, f32, f64);
 
 impl<T: Le, const N: usize> Le for [T; N] {
     fn put(&self, out: &mut Vec<u8>) {
@@ -88,7 +88,7 @@ le_struct!(HealthSample {
     health_delta,
     gamma,
     rejected,
-    _pad
+    stuck_rpm
 });
 le_struct!(TruthSample {
     tick,

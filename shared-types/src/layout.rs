@@ -228,7 +228,12 @@ pub const LAYOUTS: &[Layout] = &[
                 "u8",
                 "0 learning 1 settling 2 monitoring 3 fast-estimate 4 slow-estimate"
             ),
-            f!(HealthSample, kind, "u8", "reserved (fault kind)"),
+            f!(
+                HealthSample,
+                kind,
+                "u8",
+                "fault kind, 2 bits per declared motor (bits 2i..2i+1 motor i+1): 0 loss of effectiveness 1 total 2 stuck 3 intermittent"
+            ),
             f!(
                 HealthSample,
                 residual_rad,
@@ -277,7 +282,12 @@ pub const LAYOUTS: &[Layout] = &[
                 "u32",
                 "sensor samples rejected so far"
             ),
-            f!(HealthSample, _pad, "u32", "reserved"),
+            f!(
+                HealthSample,
+                stuck_rpm,
+                "f32",
+                "delivered speed of the motor classified stuck, effective RPM, 0 none"
+            ),
         ],
     },
     Layout {

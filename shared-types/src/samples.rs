@@ -185,6 +185,38 @@ impl FdiPhase {
     }
 }
 
+/// The fault kinds the FDI tells apart, as packed in [`HealthSample::kind`].
+pub mod fault_kind {
+    /// Loss of effectiveness: a constant fraction of the thrust gone (thesis §2.2.1).
+    pub const LOSS: u8 = 0;
+    /// Total loss: the rotor gives (almost) nothing (γ̂ ≥ 0.85).
+    pub const TOTAL: u8 = 1;
+    /// Stuck: the rotor holds its speed whatever the command.
+    pub const STUCK: u8 = 2;
+    /// Intermittent: the loss comes and goes.
+    pub const INTERMITTENT: u8 = 3;
+
+    /// Kind of motor `m` (0-based) from the packed byte.
+    pub const fn of(kind: u8, m: usize) -> u8 {
+        (kind >> (2 * m)) & 3
+    }
+
+    /// `kind` with motor `m`'s kind set to `k`.
+    pub const fn with(kind: u8, m: usize, k: u8) -> u8 {
+        (kind & !(3 << (2 * m))) | ((k & 3) << (2 * m))
+    }
+
+    /// Name as in scenario files.
+    pub const fn name(k: u8) -> &'static str {
+        match k & 3 {
+            LOSS => "loss",
+            TOTAL => "total",
+            STUCK => "stuck",
+            _ => "intermittent",
+        }
+    }
+}
+
 /// The FDI's answer to SensorSample k.
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
 #[type_name("quadfdi::HealthSample")]
@@ -206,7 +238,8 @@ pub struct HealthSample {
     pub isolated_motor: u8,
     /// [`FdiPhase`] as a byte.
     pub phase: u8,
-    /// Reserved, 0 (fault kind, issue 9).
+    /// Fault kind of each declared motor, two bits per motor (bits 2i, 2i+1 for motor i+1), see
+    /// [`fault_kind`]; meaningful only where `fault_mask` declares the motor.
     pub kind: u8,
     /// Thau attitude residuals r4–r6 (eq. 4.16): measured − estimated roll, pitch, yaw, rad.
     pub residual_rad: [f64; 3],
@@ -226,8 +259,9 @@ pub struct HealthSample {
     pub gamma: [f64; 4],
     /// Sensor samples rejected by the FDI so far (non-finite or impossible values).
     pub rejected: u32,
-    /// Reserved, 0.
-    pub _pad: u32,
+    /// Delivered speed of a motor classified stuck (effective RPM, the thrust trim applied), 0
+    /// when none is; the allocation holds that motor at it.
+    pub stuck_rpm: f32,
 }
 const _: () = assert!(core::mem::size_of::<HealthSample>() == 216);
 
@@ -297,7 +331,7 @@ zeroed!(HealthSample, tick: 0, stamp_ns: 0, sensor_stamp_ns: 0, cmd_tick: NO_TIC
     layout_version: LAYOUT_VERSION, fault_mask: 0, isolated_motor: 0, phase: 0, kind: 0,
     residual_rad: [0.0; 3], residual_radps: [0.0; 3], threshold_rad: [0.0; 3],
     threshold_radps: [0.0; 3], health_w: [1.0; 4], health_delta: 0.0, gamma: [0.0; 4],
-    rejected: 0, _pad: 0);
+    rejected: 0, stuck_rpm: 0.0);
 zeroed!(TruthSample, tick: 0, stamp_ns: 0, layout_version: LAYOUT_VERSION, on_ground: 0,
     crashed: 0, _pad: 0, pos_ned_m: [0.0; 3], vel_ned_mps: [0.0; 3], quat: [1.0, 0.0, 0.0, 0.0],
     omega_radps: [0.0; 3], rpm: [0.0; 4], health_w: [1.0; 4], wind_ned_mps: [0.0; 3],
@@ -412,6 +446,9 @@ impl HealthSample {
         }
         if self.fault_mask > 0b1111 || self.isolated_motor > 4 {
             return Err(SampleRejection::Impossible("fault_mask"));
+        }
+        if !(self.stuck_rpm.is_finite() && self.stuck_rpm >= 0.0) {
+            return Err(SampleRejection::Impossible("stuck_rpm"));
         }
         Ok(())
     }

@@ -1,0 +1,141 @@
+//! Issue 9 (beyond the thesis), in-process on the shipped `scenarios/beyond/*.toml`: two faults
+//! at once, an intermittent fault, a stuck motor and a total rotor loss — what is detected,
+//! when, on which motor, how large, and of which kind.
+//!
+//! What is *not* asserted because it does not hold yet (see README "Beyond the thesis"): that
+//! the vehicle survives a total rotor loss (a dead rotor needs the spinning relaxed-hover law),
+//! and that a stuck motor's reduced-attitude flight completes the square.
+
+use monitor_proc::inprocess::{RunOptions, run};
+use monitor_proc::report::{FaultReport, Report};
+use monitor_proc::score::TickRecord;
+use shared_types::Scenario;
+
+fn fly(file: &str) -> (Report, Vec<TickRecord>) {
+    let path = format!("{}/../scenarios/beyond/{file}", env!("CARGO_MANIFEST_DIR"));
+    let s = Scenario::from_file(std::path::Path::new(&path)).expect("shipped scenario parses");
+    let out = run(&s, RunOptions::default());
+    (out.report, out.scorer.records().to_vec())
+}
+
+fn detected_within(f: &FaultReport, s: f64) -> f64 {
+    let t = f
+        .detection_time_s
+        .unwrap_or_else(|| panic!("motor {} not detected", f.motor));
+    assert!(t <= s, "motor {} detected after {t} s (> {s} s)", f.motor);
+    assert!(f.isolation_correct);
+    t
+}
+
+#[test]
+fn two_simultaneous_losses_are_both_isolated_estimated_and_flown_with() {
+    for file in [
+        "two-adjacent-m1m2-disturbed.toml",
+        "two-diagonal-m1m3-disturbed.toml",
+    ] {
+        let (r, _) = fly(file);
+        assert_eq!(r.faults.len(), 2);
+        for f in &r.faults {
+            detected_within(f, 0.05);
+            let e = f.magnitude_error_pp.unwrap();
+            assert!(e < 2.0, "{file}: motor {} magnitude error {e} pp", f.motor);
+            assert_eq!(f.kind_classified.as_deref(), Some("loss"), "{file}");
+        }
+        assert_eq!(r.false_alarms, 0, "{file}");
+        assert!(
+            r.tracking.mission_completed && r.tracking.pos_max_err_m < 0.3,
+            "{file}: the allocation uses both estimates ({:?})",
+            r.tracking
+        );
+    }
+}
+
+#[test]
+fn an_intermittent_fault_is_followed_classified_and_raises_no_false_alarm() {
+    let (r, recs) = fly("intermittent-m4-disturbed.toml");
+    let f = &r.faults[0];
+    detected_within(f, 0.05);
+    assert_eq!(f.kind_classified.as_deref(), Some("intermittent"));
+    // It can only be told apart after the loss went away and came back (one 2 s period).
+    let c = f.classification_time_s.unwrap();
+    assert!((1.9..=3.0).contains(&c), "classified after {c} s");
+    assert_eq!(r.false_alarms, 0);
+    assert!(r.tracking.mission_completed, "{:?}", r.tracking);
+    // γ̂ follows the fault coming and going: present half of each period, gone the other.
+    let late: Vec<&TickRecord> = recs.iter().filter(|x| x.tick >= 30_000).collect();
+    let follows = late
+        .iter()
+        .filter(|x| (f64::from(x.gamma_est[3]) - (1.0 - f64::from(x.w_true[3]))).abs() < 0.08)
+        .count();
+    assert!(
+        follows as f64 > 0.9 * late.len() as f64,
+        "γ̂ within 8 pp of the truth {follows} of {} ticks",
+        late.len()
+    );
+}
+
+#[test]
+fn a_stuck_motor_is_isolated_classified_and_flown_around_in_reduced_attitude() {
+    let (r, recs) = fly("stuck-m3-disturbed.toml");
+    let f = &r.faults[0];
+    detected_within(f, 0.05);
+    assert_eq!(f.kind_expected, "stuck");
+    let c = f.classification_time_s.expect("classified stuck");
+    assert!(c <= 0.5, "classified stuck after {c} s");
+    // After the classification the other three rotors fly the square with the heading given up:
+    // the position stays on the reference for the next 20 s (yaw is free to swing).
+    let window = recs
+        .iter()
+        .filter(|x| (21_000..41_000).contains(&x.tick))
+        .collect::<Vec<_>>();
+    let worst = window
+        .iter()
+        .map(|x| {
+            (0..3)
+                .map(|i| (f64::from(x.pos[i]) - f64::from(x.pos_ref[i])).powi(2))
+                .sum::<f64>()
+                .sqrt()
+        })
+        .fold(0.0, f64::max);
+    assert!(
+        worst < 0.3,
+        "worst position error {worst} m in reduced attitude"
+    );
+    let yaw_swing = window
+        .iter()
+        .map(|x| f64::from(x.att[2]).abs())
+        .fold(0.0, f64::max);
+    assert!(yaw_swing > 0.3, "the heading is not held ({yaw_swing} rad)");
+}
+
+#[test]
+fn a_total_rotor_loss_is_detected_within_50_ms_and_classified_total() {
+    for file in [
+        "total-m1-hover-disturbed.toml",
+        "total-m2-square-disturbed.toml",
+    ] {
+        let (r, _) = fly(file);
+        let f = &r.faults[0];
+        detected_within(f, 0.05);
+        assert_eq!(f.kind_classified.as_deref(), Some("total"), "{file}");
+        let c = f.classification_time_s.unwrap();
+        assert!(c <= 0.1, "{file}: classified total after {c} s");
+    }
+}
+
+#[test]
+fn the_thesis_losses_stay_classified_as_loss_of_effectiveness() {
+    for m in [1, 3] {
+        for kind in ["sudden", "ramp", "staged"] {
+            let name = format!("{kind}-m{m}-disturbed.toml");
+            let path = format!("{}/../scenarios/thesis/{name}", env!("CARGO_MANIFEST_DIR"));
+            let s = Scenario::from_file(std::path::Path::new(&path)).unwrap();
+            let r = run(&s, RunOptions::default()).report;
+            assert_eq!(
+                r.faults[0].kind_classified.as_deref(),
+                Some("loss"),
+                "{name}"
+            );
+        }
+    }
+}
