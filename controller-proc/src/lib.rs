@@ -230,19 +230,19 @@ impl Controller {
     }
 
     /// The motor a fresh HealthSample classifies stuck and its effective squared speed, RPM².
+    /// (A dead rotor is not handled here: holding it at 0 leaves roll/pitch authority one-sided
+    /// about its diagonal, and only a spinning relaxed-hover law can fly that — not built yet.)
     fn stuck(&self, tick: u64) -> Option<(usize, f64)> {
         let h = self.health.as_ref()?;
         if !self.fault_tolerant || tick.saturating_sub(h.tick) > HEALTH_STALE_TICKS {
             return None;
         }
+        use shared_types::samples::fault_kind;
         let rpm = f64::from(h.stuck_rpm);
+        let declared =
+            |m: usize, k: u8| h.fault_mask & (1 << m) != 0 && fault_kind::of(h.kind, m) == k;
         (0..4)
-            .find(|&m| {
-                h.fault_mask & (1 << m) != 0
-                    && shared_types::samples::fault_kind::of(h.kind, m)
-                        == shared_types::samples::fault_kind::STUCK
-            })
-            .filter(|_| rpm > 0.0)
+            .find(|&m| declared(m, fault_kind::STUCK) && rpm > 0.0)
             .map(|m| (m, rpm * rpm))
     }
 

@@ -248,6 +248,9 @@ impl Fdi {
         if let Some(j) = self.stuck_motor() {
             // A stuck motor turns at its own speed, not at its command's.
             omega_sq[j] = self.follow[j].delivered() / self.trim.max(0.1);
+        } else if let Some(j) = self.dead_motor() {
+            // A dead rotor gives nothing.
+            omega_sq[j] = 0.0;
         }
         if s.validate().is_err() {
             self.rejected = self.rejected.saturating_add(1);
@@ -364,7 +367,7 @@ impl Fdi {
                 };
                 // Judged against what is already known: a declared loss leaves W_new ≈ 1.
                 let mut w_iso = est.w_new;
-                if let Some(j) = self.stuck_motor() {
+                if let Some(j) = self.stuck_motor().or_else(|| self.dead_motor()) {
                     // Reduced attitude: the heading is not controlled, so neither the yaw
                     // residual nor the yaw torque says anything about the rotors. The other
                     // three motors' W follow from thrust, roll and pitch alone, the stuck
@@ -457,6 +460,13 @@ impl Fdi {
     fn stuck_motor(&self) -> Option<usize> {
         (0..4).find(|&m| {
             self.fault_mask & (1 << m) != 0 && fault_kind::of(self.kind, m) == fault_kind::STUCK
+        })
+    }
+
+    /// The first motor classified as a total loss (0-based).
+    fn dead_motor(&self) -> Option<usize> {
+        (0..4).find(|&m| {
+            self.fault_mask & (1 << m) != 0 && fault_kind::of(self.kind, m) == fault_kind::TOTAL
         })
     }
 

@@ -1,7 +1,10 @@
 //! Rigid-body dynamics (thesis §2.1) in NED/FRD, integrated together with the motor lag by RK4.
 //!
 //! - translation, eq. 2.4–2.7: m·a = R·[0, 0, −T] + m·[0, 0, g] + F_drag (thrust along body −z);
-//! - rotation, eq. 2.8–2.14: I·ω̇ = τ − ω × (I·ω);
+//! - rotation, eq. 2.8–2.14: I·ω̇ = τ − ω × (I·ω) − c_ψ·r·e_z, the last term the rotors' and
+//!   frame's aerodynamic yaw damping ([`YAW_DAMPING_NMS`]), which the thesis leaves out: it is
+//!   nil in ordinary flight but is what bounds the spin of a vehicle that has lost yaw authority
+//!   (a stuck or dead rotor), as in Mueller & D'Andrea's relaxed-hover model;
 //! - attitude, eq. 2.15–2.17: q̇ = ½·Ω(ω)·q, renormalised after every step (eq. 2.16).
 
 use crate::motors::Motors;
@@ -95,6 +98,12 @@ pub struct Inputs {
     pub stuck_rpm: [Option<f64>; 4],
 }
 
+/// Linear aerodynamic yaw damping, N·m·s/rad: the value Mueller & D'Andrea identified for their
+/// (smaller) quadrotor, "Stability and control of a quadrocopter despite the complete loss of one,
+/// two, or three propellers" (ICRA 2014), γ = 2.75·10⁻³ — a conservative choice for a 2.3 kg frame
+/// with larger propellers. Negligible at the yaw rates of normal flight (1 rad/s → 2.75 mN·m).
+pub const YAW_DAMPING_NMS: f64 = 2.75e-3;
+
 /// Derivative of the body state plus motor speeds.
 #[derive(Debug, Clone, Copy)]
 struct Deriv {
@@ -131,7 +140,7 @@ impl Model<'_> {
         let omega_dot = Vector3::new(
             (tau.x - (i.z - i.y) * w.y * w.z) / i.x,
             (tau.y - (i.x - i.z) * w.x * w.z) / i.y,
-            (tau.z - (i.y - i.x) * w.x * w.y) / i.z,
+            (tau.z - (i.y - i.x) * w.x * w.y - YAW_DAMPING_NMS * w.z) / i.z,
         );
         // eq. 2.17
         let [q0, q1, q2, q3] = s.quat;

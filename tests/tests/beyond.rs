@@ -3,8 +3,7 @@
 //! when, on which motor, how large, and of which kind.
 //!
 //! What is *not* asserted because it does not hold yet (see README "Beyond the thesis"): that
-//! the vehicle survives a total rotor loss (a dead rotor needs the spinning relaxed-hover law),
-//! and that a stuck motor's reduced-attitude flight completes the square.
+//! the vehicle survives a total rotor loss (a dead rotor needs the spinning relaxed-hover law).
 
 use monitor_proc::inprocess::{RunOptions, run};
 use monitor_proc::report::{FaultReport, Report};
@@ -106,6 +105,8 @@ fn a_stuck_motor_is_isolated_classified_and_flown_around_in_reduced_attitude() {
         .map(|x| f64::from(x.att[2]).abs())
         .fold(0.0, f64::max);
     assert!(yaw_swing > 0.3, "the heading is not held ({yaw_swing} rad)");
+    assert_eq!(r.false_alarms, 0);
+    assert!(r.tracking.mission_completed, "{:?}", r.tracking);
 }
 
 #[test]
