@@ -35,6 +35,7 @@ fn main() {
                         fdi: FdiMode::Ideal,
                         fault_tolerant: true,
                         keep_streams: false,
+                        fdi_config: None,
                     },
                 )
                 .report
@@ -45,6 +46,7 @@ fn main() {
                         fdi: FdiMode::Ideal,
                         fault_tolerant: false,
                         keep_streams: false,
+                        fdi_config: None,
                     },
                 )
                 .report

@@ -1,7 +1,8 @@
 //! Smallest detectable loss (issue 9): step losses of decreasing size on each motor in the
 //! disturbed condition (thesis Table 5.1) over ten seeds, in-process; the smallest loss that is
 //! detected and isolated in every run with no false alarm.
-//! `cargo run --release -p monitor-proc --example smallest_loss -- [seeds]`
+//! `cargo run --release -p monitor-proc --example smallest_loss -- [seeds] [floor_w] [k_sigma_w]
+//! [k_sigma_rate]` (the optional ones override the FDI's tuning, for studies).
 use monitor_proc::campaign::DISTURBED;
 use monitor_proc::inprocess::{RunOptions, run};
 use shared_types::Scenario;
@@ -11,6 +12,25 @@ fn main() {
         .nth(1)
         .and_then(|s| s.parse().ok())
         .unwrap_or(10);
+    let arg = |i: usize| std::env::args().nth(i).and_then(|s| s.parse::<f64>().ok());
+    let mut cfg = fdi_proc::FdiConfig::default();
+    if let Some(f) = arg(2) {
+        cfg.floor_w = f;
+    }
+    if let Some(k) = arg(3) {
+        cfg.k_sigma_w = k;
+    }
+    if let Some(k) = arg(4) {
+        cfg.k_sigma_rate = k;
+    }
+    let opts = RunOptions {
+        fdi_config: Some(cfg),
+        ..RunOptions::default()
+    };
+    println!(
+        "health threshold floor {} k_sigma {}; rate floor {} rad/s k_sigma {}",
+        cfg.floor_w, cfg.k_sigma_w, cfg.floor_rate_radps, cfg.k_sigma_rate
+    );
     let losses = [0.10, 0.075, 0.05, 0.04, 0.03, 0.02];
     println!(
         "{:>6} | {:>9} {:>9} {:>12} {:>12} {:>9} {:>6}",
@@ -28,7 +48,7 @@ fn main() {
                     1.0 - loss
                 );
                 let s = Scenario::from_toml_str(&text, "smallest_loss").expect("valid scenario");
-                let r = run(&s, RunOptions::default()).report;
+                let r = run(&s, opts).report;
                 n += 1;
                 let f = &r.faults[0];
                 if f.detected {

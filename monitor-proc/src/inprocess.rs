@@ -35,6 +35,8 @@ pub struct RunOptions {
     pub fault_tolerant: bool,
     /// Keep every CommandSample and HealthSample (for stream comparisons).
     pub keep_streams: bool,
+    /// FDI tuning other than the default (for tuning studies).
+    pub fdi_config: Option<fdi_proc::FdiConfig>,
 }
 
 impl Default for RunOptions {
@@ -43,6 +45,7 @@ impl Default for RunOptions {
             fdi: FdiMode::Real,
             fault_tolerant: true,
             keep_streams: false,
+            fdi_config: None,
         }
     }
 }
@@ -87,7 +90,10 @@ pub fn ideal_health(truth: &TruthSample, scenario: &Scenario) -> HealthSample {
 pub fn run(scenario: &Scenario, opts: RunOptions) -> RunOutput {
     let mut plant = Plant::new(scenario);
     let mut ctrl = Controller::new(scenario).with_fault_tolerance(opts.fault_tolerant);
-    let mut fdi = Fdi::new(scenario);
+    let mut fdi = match opts.fdi_config {
+        Some(c) => Fdi::with_config(scenario, c),
+        None => Fdi::new(scenario),
+    };
     let mut scorer = Scorer::new(scenario);
     let ticks = scenario.ticks();
     let cap = if opts.keep_streams { ticks as usize } else { 0 };

@@ -9,6 +9,7 @@ fn ideal(ft: bool) -> RunOptions {
         fdi: FdiMode::Ideal,
         fault_tolerant: ft,
         keep_streams: true,
+        fdi_config: None,
     }
 }
 
