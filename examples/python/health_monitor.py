@@ -11,6 +11,8 @@ of reading garbage.
 Prints one line per fault declaration (the rising edge of a `fault_mask` bit):
 
     detected motor 1 at t = 20.016 s (tick 20016), gamma 0.198
+    motor 3 classified stuck at t = 20.313 s
+
 
 and at the end one summary line (samples, sequence gaps, rejected layout versions). Exits 0
 once samples stopped arriving for --idle-exit seconds after the first one, 2 when the service
@@ -27,6 +29,7 @@ import iceoryx2 as iox2
 LAYOUT_VERSION = 2
 TICK_S = 1e-3
 NO_TICK = 2**64 - 1
+KINDS = ("loss", "total", "stuck", "intermittent")  # HealthSample.kind, 2 bits per motor
 
 
 class HealthSample(ctypes.Structure):
@@ -95,6 +98,7 @@ def main() -> int:
     received = gaps = wrong_layout = 0
     last_tick = None
     mask = 0
+    kinds = 0
     last_rx = None
     while True:
         got = False
@@ -120,6 +124,13 @@ def main() -> int:
                         f"(tick {h.tick}), gamma {h.gamma[m]:.3f}",
                         flush=True,
                     )
+                kind = (h.kind >> (2 * m)) & 3
+                if mask & (1 << m) and kind != (kinds >> (2 * m)) & 3:
+                    print(
+                        f"motor {m + 1} classified {KINDS[kind]} at t = {h.tick * TICK_S:.3f} s",
+                        flush=True,
+                    )
+            kinds = h.kind
         now = time.monotonic()
         if got:
             last_rx = now

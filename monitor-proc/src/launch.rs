@@ -345,7 +345,7 @@ pub fn run(
     let mut interrupted = false;
     let mut live = crate::live::Live::new(o.status);
     let mut events: Vec<String> = Vec::with_capacity(EVENTS + 1);
-    let (mut last_mode, mut last_mask) = (u8::MAX, 0u8);
+    let (mut last_mode, mut last_mask, mut kinds_seen) = (u8::MAX, 0u8, 0u8);
     let mut last_child_check = 0u64;
     let started = now_ns();
     let never = AtomicBool::new(false);
@@ -446,11 +446,25 @@ pub fn run(
             }
             let rising = r.mask & !last_mask;
             last_mask = r.mask;
+            let last_kind = std::mem::replace(&mut kinds_seen, r.kind);
             for m in 0..4 {
                 if rising & (1 << m) != 0 {
                     event(
                         &mut events,
                         format!("t {t:7.3} s  motor {} declared faulty", m + 1),
+                    );
+                }
+                let k = shared_types::samples::fault_kind::of(r.kind, m);
+                if r.mask & (1 << m) != 0
+                    && k != shared_types::samples::fault_kind::of(last_kind, m)
+                {
+                    event(
+                        &mut events,
+                        format!(
+                            "t {t:7.3} s  motor {}: {}",
+                            m + 1,
+                            shared_types::samples::fault_kind::name(k)
+                        ),
                     );
                 }
             }
@@ -599,6 +613,7 @@ fn snapshot(
         s.gamma = r.gamma_est;
         s.w_true = r.w_true;
         s.mask = r.mask;
+        s.kind = r.kind;
         s.residual_rate = r.residual_rate;
         s.threshold_rate = r.threshold_rate;
     }

@@ -36,6 +36,8 @@ pub struct Snapshot {
     pub w_true: [f32; 4],
     /// Fault mask.
     pub mask: u8,
+    /// Fault kinds, packed as HealthSample.kind.
+    pub kind: u8,
     /// Rate residuals and their thresholds, rad/s.
     pub residual_rate: [f32; 3],
     /// Thresholds, rad/s.
@@ -222,7 +224,13 @@ fn draw(f: &mut ratatui::Frame, s: &Snapshot) {
             Cell::from(format!("{:.3}", s.w_est[m])),
             Cell::from(format!("{:.3}", s.gamma[m])),
             Cell::from(format!("{:.3}", s.w_true[m])),
-            Cell::from(if flagged { "FAULT" } else { "ok" }),
+            Cell::from(if flagged {
+                shared_types::samples::fault_kind::name(shared_types::samples::fault_kind::of(
+                    s.kind, m,
+                ))
+            } else {
+                "ok"
+            }),
         ])
         .style(style)
     });
@@ -234,10 +242,10 @@ fn draw(f: &mut ratatui::Frame, s: &Snapshot) {
                 Constraint::Length(8),
                 Constraint::Length(8),
                 Constraint::Length(8),
-                Constraint::Length(6),
+                Constraint::Length(13),
             ],
         )
-        .header(Row::new(vec!["motor", "W est", "γ̂", "W true", "flag"]).style(bold()))
+        .header(Row::new(vec!["motor", "W est", "γ̂", "W true", "fault"]).style(bold()))
         .block(
             Block::default()
                 .borders(Borders::ALL)
