@@ -75,38 +75,44 @@ fn an_intermittent_fault_is_followed_classified_and_raises_no_false_alarm() {
 
 #[test]
 fn a_stuck_motor_is_isolated_classified_and_flown_around_in_reduced_attitude() {
-    let (r, recs) = fly("stuck-m3-disturbed.toml");
-    let f = &r.faults[0];
-    detected_within(f, 0.05);
-    assert_eq!(f.kind_expected, "stuck");
-    let c = f.classification_time_s.expect("classified stuck");
-    assert!(c <= 0.5, "classified stuck after {c} s");
-    // After the classification the other three rotors fly the square with the heading given up:
-    // the position stays on the reference for the next 20 s (yaw is free to swing).
-    let window = recs
-        .iter()
-        .filter(|x| (21_000..41_000).contains(&x.tick))
-        .collect::<Vec<_>>();
-    let worst = window
-        .iter()
-        .map(|x| {
-            (0..3)
-                .map(|i| (f64::from(x.pos[i]) - f64::from(x.pos_ref[i])).powi(2))
-                .sum::<f64>()
-                .sqrt()
-        })
-        .fold(0.0, f64::max);
-    assert!(
-        worst < 0.3,
-        "worst position error {worst} m in reduced attitude"
-    );
-    let yaw_swing = window
-        .iter()
-        .map(|x| f64::from(x.att[2]).abs())
-        .fold(0.0, f64::max);
-    assert!(yaw_swing > 0.3, "the heading is not held ({yaw_swing} rad)");
-    assert_eq!(r.false_alarms, 0);
-    assert!(r.tracking.mission_completed, "{:?}", r.tracking);
+    for file in ["stuck-m3-disturbed.toml", "stuck-m1-hover-disturbed.toml"] {
+        let (r, recs) = fly(file);
+        let f = &r.faults[0];
+        detected_within(f, 0.05);
+        assert_eq!(f.kind_expected, "stuck");
+        let c = f.classification_time_s.expect("classified stuck");
+        assert!(c <= 0.5, "{file}: classified stuck after {c} s");
+        assert_eq!(f.kind_classified.as_deref(), Some("stuck"), "{file}");
+        // After the classification the other three rotors fly on with the heading given up:
+        // the position stays on the reference for the next 20 s (yaw is free to swing).
+        let window = recs
+            .iter()
+            .filter(|x| (21_000..41_000).contains(&x.tick))
+            .collect::<Vec<_>>();
+        let worst = window
+            .iter()
+            .map(|x| {
+                (0..3)
+                    .map(|i| (f64::from(x.pos[i]) - f64::from(x.pos_ref[i])).powi(2))
+                    .sum::<f64>()
+                    .sqrt()
+            })
+            .fold(0.0, f64::max);
+        assert!(
+            worst < 0.3,
+            "{file}: worst position error {worst} m in reduced attitude"
+        );
+        let yaw_swing = window
+            .iter()
+            .map(|x| f64::from(x.att[2]).abs())
+            .fold(0.0, f64::max);
+        assert!(
+            yaw_swing > 0.3,
+            "{file}: the heading is not held ({yaw_swing} rad)"
+        );
+        assert_eq!(r.false_alarms, 0, "{file}");
+        assert!(r.tracking.mission_completed, "{file}: {:?}", r.tracking);
+    }
 }
 
 #[test]
