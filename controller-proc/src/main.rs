@@ -10,11 +10,11 @@
 use anyhow::Result;
 use clap::Parser;
 use controller_proc::Controller;
-use shared_types::cli::ProcessArgs;
+use shared_types::cli::{PipelineMode, ProcessArgs};
 use shared_types::latency::LatencyRecorder;
 use shared_types::rt::now_ns;
 use shared_types::services::Stream;
-use shared_types::transport::{FLIGHT_BUFFER, SensorFeed, TickRing, Transport};
+use shared_types::transport::{FLIGHT_BUFFER, SensorFeed, TickRing, Transport, Wake};
 use shared_types::{CommandSample, HealthSample};
 use std::sync::atomic::AtomicBool;
 
@@ -64,6 +64,8 @@ fn run(cli: &Cli, stop: &AtomicBool) -> Result<u64> {
 
     let mut ctrl = Controller::new(&scenario).with_fault_tolerance(!cli.no_fault_tolerance);
     let mut ring = TickRing::<HealthSample>::default();
+    let lockstep = args.mode == PipelineMode::Lockstep;
+    let mut seen_health = false;
     let mut compute = LatencyRecorder::new(1, u64::MAX);
     let mut rejected: u32 = 0;
     let mut last_cmd = CommandSample::zeroed();
@@ -82,11 +84,30 @@ fn run(cli: &Cli, stop: &AtomicBool) -> Result<u64> {
             command.send(held)?;
             continue;
         }
-        while let Some(h) = health.try_recv()? {
+        let mut take = |h: HealthSample, ring: &mut TickRing<HealthSample>| {
             if h.validate().is_ok() {
                 ring.push(h);
             } else {
                 rejected = rejected.saturating_add(1);
+            }
+        };
+        while let Some(h) = health.try_recv()? {
+            take(h, &mut ring);
+            seen_health = true;
+        }
+        // Lockstep: the plant had Health_{k−1} before it published Sensor_k, but the FDI's send
+        // may not have reached our queue yet; wait for it (briefly: if the FDI died the plant
+        // says so), so the run stays bit-identical to in-process. Realtime never waits.
+        if lockstep && seen_health && s.tick > 0 && ring.at(s.tick - 1).is_none() {
+            let give_up = now_ns() + 200_000_000;
+            while ring.at(s.tick - 1).is_none() {
+                match health.recv_until(Wake::Event, 0, give_up, stop)? {
+                    Some(h) => take(h, &mut ring),
+                    None => {
+                        seen_health = false; // the FDI is gone: stop waiting for it
+                        break;
+                    }
+                }
             }
         }
         let mut cmd = ctrl.step(&s, ring.newest_before(s.tick));

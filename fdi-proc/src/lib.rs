@@ -9,7 +9,16 @@
 //! - [`health`]: dynamic-inversion observer → thrust effectiveness W per motor;
 //! - [`threshold`]: adaptive thresholds learned on the ground, updated in flight;
 //! - [`decision`]: Table 4.1 sign isolation, both observers agreeing over a persistence window;
-//! - [`magnitude`]: two-stage γ̂ for the allocation (§4.5).
+//! - [`magnitude`]: two-stage γ̂ for the allocation (§4.5), following a loss that changes;
+//! - [`kind`]: stuck or not, from whether the motor's thrust follows its command (issue 9).
+//!
+//! **Beyond the thesis (issue 9).** Several declared motors get their magnitudes jointly
+//! ([`health::HealthObserver::losses`]). Each declared motor gets a kind in
+//! `HealthSample.kind` (loss, total, stuck, intermittent; [`Fdi::step`]'s `classify`). No new
+//! declaration is made while a declared motor delivers more than its estimate says (the
+//! allocation over-compensates a loss that shrank or vanished) or for 300 ms after a kind
+//! changed. A motor classified stuck (or dead) is modelled at its own speed, and the decisions
+//! drop the yaw channel, which the reduced-attitude controller no longer steers.
 //!
 //! After a declaration the observer's model includes the estimated loss (the motor's thrust is
 //! scaled by 1 − γ̂): the residuals return to noise, so a later fault on another motor can still be

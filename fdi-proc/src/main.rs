@@ -5,11 +5,12 @@
 use anyhow::Result;
 use clap::Parser;
 use fdi_proc::Fdi;
-use shared_types::cli::ProcessArgs;
+use shared_types::cli::{PipelineMode, ProcessArgs};
 use shared_types::latency::LatencyRecorder;
 use shared_types::rt::now_ns;
+use shared_types::samples::NO_TICK;
 use shared_types::services::Stream;
-use shared_types::transport::{FLIGHT_BUFFER, SensorFeed, TickRing, Transport};
+use shared_types::transport::{FLIGHT_BUFFER, SensorFeed, TickRing, Transport, Wake};
 use shared_types::{CommandSample, HealthSample};
 use std::sync::atomic::AtomicBool;
 
@@ -50,11 +51,25 @@ fn run(args: &ProcessArgs, stop: &AtomicBool) -> Result<u64> {
     let mut health = t.outbox::<HealthSample>(Stream::Health, args.mode.delivery())?;
 
     let mut fdi = Fdi::new(&scenario);
+    let lockstep = args.mode == PipelineMode::Lockstep;
     let mut ring = TickRing::<CommandSample>::default();
     let mut compute = LatencyRecorder::new(1, u64::MAX);
     while let Some(s) = sensor.next(&t, stop)? {
         while let Some(c) = command.try_recv()? {
             ring.push(c);
+        }
+        // Lockstep promises the in-process result bit for bit, so wait for the very command the
+        // plant applied: the controller's send reaches the plant's queue before ours, and the
+        // plant can publish the next sensor sample in between (seen once under load).
+        // Realtime never waits: a late command is the held one, as on board.
+        if lockstep && s.cmd_tick != NO_TICK && ring.at(s.cmd_tick).is_none() {
+            let give_up = now_ns() + 2_000_000_000;
+            while ring.at(s.cmd_tick).is_none() {
+                match command.recv_until(Wake::Event, 0, give_up, stop)? {
+                    Some(c) => ring.push(c),
+                    None => break,
+                }
+            }
         }
         // The library validates both samples, counts rejections and holds its state on a bad one.
         let applied = ring.at(s.cmd_tick).or_else(|| ring.newest_before(s.tick));

@@ -92,10 +92,19 @@ fn a_lockstep_run_detects_exactly_as_the_in_process_run_bit_for_bit() {
         s.ticks() as usize
     );
     let want_health = unstamped::<shared_types::HealthSample>(encode_all(&inproc.healths));
-    assert!(
-        unstamped::<shared_types::HealthSample>(health) == want_health,
-        "HealthSample streams differ"
-    );
+    let got_health = unstamped::<shared_types::HealthSample>(health);
+    if let Some(i) =
+        (0..got_health.len().min(want_health.len())).find(|&i| got_health[i] != want_health[i])
+    {
+        let n = std::mem::size_of::<shared_types::HealthSample>();
+        panic!(
+            "HealthSample streams differ first at sample {} (tick {}), byte {} of the layout (docs/LAYOUT.md)",
+            i / n,
+            i / n,
+            i % n
+        );
+    }
+    assert_eq!(got_health.len(), want_health.len());
     let want_cmd = unstamped::<shared_types::CommandSample>(encode_all(&inproc.commands));
     let got_cmd = unstamped::<shared_types::CommandSample>(commands);
     assert_eq!(got_cmd.len(), want_cmd.len());
