@@ -176,7 +176,12 @@ impl HealthObserver {
     /// magnitude because it is free of the inertia error and of the yaw channel's noise; isolation
     /// has already said which motor it is.
     pub fn single_motor_loss(&self, est: &HealthEstimate, m: usize, trim: f64) -> f64 {
-        self.single(est, m, trim)
+        let base = trim * self.kt * est.omega_sq_exp[m];
+        if base > 1e-3 {
+            (trim * est.thrust_exp - est.thrust_est) / base
+        } else {
+            0.0
+        }
     }
 
     /// Losses of every motor in `mask` (bit i: motor i+1), estimated together. One motor: the
@@ -198,12 +203,12 @@ impl HealthObserver {
             }
         }
         if k == 1 {
-            out[motors[0]] = self.single(est, motors[0], trim);
+            out[motors[0]] = self.single_motor_loss(est, motors[0], trim);
             return out;
         }
         if k == 0 || k > 3 {
             for &m in &motors[..k] {
-                out[m] = self.single(est, m, trim) / k.max(1) as f64;
+                out[m] = self.single_motor_loss(est, m, trim) / k.max(1) as f64;
             }
             return out;
         }
@@ -228,15 +233,6 @@ impl HealthObserver {
             }
         }
         out
-    }
-
-    fn single(&self, est: &HealthEstimate, m: usize, trim: f64) -> f64 {
-        let base = trim * self.kt * est.omega_sq_exp[m];
-        if base > 1e-3 {
-            (trim * est.thrust_exp - est.thrust_est) / base
-        } else {
-            0.0
-        }
     }
 }
 

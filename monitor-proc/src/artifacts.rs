@@ -114,6 +114,34 @@ fn series(
     Series::new(name, color, recs.iter().map(|r| (t_of(r), f(r))))
 }
 
+/// One panel per axis: the residual `pick(r, axis).0` between ± its threshold `.1` (rad or
+/// rad/s, drawn in degrees).
+fn residual_panels(
+    recs: &[TickRecord],
+    title: impl Fn(usize) -> String,
+    unit: &str,
+    pick: impl Fn(&TickRecord, usize) -> (f32, f32),
+) -> Vec<Panel> {
+    let deg = 180.0 / std::f64::consts::PI;
+    (0..3)
+        .map(|i| Panel {
+            title: title(i),
+            y_label: unit.into(),
+            y_range: None,
+            series: vec![
+                series(recs, "residual", MOTOR[0], |r| {
+                    f64::from(pick(r, i).0) * deg
+                }),
+                series(recs, "+threshold", ALARM, |r| f64::from(pick(r, i).1) * deg).dashed(),
+                series(recs, "−threshold", ALARM, |r| {
+                    -f64::from(pick(r, i).1) * deg
+                })
+                .dashed(),
+            ],
+        })
+        .collect()
+}
+
 /// The figures of one run, each an inline SVG with its caption.
 fn figures(report: &Report, recs: &[TickRecord], curves: &Curves) -> Result<Vec<(String, String)>> {
     let mut out = Vec::new();
@@ -162,26 +190,12 @@ fn figures(report: &Report, recs: &[TickRecord], curves: &Curves) -> Result<Vec<
     ));
     let has_health = recs.iter().any(|r| r.phase != NO_HEALTH);
     if has_health {
-        let res: Vec<Panel> = (0..3)
-            .map(|i| Panel {
-                title: format!("Thau attitude residual, {}", angles[i]),
-                y_label: "deg".into(),
-                y_range: None,
-                series: vec![
-                    series(recs, "residual", MOTOR[0], |r| {
-                        f64::from(r.residual[i]) * deg
-                    }),
-                    series(recs, "+threshold", ALARM, |r| {
-                        f64::from(r.threshold[i]) * deg
-                    })
-                    .dashed(),
-                    series(recs, "−threshold", ALARM, |r| {
-                        -f64::from(r.threshold[i]) * deg
-                    })
-                    .dashed(),
-                ],
-            })
-            .collect();
+        let res = residual_panels(
+            recs,
+            |i| format!("Thau attitude residual, {}", angles[i]),
+            "deg",
+            |r, i| (r.residual[i], r.threshold[i]),
+        );
         out.push((
             plots::stacked(&res, &mk, x0, x1)?,
             "The three attitude residuals with their adaptive thresholds (thesis Figs. 5.4, 5.8, \
@@ -189,26 +203,12 @@ fn figures(report: &Report, recs: &[TickRecord], curves: &Curves) -> Result<Vec<
                 .into(),
         ));
         let rates = ["p", "q", "r"];
-        let rr: Vec<Panel> = (0..3)
-            .map(|i| Panel {
-                title: format!("Thau rate residual, {} (the detection signal)", rates[i]),
-                y_label: "deg/s".into(),
-                y_range: None,
-                series: vec![
-                    series(recs, "residual", MOTOR[0], |r| {
-                        f64::from(r.residual_rate[i]) * deg
-                    }),
-                    series(recs, "+threshold", ALARM, |r| {
-                        f64::from(r.threshold_rate[i]) * deg
-                    })
-                    .dashed(),
-                    series(recs, "−threshold", ALARM, |r| {
-                        -f64::from(r.threshold_rate[i]) * deg
-                    })
-                    .dashed(),
-                ],
-            })
-            .collect();
+        let rr = residual_panels(
+            recs,
+            |i| format!("Thau rate residual, {} (the detection signal)", rates[i]),
+            "deg/s",
+            |r, i| (r.residual_rate[i], r.threshold_rate[i]),
+        );
         out.push((
             plots::stacked(&rr, &mk, x0, x1)?,
             "Filtered rate residuals and their adaptive thresholds: the signals the decision \
@@ -508,59 +508,47 @@ pub fn write_summary_html(dir: &Path, reports: &[Report], wall_s: f64, mode: &st
     );
     let link =
         |r: &Report, text: &str| format!("<a href=\"{}/report.html\">{text}</a>", esc(&r.scenario));
-    for kind in ["sudden", "ramp", "staged"] {
-        for cond in ["normal", "disturbed"] {
-            let row: Vec<Option<&Report>> = (1..=4)
-                .map(|m| {
-                    reports
-                        .iter()
-                        .find(|r| r.scenario == format!("{kind}-m{m}-{cond}"))
-                })
-                .collect();
-            if row.iter().all(Option::is_none) {
-                continue;
-            }
-            let _ = write!(
-                h,
-                "<h2>{kind} LoE, {cond}</h2><table><tr><th class=l>Performance</th><th>Motor 1</th>\
+    for (kind, cond, row) in crate::campaign::thesis_blocks(reports) {
+        let _ = write!(
+            h,
+            "<h2>{kind} LoE, {cond}</h2><table><tr><th class=l>Performance</th><th>Motor 1</th>\
                  <th>Motor 2</th><th>Motor 3</th><th>Motor 4</th></tr>"
-            );
-            type Cell<'a> = &'a dyn Fn(&Report) -> String;
-            let det: Cell = &|r| {
-                r.faults
-                    .first()
-                    .and_then(|f| f.detection_time_s)
-                    .map_or("<span class=bad>missed</span>".into(), |t| {
-                        format!("{t:.3}")
-                    })
-            };
-            let iso: Cell = &|r| {
-                r.faults
-                    .first()
-                    .map_or("–".into(), |f| f.isolated_motor.to_string())
-            };
-            let fa: Cell = &|r| {
-                if r.false_alarms == 0 {
-                    "0".into()
-                } else {
-                    format!("<span class=bad>{}</span>", r.false_alarms)
-                }
-            };
-            let mag: Cell = &|r| opt(r.faults.first().and_then(|f| f.magnitude_error_pp), 2);
-            for (name, f) in [
-                ("Detection Time [s]", det),
-                ("Isolated motor", iso),
-                ("False Alarm", fa),
-                ("Fault Magnitude Error [pp]", mag),
-            ] {
-                let _ = write!(h, "<tr><td class=l>{name}</td>");
-                for r in &row {
-                    let _ = write!(h, "<td>{}</td>", r.map_or("–".into(), |r| link(r, &f(r))));
-                }
-                h.push_str("</tr>");
+        );
+        type Cell<'a> = &'a dyn Fn(&Report) -> String;
+        let det: Cell = &|r| {
+            r.faults
+                .first()
+                .and_then(|f| f.detection_time_s)
+                .map_or("<span class=bad>missed</span>".into(), |t| {
+                    format!("{t:.3}")
+                })
+        };
+        let iso: Cell = &|r| {
+            r.faults
+                .first()
+                .map_or("–".into(), |f| f.isolated_motor.to_string())
+        };
+        let fa: Cell = &|r| {
+            if r.false_alarms == 0 {
+                "0".into()
+            } else {
+                format!("<span class=bad>{}</span>", r.false_alarms)
             }
-            h.push_str("</table>");
+        };
+        let mag: Cell = &|r| opt(r.faults.first().and_then(|f| f.magnitude_error_pp), 2);
+        for (name, f) in [
+            ("Detection Time [s]", det),
+            ("Isolated motor", iso),
+            ("False Alarm", fa),
+            ("Fault Magnitude Error [pp]", mag),
+        ] {
+            let _ = write!(h, "<tr><td class=l>{name}</td>");
+            for r in &row {
+                let _ = write!(h, "<td>{}</td>", r.map_or("–".into(), |r| link(r, &f(r))));
+            }
+            h.push_str("</tr>");
         }
+        h.push_str("</table>");
     }
     h.push_str(
         "<h2>Every run</h2><table><tr><th class=l>scenario</th><th>faults detected</th>\

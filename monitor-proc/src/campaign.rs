@@ -131,59 +131,68 @@ impl SummaryRow {
     }
 }
 
+/// The Table 5.3 / 5.4 blocks present in `reports`: fault type, condition and the report of
+/// each motor's scenario (`{type}-m{motor}-{condition}`), for blocks with at least one.
+pub fn thesis_blocks(
+    reports: &[Report],
+) -> Vec<(&'static str, &'static str, [Option<&Report>; 4])> {
+    let mut out = Vec::new();
+    for kind in ["sudden", "ramp", "staged"] {
+        for cond in ["normal", "disturbed"] {
+            let row: [Option<&Report>; 4] = core::array::from_fn(|i| {
+                reports
+                    .iter()
+                    .find(|r| r.scenario == format!("{kind}-m{}-{cond}", i + 1))
+            });
+            if row.iter().any(Option::is_some) {
+                out.push((kind, cond, row));
+            }
+        }
+    }
+    out
+}
+
 /// Table in the layout of thesis Tables 5.3 / 5.4: rows are metrics, columns motors 1–4, one
 /// block per fault type and condition.
 pub fn thesis_table(reports: &[Report]) -> String {
     let mut s = String::new();
-    for kind in ["sudden", "ramp", "staged"] {
-        for cond in ["normal", "disturbed"] {
-            let row: Vec<Option<&Report>> = (1..=4)
-                .map(|m| {
-                    reports
-                        .iter()
-                        .find(|r| r.scenario == format!("{kind}-m{m}-{cond}"))
-                })
-                .collect();
-            if row.iter().all(Option::is_none) {
-                continue;
-            }
-            s.push_str(&format!("\n{kind} LoE, {cond}\n"));
-            s.push_str(&format!(
-                "{:<32}{:>10}{:>10}{:>10}{:>10}\n",
-                "Performance", "Motor 1", "Motor 2", "Motor 3", "Motor 4"
-            ));
-            let cell = |f: &dyn Fn(&Report) -> String| -> String {
-                row.iter()
-                    .map(|r| format!("{:>10}", r.map_or("-".into(), f)))
-                    .collect()
-            };
-            let det = |r: &Report| {
-                r.faults
-                    .first()
-                    .and_then(|f| f.detection_time_s)
-                    .map_or("missed".into(), |t| format!("{t:.3}"))
-            };
-            let fa = |r: &Report| r.false_alarms.to_string();
-            let mag = |r: &Report| {
-                r.faults
-                    .first()
-                    .and_then(|f| f.magnitude_error_pp)
-                    .map_or("-".into(), |e| format!("{e:.2}"))
-            };
-            let iso = |r: &Report| {
-                r.faults
-                    .first()
-                    .map_or("-".into(), |f| f.isolated_motor.to_string())
-            };
-            s.push_str(&format!("{:<32}{}\n", "Detection Time [s]", cell(&det)));
-            s.push_str(&format!("{:<32}{}\n", "Isolated motor", cell(&iso)));
-            s.push_str(&format!("{:<32}{}\n", "False Alarm", cell(&fa)));
-            s.push_str(&format!(
-                "{:<32}{}\n",
-                "Fault Magnitude Error [pp]",
-                cell(&mag)
-            ));
-        }
+    for (kind, cond, row) in thesis_blocks(reports) {
+        s.push_str(&format!("\n{kind} LoE, {cond}\n"));
+        s.push_str(&format!(
+            "{:<32}{:>10}{:>10}{:>10}{:>10}\n",
+            "Performance", "Motor 1", "Motor 2", "Motor 3", "Motor 4"
+        ));
+        let cell = |f: &dyn Fn(&Report) -> String| -> String {
+            row.iter()
+                .map(|r| format!("{:>10}", r.map_or("-".into(), f)))
+                .collect()
+        };
+        let det = |r: &Report| {
+            r.faults
+                .first()
+                .and_then(|f| f.detection_time_s)
+                .map_or("missed".into(), |t| format!("{t:.3}"))
+        };
+        let fa = |r: &Report| r.false_alarms.to_string();
+        let mag = |r: &Report| {
+            r.faults
+                .first()
+                .and_then(|f| f.magnitude_error_pp)
+                .map_or("-".into(), |e| format!("{e:.2}"))
+        };
+        let iso = |r: &Report| {
+            r.faults
+                .first()
+                .map_or("-".into(), |f| f.isolated_motor.to_string())
+        };
+        s.push_str(&format!("{:<32}{}\n", "Detection Time [s]", cell(&det)));
+        s.push_str(&format!("{:<32}{}\n", "Isolated motor", cell(&iso)));
+        s.push_str(&format!("{:<32}{}\n", "False Alarm", cell(&fa)));
+        s.push_str(&format!(
+            "{:<32}{}\n",
+            "Fault Magnitude Error [pp]",
+            cell(&mag)
+        ));
     }
     for r in reports.iter().filter(|r| r.scenario.starts_with("nominal")) {
         s.push_str(&format!(

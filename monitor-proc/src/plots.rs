@@ -141,6 +141,24 @@ fn err(e: impl std::fmt::Display) -> anyhow::Error {
     anyhow!("drawing a figure: {e}")
 }
 
+type Chart<'a, 'b> = ChartContext<
+    'a,
+    SVGBackend<'b>,
+    Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>,
+>;
+
+/// The legend every figure uses: upper left, on a light box.
+fn draw_legend<'a, 'b: 'a>(chart: &mut Chart<'a, 'b>) -> Result<()> {
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::UpperLeft)
+        .label_font(("sans-serif", 12))
+        .background_style(WHITE.mix(0.85))
+        .border_style(RGBColor(180, 180, 180))
+        .draw()
+        .map_err(err)
+}
+
 /// Stacked panels sharing the x axis `[x0, x1]` (s), with `markers` drawn on each. Returns the SVG.
 pub fn stacked(panels: &[Panel], markers: &[Marker], x0: f64, x1: f64) -> Result<String> {
     let mut svg = String::new();
@@ -195,14 +213,7 @@ pub fn stacked(panels: &[Panel], markers: &[Marker], x0: f64, x1: f64) -> Result
                 anno.label(s.name.as_str())
                     .legend(move |(x, y)| PathElement::new([(x, y), (x + 18, y)], c));
             }
-            chart
-                .configure_series_labels()
-                .position(SeriesLabelPosition::UpperLeft)
-                .label_font(("sans-serif", 12))
-                .background_style(WHITE.mix(0.85))
-                .border_style(RGBColor(180, 180, 180))
-                .draw()
-                .map_err(err)?;
+            draw_legend(&mut chart)?;
         }
         root.present().map_err(err)?;
     }
@@ -298,14 +309,7 @@ pub fn percentiles(curves: &[(&str, &hdrhistogram::Histogram<u64>)]) -> Result<S
                 .label(s.name.as_str())
                 .legend(move |(x, y)| PathElement::new([(x, y), (x + 18, y)], c));
         }
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::UpperLeft)
-            .label_font(("sans-serif", 12))
-            .background_style(WHITE.mix(0.85))
-            .border_style(RGBColor(180, 180, 180))
-            .draw()
-            .map_err(err)?;
+        draw_legend(&mut chart)?;
         root.present().map_err(err)?;
     }
     Ok(svg)

@@ -102,6 +102,32 @@ pub mod procs {
         }
     }
 
+    /// `monitor-proc run --mode MODE --quiet --domain DOM --scenario FILE --out DIR EXTRA…`, to
+    /// completion within 120 s; fails the test (with its output) unless it exits 0.
+    pub fn run_monitor(
+        mode: &str,
+        dom: &str,
+        file: &std::path::Path,
+        dir: &std::path::Path,
+        extra: &[&str],
+    ) -> Output {
+        let mut cmd = Command::new(bin("monitor-proc"));
+        cmd.args(["run", "--mode", mode, "--quiet", "--domain", dom])
+            .arg("--scenario")
+            .arg(file)
+            .arg("--out")
+            .arg(dir)
+            .args(extra);
+        let out = run_with_timeout(cmd, Duration::from_secs(120));
+        assert!(
+            out.status.success(),
+            "monitor-proc failed:\n{}\n{}",
+            String::from_utf8_lossy(&out.stdout),
+            String::from_utf8_lossy(&out.stderr)
+        );
+        out
+    }
+
     /// Read a report.json.
     pub fn report(dir: &std::path::Path) -> serde_json::Value {
         let text = std::fs::read_to_string(dir.join("report.json")).expect("report.json written");

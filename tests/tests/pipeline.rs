@@ -2,7 +2,7 @@
 //! with a hard timeout.
 
 use monitor_proc::inprocess::{RunOptions, run};
-use quadfdi_tests::procs::{bin, domain, out_dir, report, run_with_timeout};
+use quadfdi_tests::procs::{bin, domain, out_dir, report, run_monitor, run_with_timeout};
 use shared_types::Scenario;
 use shared_types::encode::encode_all;
 use std::process::Command;
@@ -40,26 +40,12 @@ fn a_lockstep_run_detects_exactly_as_the_in_process_run_bit_for_bit() {
     let s = sudden_m3(16.0);
     let dir = out_dir("lockstep");
     let file = scenario_file(&dir, &s);
-    let mut cmd = Command::new(bin("monitor-proc"));
-    cmd.args([
-        "run",
-        "--mode",
+    run_monitor(
         "lockstep",
-        "--record-streams",
-        "--quiet",
-        "--domain",
         &domain("ls"),
-    ])
-    .arg("--scenario")
-    .arg(&file)
-    .arg("--out")
-    .arg(&dir);
-    let out = run_with_timeout(cmd, Duration::from_secs(120));
-    assert!(
-        out.status.success(),
-        "monitor-proc failed:\n{}\n{}",
-        String::from_utf8_lossy(&out.stdout),
-        String::from_utf8_lossy(&out.stderr)
+        &file,
+        &dir,
+        &["--record-streams"],
     );
 
     let r = report(&dir);

@@ -2,7 +2,7 @@
 //! checked as a reader would: every link opens a file that exists, every figure has data, and
 //! the time series says the same as report.json.
 
-use quadfdi_tests::procs::{bin, domain, out_dir, report, run_with_timeout};
+use quadfdi_tests::procs::{bin, domain, out_dir, report, run_monitor, run_with_timeout};
 use std::path::Path;
 use std::process::Command;
 use std::time::Duration;
@@ -77,25 +77,7 @@ fn scenario(dir: &Path, name: &str, motor: u8) -> std::path::PathBuf {
 fn a_run_report_links_only_existing_files_and_its_figures_and_timeseries_agree_with_report_json() {
     let dir = out_dir("report-html");
     let file = scenario(&dir, "html-m2", 2);
-    let mut cmd = Command::new(bin("monitor-proc"));
-    cmd.args([
-        "run",
-        "--mode",
-        "lockstep",
-        "--quiet",
-        "--domain",
-        &domain("html"),
-    ])
-    .arg("--scenario")
-    .arg(&file)
-    .arg("--out")
-    .arg(&dir);
-    let out = run_with_timeout(cmd, Duration::from_secs(120));
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    run_monitor("lockstep", &domain("html"), &file, &dir, &[]);
     let r = report(&dir);
     let n = check_page(&dir.join("report.html"), 20);
     // position, attitude, attitude residuals, rate residuals, health, magnitude, motor speeds,
