@@ -3,7 +3,7 @@
 
     python3 examples/python/health_monitor.py --domain run1234
 
-The layout below is docs/LAYOUT.md's `quadfdi::HealthSample` (layout version 2, 216 bytes,
+The layout below is docs/LAYOUT.md's `quadfdi::HealthSample` (layout version 3, 216 bytes,
 little-endian, 8-byte aligned); iceoryx2 refuses to connect when the type name, size or
 alignment differ from the Rust publisher's, so a stale copy of this file fails loudly instead
 of reading garbage.
@@ -26,7 +26,7 @@ import time
 
 import iceoryx2 as iox2
 
-LAYOUT_VERSION = 2
+LAYOUT_VERSION = 3
 TICK_S = 1e-3
 NO_TICK = 2**64 - 1
 KINDS = ("loss", "total", "stuck", "intermittent")  # HealthSample.kind, 2 bits per motor

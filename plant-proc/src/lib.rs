@@ -49,6 +49,7 @@ pub struct Plant {
     tick: u64,
     cmd_tick: u64,
     throttle: [u8; 4],
+    motor_stop: u8,
     armed: bool,
     on_ground: bool,
     crashed: bool,
@@ -69,6 +70,7 @@ impl Plant {
             tick: 0,
             cmd_tick: NO_TICK,
             throttle: [0; 4],
+            motor_stop: 0,
             armed: false,
             on_ground: true,
             crashed: false,
@@ -107,6 +109,7 @@ impl Plant {
         self.throttle = cmd
             .throttle
             .map(|t| t.min(shared_types::params::THROTTLE_MAX));
+        self.motor_stop = cmd.motor_stop;
         self.armed = cmd.flight_mode().is_some_and(FlightMode::is_armed);
         self.cmd_tick = cmd.tick;
     }
@@ -134,7 +137,14 @@ impl Plant {
     pub fn step(&mut self) {
         let t = self.time_s();
         let rpm_cmd = if self.armed {
-            self.throttle.map(|th| self.params.rpm_from_throttle(th))
+            // A stopped motor (the ESC's disarmed output) spins down to 0, not to idle.
+            core::array::from_fn(|m| {
+                if self.motor_stop & (1 << m) != 0 {
+                    0.0
+                } else {
+                    self.params.rpm_from_throttle(self.throttle[m])
+                }
+            })
         } else {
             [0.0; 4]
         };

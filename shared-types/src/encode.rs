@@ -61,7 +61,7 @@ le_struct!(CommandSample {
     mode,
     fault_tolerant,
     saturated,
-    _pad0,
+    motor_stop,
     throttle,
     rejected,
     rpm_cmd,

@@ -143,10 +143,15 @@ pub const LAYOUTS: &[Layout] = &[
                 CommandSample,
                 fault_tolerant,
                 "u8",
-                "1: eq. 4.27 allocation active"
+                "1: eq. 4.27 allocation active, 2: relaxed hover (a rotor lost)"
             ),
             f!(CommandSample, saturated, "u8", "1: allocation saturated"),
-            f!(CommandSample, _pad0, "u8", "reserved"),
+            f!(
+                CommandSample,
+                motor_stop,
+                "u8",
+                "motors stopped (ESC disarmed output), bit i = motor i + 1"
+            ),
             f!(CommandSample, throttle, "u8[4]", "throttle per motor 0–100"),
             f!(
                 CommandSample,
@@ -345,10 +350,11 @@ pub const LAYOUTS: &[Layout] = &[
 
 /// `docs/LAYOUT.md`, generated from [`LAYOUTS`].
 pub fn render_markdown() -> String {
-    let mut s = String::from(
+    let mut s = format!(
         "# Sample layouts\n\nGenerated from `shared-types/src/layout.rs` (offsets computed by the compiler); \
          a test keeps this file equal to it. Little-endian, `f64` is IEEE-754 binary64, no padding \
-         beyond the fields listed. Layout version 2.\n",
+         beyond the fields listed. Layout version {}.\n",
+        crate::samples::LAYOUT_VERSION
     );
     for l in LAYOUTS {
         s.push_str(&format!("\n## {} ({} bytes)\n\n| offset | field | type | unit / meaning |\n|---:|---|---|---|\n", l.type_name, l.size));

@@ -8,7 +8,7 @@
 use iceoryx2::prelude::ZeroCopySend;
 
 /// Bumped whenever any sample's layout changes.
-pub const LAYOUT_VERSION: u32 = 2;
+pub const LAYOUT_VERSION: u32 = 3;
 
 /// Marks "no sample" in tick fields that refer to another stream.
 pub const NO_TICK: u64 = u64::MAX;
@@ -115,12 +115,17 @@ pub struct CommandSample {
     pub layout_version: u32,
     /// [`FlightMode`] as a byte.
     pub mode: u8,
-    /// 1 when the fault-tolerant allocation (eq. 4.27) was active for this command.
+    /// 1 when the fault-tolerant allocation (eq. 4.27) was active for this command; 2 when the
+    /// relaxed-hover law flew it (a rotor lost for good, yaw given up; controller-proc's
+    /// `relaxed`).
     pub fault_tolerant: u8,
     /// 1 when the allocation had to saturate.
     pub saturated: u8,
-    /// Reserved, 0.
-    pub _pad0: u8,
+    /// Motors the controller stops, bit i for motor i + 1: the ESC's disarmed output while the
+    /// vehicle stays armed, so the motor spins down to 0 RPM instead of the idle speed of
+    /// throttle 0 (1,203 RPM). The relaxed-hover law stops a dead rotor's opposite (layout 3;
+    /// was a reserved byte). Bits above 3 are rejected.
+    pub motor_stop: u8,
     /// Integer throttle per motor, 0–100 (eq. 3.9, ceil). What the ESCs get.
     pub throttle: [u8; 4],
     /// Sensor and health samples the controller rejected so far.
@@ -324,7 +329,7 @@ zeroed!(SensorSample, tick: 0, stamp_ns: 0, cmd_tick: NO_TICK, layout_version: L
     flags: 0, cmd_received_ns: 0, gyro_radps: [0.0; 3], accel_mps2: [0.0; 3], euler_rad: [0.0; 3],
     pos_ned_m: [0.0; 3], vel_ned_mps: [0.0; 3]);
 zeroed!(CommandSample, tick: 0, stamp_ns: 0, sensor_stamp_ns: 0, health_tick: NO_TICK,
-    layout_version: LAYOUT_VERSION, mode: 0, fault_tolerant: 0, saturated: 0, _pad0: 0,
+    layout_version: LAYOUT_VERSION, mode: 0, fault_tolerant: 0, saturated: 0, motor_stop: 0,
     throttle: [0; 4], rejected: 0, rpm_cmd: [0.0; 4], u_cmd: [0.0; 4], pos_ref_ned_m: [0.0; 3],
     yaw_ref_rad: 0.0, att_ref_rad: [0.0; 3]);
 zeroed!(HealthSample, tick: 0, stamp_ns: 0, sensor_stamp_ns: 0, cmd_tick: NO_TICK,
@@ -423,6 +428,9 @@ impl CommandSample {
         if self.flight_mode().is_none() {
             return Err(SampleRejection::Impossible("mode"));
         }
+        if self.motor_stop & !0b1111 != 0 {
+            return Err(SampleRejection::Impossible("motor_stop"));
+        }
         Ok(())
     }
 }
@@ -489,6 +497,9 @@ mod tests {
         let mut c = CommandSample::zeroed();
         c.throttle[2] = 101;
         assert_eq!(c.validate(), Err(SampleRejection::Impossible("throttle")));
+        c.throttle[2] = 100;
+        c.motor_stop = 0b1_0000;
+        assert_eq!(c.validate(), Err(SampleRejection::Impossible("motor_stop")));
         let mut c = CommandSample::zeroed();
         c.mode = 17;
         assert_eq!(c.validate(), Err(SampleRejection::Impossible("mode")));
