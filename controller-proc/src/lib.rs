@@ -36,11 +36,13 @@
 pub mod allocation;
 pub mod mission;
 pub mod modes;
+pub mod relaxed;
 
 use allocation::{Allocation, Allocator};
 use mission::{Mission, Reference};
 use modes::ModeManager;
 use nalgebra::{Matrix3, Vector3};
+use relaxed::RelaxedHover;
 use shared_types::samples::{LAYOUT_VERSION, NO_TICK};
 use shared_types::{
     CommandSample, FlightMode, GRAVITY_MPS2, HealthSample, Scenario, SensorSample, TICK_S,
@@ -107,6 +109,14 @@ impl Default for Gains {
 /// up a 40 % loss of one rotor (≈ 38 rad/s² of roll) without the fault-tolerant allocation.
 pub const RATE_INT_LIMIT: f64 = 5.0;
 
+/// `CommandSample::fault_tolerant` while the relaxed-hover law flies a vehicle that lost a
+/// rotor (1: the fault-tolerant allocation of eq. 4.27, 0: nominal).
+pub const RELAXED_HOVER: u8 = 2;
+
+/// How long the relaxed-hover law holds the point where the rotor was lost before it lands, s
+/// (the spin settles in this time; then down at 0.5 m/s like any landing).
+pub const RELAXED_HOLD_S: f64 = 3.0;
+
 /// Health samples older than this many ticks are ignored (nominal allocation).
 pub const HEALTH_STALE_TICKS: u64 = 10;
 
@@ -162,6 +172,11 @@ pub struct Controller {
     takeoff_tick: u64,
     hold_point: Vector3<f64>,
     last_saturated: bool,
+    /// Relaxed-hover laws, one per rotor that could be lost (built with the controller so that
+    /// switching to one costs nothing on the 1 kHz path).
+    relaxed_laws: [RelaxedHover; 4],
+    /// The law in use once a rotor was lost for good (latched: a dead rotor does not come back).
+    relaxed: Option<usize>,
 }
 
 impl Controller {
@@ -187,6 +202,8 @@ impl Controller {
             takeoff_tick: 0,
             hold_point: Vector3::zeros(),
             last_saturated: false,
+            relaxed_laws: core::array::from_fn(|m| RelaxedHover::new(&model, m)),
+            relaxed: None,
         }
     }
 
@@ -230,8 +247,8 @@ impl Controller {
     }
 
     /// The motor a fresh HealthSample classifies stuck and its effective squared speed, RPM².
-    /// (A dead rotor is not handled here: holding it at 0 leaves roll/pitch authority one-sided
-    /// about its diagonal, and only a spinning relaxed-hover law can fly that — not built yet.)
+    /// (A dead rotor is not flown this way: holding it at 0 leaves roll/pitch authority
+    /// one-sided about its diagonal; see [`Controller::dead`] and [`relaxed`].)
     fn stuck(&self, tick: u64) -> Option<(usize, f64)> {
         let h = self.health.as_ref()?;
         if !self.fault_tolerant || tick.saturating_sub(h.tick) > HEALTH_STALE_TICKS {
@@ -244,6 +261,23 @@ impl Controller {
         (0..4)
             .find(|&m| declared(m, fault_kind::STUCK) && rpm > 0.0)
             .map(|m| (m, rpm * rpm))
+    }
+
+    /// The motor a fresh HealthSample classifies as a total loss (0-based).
+    fn dead(&self, tick: u64) -> Option<usize> {
+        let h = self.health.as_ref()?;
+        if !self.fault_tolerant || tick.saturating_sub(h.tick) > HEALTH_STALE_TICKS {
+            return None;
+        }
+        use shared_types::samples::fault_kind;
+        (0..4).find(|&m| {
+            h.fault_mask & (1 << m) != 0 && fault_kind::of(h.kind, m) == fault_kind::TOTAL
+        })
+    }
+
+    /// The rotor lost for good whose relaxed-hover law is flying the vehicle (0-based).
+    pub fn relaxed(&self) -> Option<usize> {
+        self.relaxed
     }
 
     /// One control step: SensorSample k (validated by the caller) and the newest HealthSample
@@ -269,6 +303,18 @@ impl Controller {
                 - pos)
                 .norm()
         });
+        // A rotor lost for good: relaxed hover from now on, and down after a short hold
+        // (latched — a thrown propeller does not come back, and a stale or dead FDI must not
+        // switch the vehicle back to a law that needs four rotors).
+        if self.relaxed.is_none()
+            && prev != FlightMode::Disarmed
+            && let Some(j) = self.dead(s.tick)
+        {
+            self.relaxed = Some(j);
+            self.modes.emergency_land(s.tick);
+            self.on_mode_change(prev, FlightMode::Land, s.tick, pos);
+        }
+        let prev = self.modes.mode();
         let mode = self.modes.update(
             t,
             pos,
@@ -306,7 +352,11 @@ impl Controller {
         // computed for the heading the vehicle has, so the thrust points where the outer loop
         // wants whatever the yaw does.
         let stuck = self.stuck(s.tick);
-        let yaw_ref = if stuck.is_some() { self.att.z } else { 0.0 };
+        let yaw_ref = if stuck.is_some() || self.relaxed.is_some() {
+            self.att.z
+        } else {
+            0.0
+        };
         cmd.yaw_ref_rad = yaw_ref;
 
         // Outer loop, eq. 3.1–3.3.
@@ -345,6 +395,29 @@ impl Controller {
         let f_des = self.model.mass_kg * (Vector3::new(0.0, 0.0, GRAVITY_MPS2) - a_d);
         let b3 = self.body_z_ned();
         let thrust = f_des.dot(&b3).max(0.0);
+        let (eff, health_tick) = self.effectiveness(s.tick);
+        if let Some(j) = self.relaxed {
+            let r_bn = self.body_to_ned();
+            let law = &mut self.relaxed_laws[j];
+            let (omega_sq, collective, saturated) = law.allocate(&f_des, &r_bn, &self.gyro_f, &eff);
+            for i in 0..4 {
+                let rpm = omega_sq[i].max(0.0).sqrt();
+                cmd.throttle[i] = self.model.throttle_from_rpm(rpm);
+                cmd.rpm_cmd[i] = self.model.rpm_from_throttle(cmd.throttle[i]);
+            }
+            cmd.motor_stop = (1 << law.dead()) | (1 << law.off());
+            for m in [law.dead(), law.off()] {
+                cmd.throttle[m] = 0;
+                cmd.rpm_cmd[m] = 0.0;
+            }
+            law.commanded(&cmd.rpm_cmd, self.gyro_f.z);
+            self.last_saturated = saturated;
+            cmd.u_cmd = [collective, 0.0, 0.0, 0.0];
+            cmd.saturated = u8::from(saturated);
+            cmd.fault_tolerant = RELAXED_HOVER;
+            cmd.health_tick = health_tick;
+            return cmd;
+        }
 
         // Inner loop, eq. 3.4–3.6 with the full inversion.
         let att = self.att;
@@ -373,7 +446,6 @@ impl Controller {
         let inertia = Matrix3::from_diagonal(&Vector3::from(self.model.inertia_kgm2));
         let tau = inertia * wdot_d + w.cross(&(inertia * w));
 
-        let (eff, health_tick) = self.effectiveness(s.tick);
         let u_d = [thrust, tau.x, tau.y, tau.z];
         let Allocation {
             omega_sq,
@@ -394,6 +466,24 @@ impl Controller {
         cmd.fault_tolerant = u8::from(eff.iter().any(|w| *w < 1.0));
         cmd.health_tick = health_tick;
         cmd
+    }
+
+    /// Body → NED rotation of the attitude estimate (ZYX Euler angles).
+    fn body_to_ned(&self) -> Matrix3<f64> {
+        let (sr, cr) = self.att.x.sin_cos();
+        let (sp, cp) = self.att.y.sin_cos();
+        let (sy, cy) = self.att.z.sin_cos();
+        Matrix3::new(
+            cp * cy,
+            sr * sp * cy - cr * sy,
+            cr * sp * cy + sr * sy,
+            cp * sy,
+            sr * sp * sy + cr * cy,
+            cr * sp * sy - sr * cy,
+            -sp,
+            sr * cp,
+            cr * cp,
+        )
     }
 
     fn body_z_ned(&self) -> Vector3<f64> {
@@ -461,12 +551,19 @@ impl Controller {
         let t = tick.saturating_sub(self.takeoff_tick) as f64 * TICK_S;
         match (mode, &self.mission) {
             (FlightMode::Failsafe | FlightMode::Land, _) => {
-                // Descend at 0.5 m/s over the point where the descent began.
-                let since = tick.saturating_sub(self.modes.entered_tick()) as f64 * TICK_S;
+                // Descend at 0.5 m/s over the point where the descent began (after a hold,
+                // in relaxed hover).
+                let hold = if self.relaxed.is_some() {
+                    RELAXED_HOLD_S
+                } else {
+                    0.0
+                };
+                let since = (tick.saturating_sub(self.modes.entered_tick()) as f64 * TICK_S - hold)
+                    .max(0.0);
                 let z = (self.hold_point.z + 0.5 * since).min(0.5);
                 Reference {
                     pos: Vector3::new(self.hold_point.x, self.hold_point.y, z),
-                    vel: Vector3::new(0.0, 0.0, if z < 0.5 { 0.5 } else { 0.0 }),
+                    vel: Vector3::new(0.0, 0.0, if since > 0.0 && z < 0.5 { 0.5 } else { 0.0 }),
                     acc: Vector3::zeros(),
                 }
             }

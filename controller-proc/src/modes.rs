@@ -48,6 +48,16 @@ impl ModeManager {
         self.entered_tick
     }
 
+    /// Land now, whatever the mode (a rotor was lost for good; from [`FlightMode::Land`] the
+    /// machine disarms on the ground as usual).
+    pub fn emergency_land(&mut self, tick: u64) {
+        if self.mode != FlightMode::Disarmed && self.mode != FlightMode::Land {
+            self.mode = FlightMode::Land;
+            self.entered_tick = tick;
+            self.ground_count = 0;
+        }
+    }
+
     /// Advance the machine for tick at time `t` (s); returns the mode for this tick.
     pub fn update(
         &mut self,
