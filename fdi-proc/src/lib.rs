@@ -139,6 +139,13 @@ pub struct Fdi {
     gamma: [f64; 4],
     kind: u8,
     quiet_until: u64,
+    /// Consecutive ticks each declared motor's loss has been at least [`FAST_TOTAL_LOSS`].
+    total_ticks: [u32; 4],
+    /// Motors the command stops (`CommandSample::motor_stop`): no thrust expected, nothing to
+    /// isolate.
+    stopped: u8,
+    /// Each declared motor's expected effective ω² at its declaration, RPM².
+    declared_level: [f64; 4],
     rejected: u32,
     last: HealthSample,
     last_estimate: HealthEstimate,
@@ -155,6 +162,26 @@ pub const RECLASSIFY_QUIET_TICKS: u64 = 300;
 
 /// Estimated loss from which a fault counts as a total loss of the rotor.
 pub const TOTAL_LOSS: f64 = 0.85;
+
+/// Instantaneous loss that, held for [`TOTAL_FAST_TICKS`] by a declared motor, counts as total
+/// before the estimate settles. A dead rotor must be flown differently at once: every
+/// millisecond its opposite rotor keeps pushing adds ≈ 0.1 rad/s of tumble about the diagonal
+/// that no rotor can brake until the vehicle spins (controller-proc's `relaxed`). Measured on
+/// 40 total-loss runs (4 motors × 5 seeds × hover and square, disturbed): with 0.85 here the
+/// classification comes 21 ms after the onset and 8 runs turn over; with 0.7, 17 ms and none.
+/// The price is that a loss of 70 % or more is flown as a dead rotor (two-rotor relaxed hover
+/// and a landing) though four could still carry it; the thesis's largest loss is 40 %.
+pub const FAST_TOTAL_LOSS: f64 = 0.7;
+
+/// See [`FAST_TOTAL_LOSS`].
+pub const TOTAL_FAST_TICKS: u32 = 3;
+
+/// The fast total-loss rule also needs the motor to deliver at most this fraction of what it
+/// delivered when declared: a *stuck* motor's apparent loss grows as large while the controller
+/// raises its command, but it keeps giving its thrust (the two stuck scenarios: 0.73–0.83 of it
+/// whenever their apparent loss is ≥ 0.7); a dead rotor's falls to nothing (0.29, 0.25, 0.21 in
+/// the rule's three ticks in total-m1-hover, then on to 0).
+pub const FAST_TOTAL_DELIVERED: f64 = 0.5;
 
 /// Fewer ground samples than this before arming means the FDI joined an armed vehicle.
 pub const MIN_GROUND_TICKS: u64 = 500;
@@ -196,6 +223,9 @@ impl Fdi {
             gamma: [0.0; 4],
             kind: 0,
             quiet_until: 0,
+            total_ticks: [0; 4],
+            stopped: 0,
+            declared_level: [0.0; 4],
             rejected: 0,
             last: HealthSample::zeroed(),
             last_estimate: HealthEstimate::default(),
@@ -235,10 +265,14 @@ impl Fdi {
         }
         let cmd = self.held_cmd.as_ref();
         let armed = cmd.is_some_and(|c| c.flight_mode().is_some_and(FlightMode::is_armed));
+        self.stopped = cmd.map_or(0, |c| c.motor_stop);
         let mut mean_sq = [0.0; 4];
         for m in 0..4 {
             let target = match cmd {
-                Some(c) if armed => self.model.rpm_from_throttle(c.throttle[m]),
+                // A stopped motor (ESC disarmed output) spins down to 0, not to idle.
+                Some(c) if armed && c.motor_stop & (1 << m) == 0 => {
+                    self.model.rpm_from_throttle(c.throttle[m])
+                }
                 _ => 0.0,
             };
             let before = self.rpm_exp[m];
@@ -366,7 +400,11 @@ impl Fdi {
                 // itself until its estimate catches up: no new declaration meanwhile.
                 // Likewise for a while after a motor was classified stuck or total: the
                 // allocation changes its law and the vehicle settles into it.
+                // And for good once a rotor is dead: the vehicle flies on two rotors in relaxed
+                // hover, with no allocation left to reconfigure, and the residual models (four
+                // rotors, small rates) do not hold through the tumble and spin of that mode.
                 let excused = s.tick < self.quiet_until
+                    || self.dead_motor().is_some()
                     || (0..4)
                         .any(|j| self.fault_mask & (1 << j) != 0 && est.w_new[j] > 1.0 + delta_w);
                 let mut votes = if excused {
@@ -382,8 +420,16 @@ impl Fdi {
                     // three motors' W follow from thrust, roll and pitch alone, the stuck
                     // motor's thrust being known.
                     votes[2] = 0;
-                    let g = self.health.losses(&est, 0b1111 & !(1 << j), self.trim);
+                    let g = self
+                        .health
+                        .losses(&est, 0b1111 & !(1 << j) & !self.stopped, self.trim);
                     w_iso = core::array::from_fn(|m| if m == j { 1.0 } else { 1.0 - g[m] });
+                }
+                // A stopped motor gives no thrust by command: there is nothing to isolate on it.
+                for (m, w) in w_iso.iter_mut().enumerate() {
+                    if self.stopped & (1 << m) != 0 {
+                        *w = 1.0;
+                    }
                 }
                 if let Some(m) = self
                     .isolator
@@ -393,6 +439,8 @@ impl Fdi {
                     self.isolated = m as u8 + 1;
                     self.mag[m].start();
                     self.follow[m].reset();
+                    self.total_ticks[m] = 0;
+                    self.declared_level[m] = self.trim * est.omega_sq_exp[m];
                 }
                 let quiet = !self.isolator.suspicious() && self.fault_mask == 0;
                 if quiet && est.thrust_exp > 0.5 * weight {
@@ -405,12 +453,25 @@ impl Fdi {
                     if self.fault_mask & (1 << m) != 0 {
                         self.gamma[m] = self.mag[m].update(g[m]);
                         let x = self.trim * est.omega_sq_exp[m];
+                        let delivered = (1.0 - g[m]) * x;
+                        self.total_ticks[m] = if g[m] >= FAST_TOTAL_LOSS
+                            && delivered <= FAST_TOTAL_DELIVERED * self.declared_level[m]
+                        {
+                            self.total_ticks[m].saturating_add(1)
+                        } else {
+                            0
+                        };
                         self.follow[m].update(x, (1.0 - g[m]) * x);
                         let k = self.classify(m);
                         if k != fault_kind::of(self.kind, m) {
                             self.quiet_until = s.tick + RECLASSIFY_QUIET_TICKS;
                         }
                         self.kind = fault_kind::with(self.kind, m, k);
+                        if k == fault_kind::TOTAL {
+                            // A dead rotor's loss is all of it; once it is modelled as giving
+                            // nothing, the observer cannot see it any more.
+                            self.gamma[m] = 1.0;
+                        }
                     }
                 }
                 self.phase = match self.isolated {
@@ -446,7 +507,8 @@ impl Fdi {
 
     /// Kind of declared motor `m` (0-based) from its loss estimate's history: stuck once its
     /// thrust stopped following its command ([`kind`]); intermittent once the loss went away and
-    /// came back; total once the held or settled estimate reaches [`TOTAL_LOSS`]; else loss of
+    /// came back; total once the held or settled estimate reaches [`TOTAL_LOSS`] (or the
+    /// instantaneous one stays above [`FAST_TOTAL_LOSS`] for [`TOTAL_FAST_TICKS`]); else loss of
     /// effectiveness. The first kind other than loss is kept (a stuck motor's apparent loss
     /// changes with its command and would otherwise read as intermittent).
     fn classify(&self, m: usize) -> u8 {
@@ -458,7 +520,7 @@ impl Fdi {
             fault_kind::STUCK
         } else if mag.reappeared() > 0 {
             fault_kind::INTERMITTENT
-        } else if mag.peak() >= TOTAL_LOSS {
+        } else if mag.peak() >= TOTAL_LOSS || self.total_ticks[m] >= TOTAL_FAST_TICKS {
             fault_kind::TOTAL
         } else {
             fault_kind::LOSS
