@@ -390,10 +390,10 @@ pub fn write_report_html(
         t.pos_rms_m,
         t.pos_max_err_m,
         t.return_error_m,
-        if t.mission_completed {
-            "<span class=ok>mission completed</span>"
-        } else {
-            "<span class=bad>mission NOT completed</span>"
+        match t.outcome() {
+            "completed" => "<span class=ok>mission completed</span>",
+            "landed" => "<span class=ok>landed</span> (mission not completed)",
+            _ => "<span class=bad>mission NOT completed</span>",
         },
         if t.crashed {
             ", <span class=bad>crashed</span>"
@@ -574,10 +574,10 @@ pub fn write_summary_html(dir: &Path, reports: &[Report], wall_s: f64, mode: &st
             row.false_alarms,
             opt(row.magnitude_error_pp, 2),
             row.pos_rms_m,
-            if row.mission_completed {
-                "<span class=ok>completed</span>"
+            if row.flight_ok {
+                format!("<span class=ok>{}</span>", row.outcome)
             } else {
-                "<span class=bad>NOT completed</span>"
+                format!("<span class=bad>{}</span>", row.outcome)
             }
         );
     }

@@ -104,6 +104,11 @@ pub struct SummaryRow {
     pub magnitude_error_pp: Option<f64>,
     /// Mission completed.
     pub mission_completed: bool,
+    /// How the flight ended ([`crate::report::Tracking::outcome`]).
+    pub outcome: String,
+    /// The flight ended as it should: mission completed, or — when a rotor was lost for good —
+    /// landed in one piece.
+    pub flight_ok: bool,
     /// Position RMS error, m.
     pub pos_rms_m: f64,
 }
@@ -126,6 +131,9 @@ impl SummaryRow {
             false_alarms: r.false_alarms,
             magnitude_error_pp: max(&mut r.faults.iter().map(|f| f.magnitude_error_pp)),
             mission_completed: r.tracking.mission_completed,
+            outcome: r.tracking.outcome().to_string(),
+            flight_ok: r.tracking.mission_completed
+                || (r.tracking.landed && r.faults.iter().any(|f| f.kind == "total")),
             pos_rms_m: r.tracking.pos_rms_m,
         }
     }

@@ -505,8 +505,13 @@ fn print_summary(r: &monitor_proc::report::Report, out: &Path) {
     }
     let t = &r.tracking;
     println!(
-        "  false alarms {}; tracking RMS {:.3} m, max {:.3} m, back at start {} ({:.3} m)",
-        r.false_alarms, t.pos_rms_m, t.pos_max_err_m, t.mission_completed, t.return_error_m
+        "  false alarms {}; tracking RMS {:.3} m, max {:.3} m, back at start {} ({:.3} m); flight {}",
+        r.false_alarms,
+        t.pos_rms_m,
+        t.pos_max_err_m,
+        t.mission_completed,
+        t.return_error_m,
+        t.outcome()
     );
     if r.mode != "inprocess" {
         let l = &r.latency_ns;
@@ -738,18 +743,15 @@ fn run_campaign(
         let row = SummaryRow::from_report(&report);
         bar.suspend(|| {
             eprintln!(
-                "[{:>3}/{n}] {:<28} detected {:<5} worst detection {:>7} false alarms {} mission {}",
+                "[{:>3}/{n}] {:<28} detected {:<5} worst detection {:>7} false alarms {} flight {}{}",
                 i + 1,
                 report.scenario,
                 row.all_detected,
                 row.detection_time_s
                     .map_or("-".into(), |t| format!("{t:.3} s")),
                 row.false_alarms,
-                if row.mission_completed {
-                    "completed"
-                } else {
-                    "NOT completed"
-                }
+                row.outcome,
+                if row.flight_ok { "" } else { " (NOT as it should)" }
             )
         });
         bar.inc(1);
@@ -774,10 +776,10 @@ fn run_campaign(
     println!("{table}");
     let bad = rows
         .iter()
-        .filter(|r| !r.all_detected || r.false_alarms > 0 || !r.mission_completed)
+        .filter(|r| !r.all_detected || r.false_alarms > 0 || !r.flight_ok)
         .count();
     println!(
-        "{} scenarios in {wall:.1} s wall time ({} mode); {bad} with a missed fault, a false alarm or an incomplete mission",
+        "{} scenarios in {wall:.1} s wall time ({} mode); {bad} with a missed fault, a false alarm or a flight that did not end as it should (mission completed; landed after a rotor loss)",
         reports.len(),
         mode_name(mode)
     );

@@ -47,6 +47,24 @@ pub struct Tracking {
     pub return_error_m: f64,
     /// Hit the ground hard or turned over.
     pub crashed: bool,
+    /// Took off and ended on the ground in one piece (an emergency landing after a rotor was
+    /// lost, or a mission flown to the ground). Added with the relaxed-hover law (issue 9).
+    pub landed: bool,
+}
+
+impl Tracking {
+    /// How the flight ended, in one word: `completed`, `landed`, `crashed` or `not completed`.
+    pub fn outcome(&self) -> &'static str {
+        if self.crashed {
+            "crashed"
+        } else if self.mission_completed {
+            "completed"
+        } else if self.landed {
+            "landed"
+        } else {
+            "not completed"
+        }
+    }
 }
 
 /// Percentiles of one latency histogram, ns.

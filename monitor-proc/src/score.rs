@@ -8,7 +8,9 @@
 //!   next change of the fault (or the end); for a ramp, the maximum after detection + 1 s; for a
 //!   staged fault, the worst of its stages;
 //! - tracking: RMS and maximum of |position − reference| from take-off to the end; mission
-//!   completed = back within 0.5 m of the start point by the end (and the vehicle never crashed).
+//!   completed = back within 0.5 m of the start point by the end (and the vehicle never crashed);
+//!   landed = took off and on the ground at the end, never crashed (what a total rotor loss
+//!   should end in: the relaxed-hover law lands).
 //!
 //! The scorer keeps one compact record per tick (f32, ~200 bytes), preallocated for the whole
 //! run; the same records are the run's `timeseries.csv` and the plots of `report.html`.
@@ -188,6 +190,9 @@ impl Scorer {
                 -1.0
             },
             crashed,
+            landed: !crashed
+                && self.start_point.is_some()
+                && self.records.last().is_some_and(|r| r.pos[2] > -0.1),
         }
     }
 
