@@ -115,7 +115,11 @@ fn run(cli: &Cli, stop: &AtomicBool) -> Result<u64> {
         cmd.stamp_ns = now_ns();
         command.send(cmd)?;
         // Say once when the FDI falls silent (or comes back): the allocation is then nominal.
-        let fresh = cmd.health_tick != shared_types::samples::NO_TICK;
+        // (Disarmed, no allocation uses health: nothing to say.)
+        let armed = cmd
+            .flight_mode()
+            .is_some_and(shared_types::FlightMode::is_armed);
+        let fresh = cmd.health_tick != shared_types::samples::NO_TICK || !armed;
         if fresh != health_fresh && s.tick > 0 {
             if fresh {
                 if announced_stale {

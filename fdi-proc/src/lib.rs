@@ -146,6 +146,8 @@ pub struct Fdi {
     stopped: u8,
     /// Each declared motor's expected effective ω² at its declaration, RPM².
     declared_level: [f64; 4],
+    /// W reported instead of the observer's per-motor estimate once a rotor is dead.
+    reported_w: Option<[f64; 4]>,
     rejected: u32,
     last: HealthSample,
     last_estimate: HealthEstimate,
@@ -226,6 +228,7 @@ impl Fdi {
             total_ticks: [0; 4],
             stopped: 0,
             declared_level: [0.0; 4],
+            reported_w: None,
             rejected: 0,
             last: HealthSample::zeroed(),
             last_estimate: HealthEstimate::default(),
@@ -424,6 +427,19 @@ impl Fdi {
                         .health
                         .losses(&est, 0b1111 & !(1 << j) & !self.stopped, self.trim);
                     w_iso = core::array::from_fn(|m| if m == j { 1.0 } else { 1.0 - g[m] });
+                    // Reported W: the dead rotor gives nothing, a stopped one is not judged (1),
+                    // the others are what the joint fit says (the per-motor observer assumes
+                    // four rotors and a held heading). Not updated on the ground, where the
+                    // ground carries the weight.
+                    if clear {
+                        self.reported_w = self.dead_motor().map(|d| {
+                            core::array::from_fn(|m| match m {
+                                _ if m == d => 0.0,
+                                _ if self.stopped & (1 << m) != 0 => 1.0,
+                                _ => w_iso[m],
+                            })
+                        });
+                    }
                 }
                 // A stopped motor gives no thrust by command: there is nothing to isolate on it.
                 for (m, w) in w_iso.iter_mut().enumerate() {
@@ -495,7 +511,10 @@ impl Fdi {
             residual_radps: rate,
             threshold_rad: core::array::from_fn(|i| self.thr_att[i].delta()),
             threshold_radps: core::array::from_fn(|i| self.thr_rate[i].delta()),
-            health_w: est.w.map(|w| if w.is_finite() { w } else { 1.0 }),
+            health_w: self
+                .reported_w
+                .unwrap_or(est.w)
+                .map(|w| if w.is_finite() { w } else { 1.0 }),
             health_delta: self.thr_w.delta(),
             gamma: self.gamma,
             rejected: self.rejected,

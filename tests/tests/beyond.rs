@@ -1,9 +1,6 @@
 //! Issue 9 (beyond the thesis), in-process on the shipped `scenarios/beyond/*.toml`: two faults
 //! at once, an intermittent fault, a stuck motor and a total rotor loss — what is detected,
-//! when, on which motor, how large, and of which kind.
-//!
-//! What is *not* asserted because it does not hold yet (see README "Beyond the thesis"): that
-//! the vehicle survives a total rotor loss (a dead rotor needs the spinning relaxed-hover law).
+//! when, on which motor, how large, and of which kind — and how the flight goes on.
 
 use monitor_proc::inprocess::{RunOptions, run};
 use monitor_proc::report::{FaultReport, Report};
@@ -116,17 +113,63 @@ fn a_stuck_motor_is_isolated_classified_and_flown_around_in_reduced_attitude() {
 }
 
 #[test]
-fn a_total_rotor_loss_is_detected_within_50_ms_and_classified_total() {
+fn a_total_rotor_loss_is_classified_at_once_and_the_vehicle_lands_on_two_rotors() {
+    use shared_types::FlightMode;
     for file in [
         "total-m1-hover-disturbed.toml",
         "total-m2-square-disturbed.toml",
     ] {
-        let (r, _) = fly(file);
+        let (r, recs) = fly(file);
         let f = &r.faults[0];
         detected_within(f, 0.05);
         assert_eq!(f.kind_classified.as_deref(), Some("total"), "{file}");
+        // Classified within a few ticks of the declaration: the opposite rotor is stopped then,
+        // and every millisecond later adds tumble the relaxed-hover law must survive.
         let c = f.classification_time_s.unwrap();
-        assert!(c <= 0.1, "{file}: classified total after {c} s");
+        assert!(c <= 0.03, "{file}: classified total after {c} s");
+        assert_eq!(f.magnitude_est, Some(1.0), "{file}: a dead rotor's γ̂");
+        assert_eq!(r.false_alarms, 0, "{file}");
+        // Relaxed hover: it turns over neither in the tumble nor later, comes back over the
+        // point where the rotor was lost, and lands there (disarmed on the ground at the end).
+        assert!(!r.tracking.crashed, "{file}: {:?}", r.tracking);
+        assert!(r.tracking.landed, "{file}: {:?}", r.tracking);
+        let onset = (f.onset_s * 1000.0).round() as u64;
+        let at = |tick: u64| recs.iter().find(|x| x.tick == tick).unwrap();
+        let lost_at = at(onset).pos;
+        let end = recs.last().unwrap();
+        assert_eq!(end.mode, FlightMode::Disarmed as u8, "{file}: not disarmed");
+        let miss = (f64::from(end.pos[0] - lost_at[0])).hypot(f64::from(end.pos[1] - lost_at[1]));
+        assert!(
+            miss < 1.0,
+            "{file}: landed {miss} m from where the rotor was lost"
+        );
+        // What the FDI reports meanwhile: the dead rotor at W = 0 and the two that fly it
+        // healthy (the rotor stopped with it is not judged: 1).
+        let dead = f.motor as usize - 1;
+        for x in recs
+            .iter()
+            .filter(|x| (onset + 2_000..onset + 12_000).contains(&x.tick))
+        {
+            for m in 0..4 {
+                let w = f64::from(x.w_est[m]);
+                let want = if m == dead { 0.0 } else { 1.0 };
+                assert!(
+                    (w - want).abs() < 0.05,
+                    "{file}: W{} = {w} at tick {}",
+                    m + 1,
+                    x.tick
+                );
+            }
+        }
+        // Yaw given up: the vehicle spins (tens of turns) while it holds and descends.
+        let mut turns = 0.0;
+        for w in recs.windows(2).filter(|w| w[0].tick > onset) {
+            let d = f64::from(w[1].att[2] - w[0].att[2]);
+            let d = (d + core::f64::consts::PI).rem_euclid(2.0 * core::f64::consts::PI)
+                - core::f64::consts::PI;
+            turns += d / (2.0 * core::f64::consts::PI);
+        }
+        assert!(turns.abs() > 10.0, "{file}: {turns} turns after the loss");
     }
 }
 
