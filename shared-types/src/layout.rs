@@ -69,7 +69,12 @@ pub const LAYOUTS: &[Layout] = &[
                 "u64",
                 "tick of the command applied over [t_k−1, t_k]; 2^64−1 none"
             ),
-            f!(SensorSample, layout_version, "u32", "layout version (the number in the heading)"),
+            f!(
+                SensorSample,
+                layout_version,
+                "u32",
+                "layout version (the number in the heading)"
+            ),
             f!(
                 SensorSample,
                 flags,
@@ -132,7 +137,12 @@ pub const LAYOUTS: &[Layout] = &[
                 "u64",
                 "tick of the health sample used; 2^64−1 none"
             ),
-            f!(CommandSample, layout_version, "u32", "layout version (the number in the heading)"),
+            f!(
+                CommandSample,
+                layout_version,
+                "u32",
+                "layout version (the number in the heading)"
+            ),
             f!(
                 CommandSample,
                 mode,
@@ -214,7 +224,12 @@ pub const LAYOUTS: &[Layout] = &[
                 "u64",
                 "tick of the command that drove the observer; 2^64−1 none"
             ),
-            f!(HealthSample, layout_version, "u32", "layout version (the number in the heading)"),
+            f!(
+                HealthSample,
+                layout_version,
+                "u32",
+                "layout version (the number in the heading)"
+            ),
             f!(
                 HealthSample,
                 fault_mask,
@@ -306,7 +321,12 @@ pub const LAYOUTS: &[Layout] = &[
                 "u64",
                 "CLOCK_MONOTONIC at publish, ns"
             ),
-            f!(TruthSample, layout_version, "u32", "layout version (the number in the heading)"),
+            f!(
+                TruthSample,
+                layout_version,
+                "u32",
+                "layout version (the number in the heading)"
+            ),
             f!(TruthSample, on_ground, "u8", "1: resting on the ground"),
             f!(TruthSample, crashed, "u8", "1: crashed (latched)"),
             f!(TruthSample, _pad, "u16", "reserved"),
