@@ -8,6 +8,12 @@
 //! - Health channel: the motor's W is below `1 − δ_w`.
 //! - The candidate is the consistent, suspect motor with the lowest W; it must stay the same for
 //!   `persist` consecutive ticks.
+//! - Slow path (beyond the thesis, for losses smaller than the health threshold): a one-sided
+//!   CUSUM of each motor's loss `1 − W` while the Thau votes point at that motor,
+//!   `c ← max(0, c + (1 − W) − κ)`, and `c ← max(0, c − κ)` on ticks they do not. A persistent
+//!   loss above κ, seen by both observers, adds up until `c ≥ h` and declares; noise around
+//!   W = 1, or votes that come and go, keep `c` near 0 (Page's test; κ half the smallest loss
+//!   to be found).
 
 /// Table 4.1: residual signs (roll, pitch, yaw) for a thrust loss on motors 1–4.
 pub const SIGN_TABLE: [[i8; 3]; 4] = [[-1, -1, 1], [1, -1, -1], [1, 1, 1], [-1, 1, -1]];
@@ -32,12 +38,26 @@ pub fn consistent_motors(v: &[i8; 3]) -> [bool; 4] {
     })
 }
 
+/// How long learning stays frozen after the Thau votes last pointed at one motor for the
+/// persistence window, ticks (their votes come and go with a small loss; the slow path needs
+/// ~0.2–0.4 s to add a 4–5 % loss up).
+pub const POINTED_HOLD_TICKS: u32 = 500;
+
 /// Persistence filter over the joint decision.
 #[derive(Debug, Clone, Copy)]
 pub struct Isolator {
     persist: u32,
     candidate: Option<usize>,
     count: u32,
+    /// CUSUM reference κ and decision limit h; κ = 0 disables the slow path.
+    cusum_ref: f64,
+    cusum_limit: f64,
+    cusum: [f64; 4],
+    /// The motor the Thau votes alone point at and for how many consecutive ticks.
+    pointed: Option<usize>,
+    pointed_count: u32,
+    /// Ticks left of the learning freeze the pointing started.
+    hold: u32,
 }
 
 impl Isolator {
@@ -47,7 +67,31 @@ impl Isolator {
             persist: persist.max(1),
             candidate: None,
             count: 0,
+            cusum_ref: 0.0,
+            cusum_limit: f64::INFINITY,
+            cusum: [0.0; 4],
+            pointed: None,
+            pointed_count: 0,
+            hold: 0,
         }
+    }
+
+    /// With the slow path: CUSUM reference `kappa` (loss, 0–1) and limit `limit` (loss·ticks).
+    pub fn with_cusum(mut self, kappa: f64, limit: f64) -> Self {
+        self.cusum_ref = kappa.max(0.0);
+        self.cusum_limit = if kappa > 0.0 { limit } else { f64::INFINITY };
+        self
+    }
+
+    /// Restart the slow path (while what is already declared is changing, the loss it leaves
+    /// unexplained for a few ticks must not add up on its neighbours).
+    pub fn restart_slow(&mut self) {
+        self.cusum = [0.0; 4];
+    }
+
+    /// Each motor's CUSUM statistic (exposed for logging and tests).
+    pub fn cusum(&self) -> [f64; 4] {
+        self.cusum
     }
 
     /// The candidate this tick, if any (exposed for logging).
@@ -65,6 +109,42 @@ impl Isolator {
         excluded: u8,
     ) -> Option<usize> {
         let consistent = consistent_motors(votes);
+        let pointed = (0..4).find(|&m| consistent[m] && excluded & (1 << m) == 0);
+        self.pointed_count = match (pointed, self.pointed) {
+            (Some(a), Some(b)) if a == b => self.pointed_count.saturating_add(1),
+            (Some(_), _) => 1,
+            (None, _) => 0,
+        };
+        self.pointed = pointed;
+        self.hold = if self.cusum_ref > 0.0 && self.pointed_count >= self.persist {
+            POINTED_HOLD_TICKS
+        } else {
+            self.hold.saturating_sub(1)
+        };
+        if self.cusum_ref > 0.0 {
+            let mut slow = None;
+            for m in 0..4 {
+                let step = if consistent[m] && w[m].is_finite() {
+                    (1.0 - w[m]).clamp(-1.0, 1.0)
+                } else {
+                    0.0
+                };
+                self.cusum[m] = if excluded & (1 << m) != 0 {
+                    0.0
+                } else {
+                    (self.cusum[m] + step - self.cusum_ref).max(0.0)
+                };
+                if self.cusum[m] >= self.cusum_limit && slow.is_none_or(|s| w[m] < w[s]) {
+                    slow = Some(m);
+                }
+            }
+            if let Some(m) = slow {
+                self.cusum = [0.0; 4];
+                self.candidate = None;
+                self.count = 0;
+                return Some(m);
+            }
+        }
         let mut best: Option<usize> = None;
         for m in 0..4 {
             if excluded & (1 << m) != 0 || !consistent[m] || w[m] >= 1.0 - delta_w {
@@ -87,9 +167,13 @@ impl Isolator {
         }
     }
 
-    /// True while some motor is a candidate (freezes threshold and trim learning).
+    /// True while some motor is a candidate, or (slow path on) the Thau votes alone have
+    /// pointed at one motor for the persistence window: this freezes threshold and trim
+    /// learning, which would otherwise learn a small loss's persistent residual as noise —
+    /// the rate thresholds grew 4× in 0.4 s after a 5 % loss — before its W has fallen far
+    /// enough for the slow path to add it up.
     pub fn suspicious(&self) -> bool {
-        self.candidate.is_some()
+        self.candidate.is_some() || self.hold > 0
     }
 }
 
@@ -134,5 +218,34 @@ mod tests {
             assert_eq!(iso.update(&[0, 0, 0], &w_bad, 0.05, 0), None);
             assert_eq!(iso.update(&[1, 1, 1], &[1.0; 4], 0.05, 0), None);
         }
+    }
+
+    #[test]
+    fn the_slow_path_adds_up_a_loss_below_the_threshold_and_ignores_noise() {
+        // 5 % loss: W = 0.95 sits on the fast path's threshold (1 − δ_w = 0.95), never below.
+        let mut iso = Isolator::new(8).with_cusum(0.025, 2.5);
+        let w = [0.95, 1.0, 1.0, 1.0];
+        let at = (1..=1000).find(|_| iso.update(&[-1, -1, 0], &w, 0.05, 0).is_some());
+        assert_eq!(at, Some(100), "(0.05 − 0.025) per tick up to 2.5");
+        // Without the slow path it is never declared.
+        let mut fast_only = Isolator::new(8);
+        assert!((0..10_000).all(|_| fast_only.update(&[-1, -1, 0], &w, 0.05, 0).is_none()));
+        // Health noise around W = 1 while the votes point at motor 1: nothing, ever.
+        let mut iso = Isolator::new(8).with_cusum(0.025, 2.5);
+        let mut x: u64 = 1;
+        for _ in 0..100_000 {
+            x = x
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            let noise = ((x >> 33) as f64 / (1u64 << 31) as f64 - 0.5) * 0.04; // ±2 %
+            let w = [1.0 + noise, 1.0, 1.0, 1.0];
+            assert_eq!(iso.update(&[-1, -1, 0], &w, 0.05, 0), None);
+        }
+        // A loss the Thau votes do not point at does not add up either.
+        let mut iso = Isolator::new(8).with_cusum(0.025, 2.5);
+        assert!((0..10_000).all(|_| iso.update(&[0, 0, 0], &w, 0.05, 0).is_none()));
+        // Already declared motors are not candidates of the slow path.
+        let mut iso = Isolator::new(8).with_cusum(0.025, 2.5);
+        assert!((0..10_000).all(|_| iso.update(&[-1, -1, 0], &w, 0.05, 0b0001).is_none()));
     }
 }

@@ -91,6 +91,14 @@ pub struct FdiConfig {
     pub learn_tau_s: f64,
     /// Thrust-trim time constant in nominal flight, s.
     pub trim_tau_s: f64,
+    /// Slow-path CUSUM reference κ on a motor's loss (0 disables; [`decision`]): half the 5 %
+    /// loss issue 9 aims to find.
+    pub cusum_ref_w: f64,
+    /// Slow-path CUSUM decision limit h, loss·ticks: a steady 5 % loss seen by both observers
+    /// every tick declares after 100 ticks; measured over 40 runs each (`smallest_loss`), 5 %
+    /// in 0.15 s median, 0.24 s worst, and no false alarm there, in the thesis matrix, in
+    /// 60 nominal flights or in the 11-seed sweep.
+    pub cusum_limit_w: f64,
 }
 
 impl Default for FdiConfig {
@@ -109,6 +117,8 @@ impl Default for FdiConfig {
             clear_alt_m: 0.5,
             learn_tau_s: 2.0,
             trim_tau_s: 5.0,
+            cusum_ref_w: 0.025,
+            cusum_limit_w: 2.5,
         }
     }
 }
@@ -211,7 +221,8 @@ impl Fdi {
             thr_rate: [rate; 3],
             thr_att: [att; 3],
             thr_w: AdaptiveThreshold::new(cfg.k_sigma_w, cfg.floor_w, cfg.learn_tau_s, h),
-            isolator: Isolator::new(cfg.persist_ticks),
+            isolator: Isolator::new(cfg.persist_ticks)
+                .with_cusum(cfg.cusum_ref_w, cfg.cusum_limit_w),
             mag: core::array::from_fn(|_| MagnitudeEstimator::new()),
             follow: [kind::CommandFollow::default(); 4],
             rpm_exp: [0.0; 4],
@@ -446,6 +457,12 @@ impl Fdi {
                     if self.stopped & (1 << m) != 0 {
                         *w = 1.0;
                     }
+                }
+                // The slow path waits while a declared motor's estimate is catching up with a
+                // change (an intermittent loss coming back leaves part of itself on the others
+                // until then).
+                if (0..4).any(|j| self.fault_mask & (1 << j) != 0 && self.mag[j].unsettled()) {
+                    self.isolator.restart_slow();
                 }
                 if let Some(m) = self
                     .isolator

@@ -189,3 +189,38 @@ fn the_thesis_losses_stay_classified_as_loss_of_effectiveness() {
         }
     }
 }
+
+#[test]
+fn a_five_percent_step_loss_is_found_on_every_motor_and_seed_without_a_false_alarm() {
+    // The smallest-loss study's 5 % row (`monitor-proc --example smallest_loss`): the loss sits
+    // on the health threshold, so it is the slow path (CUSUM) that finds it.
+    let mut times = Vec::new();
+    for seed in 0..10 {
+        for motor in 1..=4 {
+            let text = format!(
+                "name = \"loss5\"\nduration_s = 24.0\nseed = {}\n\n[mission]\nkind = \"square\"\n\n{}\n[[fault]]\nmotor = {motor}\nkind = \"step\"\nstart_s = 20.0\neffectiveness = 0.95\n",
+                100 + seed,
+                monitor_proc::campaign::DISTURBED
+            );
+            let s = Scenario::from_toml_str(&text, "loss5").unwrap();
+            let r = run(&s, RunOptions::default()).report;
+            let f = &r.faults[0];
+            let t = detected_within(f, 1.0);
+            assert_eq!(r.false_alarms, 0, "seed {seed} motor {motor}");
+            let e = f.magnitude_error_pp.unwrap_or(f64::INFINITY);
+            assert!(e < 2.0, "seed {seed} motor {motor}: magnitude error {e} pp");
+            times.push(t);
+        }
+    }
+    times.sort_by(f64::total_cmp);
+    let median = times[times.len() / 2];
+    assert!(median < 0.3, "median detection {median} s");
+    // And the shipped scenario of it, flown to the end: found, estimated, flown with.
+    let (r, _) = fly("small-loss-5pct-m2-disturbed.toml");
+    let f = &r.faults[0];
+    detected_within(f, 1.0);
+    assert!(f.magnitude_error_pp.unwrap() < 1.0, "{:?}", f);
+    assert_eq!(f.kind_classified.as_deref(), Some("loss"));
+    assert_eq!(r.false_alarms, 0);
+    assert!(r.tracking.mission_completed, "{:?}", r.tracking);
+}
