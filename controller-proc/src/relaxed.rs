@@ -7,7 +7,9 @@
 //! quadrocopter despite the complete loss of one, two, or three propellers* (ICRA 2014); this
 //! module flies their two-opposing-propeller solution:
 //!
-//! - the rotor **opposite** the dead one is shut down as well (throttle 0). The two survivors sit
+//! - the rotor **opposite** the dead one is stopped as well (`CommandSample::motor_stop`: spun
+//!   down to 0, not left at the 1,203 RPM idle of throttle 0, whose 0.08 N no rotor could
+//!   cancel). The two survivors sit
 //!   on the other diagonal, so together they give no torque about that diagonal, and the
 //!   vehicle's symmetric equilibrium is a steady spin about its body z axis with z along the
 //!   desired thrust. (Keeping the opposite rotor is M&D's single-failure solution; it can only
@@ -35,6 +37,11 @@
 //!   solves, allocates or can fail.
 //! - **Collective** `T = f_d · b3` as in normal flight, split as `T_a = (T + u)/2`,
 //!   `T_b = (T − u)/2`, the differential first when a rotor saturates.
+//! - **Spin-up.** The switch finds the vehicle not spinning and tumbling at 2–3.5 rad/s about
+//!   the survivors' diagonal (what the opposite rotor did in the ~20 ms before it was stopped).
+//!   Until the spin reaches [`R_MIN`] a PD steers the one axis the pair has torque about, with
+//!   the survivors at full thrust, the fastest spin-up there is (see `allocate`); then the LQR.
+//!   The controller holds the point for a while and lands (crate root, `RELAXED_HOLD_S`).
 
 use nalgebra::{Matrix3, SMatrix, SVector, Vector3};
 use shared_types::{TICK_S, VehicleParams};
