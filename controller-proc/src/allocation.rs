@@ -22,6 +22,16 @@ use shared_types::VehicleParams;
 /// this weak (a dead rotor needs a different control law, not a larger division).
 pub const MIN_EFFECTIVENESS: f64 = 0.1;
 
+/// The effectiveness an allocation divides by: clamped to [`MIN_EFFECTIVENESS`, 1], and 1 (trust
+/// the motor) when the estimate is not a number.
+pub fn usable_effectiveness(w: f64) -> f64 {
+    if w.is_finite() {
+        w.clamp(MIN_EFFECTIVENESS, 1.0)
+    } else {
+        1.0
+    }
+}
+
 /// Result of one allocation.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Allocation {
@@ -60,13 +70,7 @@ impl Allocator {
 
     /// Allocate `u_d` to motors of thrust effectiveness `w` (1 = healthy; eq. 4.26–4.27).
     pub fn allocate(&self, u_d: &[f64; 4], w: &[f64; 4]) -> Allocation {
-        let w = w.map(|x| {
-            if x.is_finite() {
-                x.clamp(MIN_EFFECTIVENESS, 1.0)
-            } else {
-                1.0
-            }
-        });
+        let w = w.map(usable_effectiveness);
         let lo: [f64; 4] = core::array::from_fn(|i| w[i] * self.omega_sq_min);
         let hi: [f64; 4] = core::array::from_fn(|i| w[i] * self.omega_sq_max);
         let c_des = mat_vec(&self.a_inv, &[u_d[0], 0.0, 0.0, 0.0])[0];
@@ -128,13 +132,7 @@ impl Allocator {
     /// leaves a motor's bounds, roll and pitch are scaled down (bisection) before the collective
     /// is given up; the stuck motor is commanded its own speed so nothing jumps if it frees.
     pub fn allocate_stuck(&self, u_d: &[f64; 4], w: &[f64; 4], j: usize, v_j: f64) -> Allocation {
-        let w = w.map(|x| {
-            if x.is_finite() {
-                x.clamp(MIN_EFFECTIVENESS, 1.0)
-            } else {
-                1.0
-            }
-        });
+        let w = w.map(usable_effectiveness);
         let free: [usize; 3] = match j {
             0 => [1, 2, 3],
             1 => [0, 2, 3],

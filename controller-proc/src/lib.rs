@@ -250,28 +250,26 @@ impl Controller {
     /// (A dead rotor is not flown this way: holding it at 0 leaves roll/pitch authority
     /// one-sided about its diagonal; see [`Controller::dead`] and [`relaxed`].)
     fn stuck(&self, tick: u64) -> Option<(usize, f64)> {
-        let h = self.health.as_ref()?;
-        if !self.fault_tolerant || tick.saturating_sub(h.tick) > HEALTH_STALE_TICKS {
-            return None;
-        }
-        use shared_types::samples::fault_kind;
-        let rpm = f64::from(h.stuck_rpm);
-        let declared =
-            |m: usize, k: u8| h.fault_mask & (1 << m) != 0 && fault_kind::of(h.kind, m) == k;
-        (0..4)
-            .find(|&m| declared(m, fault_kind::STUCK) && rpm > 0.0)
+        let rpm = f64::from(self.health?.stuck_rpm);
+        self.declared(tick, shared_types::samples::fault_kind::STUCK)
+            .filter(|_| rpm > 0.0)
             .map(|m| (m, rpm * rpm))
     }
 
     /// The motor a fresh HealthSample classifies as a total loss (0-based).
     fn dead(&self, tick: u64) -> Option<usize> {
+        self.declared(tick, shared_types::samples::fault_kind::TOTAL)
+    }
+
+    /// The first motor a fresh HealthSample declares with fault kind `kind` (0-based); none
+    /// with the fault-tolerant law off.
+    fn declared(&self, tick: u64, kind: u8) -> Option<usize> {
         let h = self.health.as_ref()?;
         if !self.fault_tolerant || tick.saturating_sub(h.tick) > HEALTH_STALE_TICKS {
             return None;
         }
-        use shared_types::samples::fault_kind;
         (0..4).find(|&m| {
-            h.fault_mask & (1 << m) != 0 && fault_kind::of(h.kind, m) == fault_kind::TOTAL
+            h.fault_mask & (1 << m) != 0 && shared_types::samples::fault_kind::of(h.kind, m) == kind
         })
     }
 
@@ -397,20 +395,18 @@ impl Controller {
         let thrust = f_des.dot(&b3).max(0.0);
         let (eff, health_tick) = self.effectiveness(s.tick);
         if let Some(j) = self.relaxed {
-            let r_bn = self.body_to_ned();
-            let law = &mut self.relaxed_laws[j];
-            let (omega_sq, collective, saturated) = law.allocate(&f_des, &r_bn, &self.gyro_f, &eff);
-            for i in 0..4 {
-                let rpm = omega_sq[i].max(0.0).sqrt();
-                cmd.throttle[i] = self.model.throttle_from_rpm(rpm);
-                cmd.rpm_cmd[i] = self.model.rpm_from_throttle(cmd.throttle[i]);
-            }
-            cmd.motor_stop = (1 << law.dead()) | (1 << law.off());
-            for m in [law.dead(), law.off()] {
+            let law = &self.relaxed_laws[j];
+            let (omega_sq, collective, saturated) =
+                law.allocate(&f_des, &self.body_to_ned(), &self.gyro_f, &eff);
+            let stopped = [law.dead(), law.off()];
+            self.command_speeds(&mut cmd, &omega_sq);
+            for m in stopped {
+                cmd.motor_stop |= 1 << m;
                 cmd.throttle[m] = 0;
                 cmd.rpm_cmd[m] = 0.0;
             }
-            law.commanded(&cmd.rpm_cmd, self.gyro_f.z);
+            let spin = self.gyro_f.z;
+            self.relaxed_laws[j].commanded(&cmd.rpm_cmd, spin);
             self.last_saturated = saturated;
             cmd.u_cmd = [collective, 0.0, 0.0, 0.0];
             cmd.saturated = u8::from(saturated);
@@ -456,16 +452,21 @@ impl Controller {
             None => self.allocator.allocate(&u_d, &eff),
         };
         self.last_saturated = saturated;
-        for i in 0..4 {
-            let rpm = omega_sq[i].max(0.0).sqrt();
-            cmd.throttle[i] = self.model.throttle_from_rpm(rpm);
-            cmd.rpm_cmd[i] = self.model.rpm_from_throttle(cmd.throttle[i]);
-        }
+        self.command_speeds(&mut cmd, &omega_sq);
         cmd.u_cmd = achieved;
         cmd.saturated = u8::from(saturated);
         cmd.fault_tolerant = u8::from(eff.iter().any(|w| *w < 1.0));
         cmd.health_tick = health_tick;
         cmd
+    }
+
+    /// Throttle (eq. 3.9, ceil) and the speed it commands for squared speeds `omega_sq`, RPM².
+    fn command_speeds(&self, cmd: &mut CommandSample, omega_sq: &[f64; 4]) {
+        for i in 0..4 {
+            let rpm = omega_sq[i].max(0.0).sqrt();
+            cmd.throttle[i] = self.model.throttle_from_rpm(rpm);
+            cmd.rpm_cmd[i] = self.model.rpm_from_throttle(cmd.throttle[i]);
+        }
     }
 
     /// Body → NED rotation of the attitude estimate (ZYX Euler angles).

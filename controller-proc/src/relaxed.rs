@@ -266,12 +266,7 @@ impl RelaxedHover {
         let (ta, tb) = (c + 0.5 * u, c - 0.5 * u);
         let mut v = [0.0; 4];
         for (m, t) in [(self.pair[0], ta), (self.pair[1], tb)] {
-            let wm = if w[m].is_finite() {
-                w[m].clamp(0.1, 1.0)
-            } else {
-                1.0
-            };
-            v[m] = t / (self.kt * wm);
+            v[m] = t / (self.kt * crate::allocation::usable_effectiveness(w[m]));
         }
         (v, 2.0 * c, saturated)
     }

@@ -170,7 +170,7 @@ impl Isolator {
     /// True while some motor is a candidate, or (slow path on) the Thau votes alone have
     /// pointed at one motor for the persistence window: this freezes threshold and trim
     /// learning, which would otherwise learn a small loss's persistent residual as noise —
-    /// the rate thresholds grew 4× in 0.4 s after a 5 % loss — before its W has fallen far
+    /// the roll-rate threshold grew 0.055 → 0.199 rad/s in 0.39 s after a 5 % loss — before its W has fallen far
     /// enough for the slow path to add it up.
     pub fn suspicious(&self) -> bool {
         self.candidate.is_some() || self.hold > 0

@@ -102,26 +102,7 @@ fn a_short_realtime_run_completes_with_zero_lost_samples() {
     let s = Scenario::from_toml_str("name = \"rt-short\"\nduration_s = 4.0\nseed = 3\n[mission]\nkind = \"hover\"\ntakeoff_at_s = 1.0\n", "test").unwrap();
     let dir = out_dir("realtime");
     let file = scenario_file(&dir, &s);
-    let mut cmd = Command::new(bin("monitor-proc"));
-    cmd.args([
-        "run",
-        "--mode",
-        "realtime",
-        "--quiet",
-        "--domain",
-        &domain("rt"),
-    ])
-    .arg("--scenario")
-    .arg(&file)
-    .arg("--out")
-    .arg(&dir);
-    let out = run_with_timeout(cmd, Duration::from_secs(60));
-    assert!(
-        out.status.success(),
-        "monitor-proc failed:\n{}\n{}",
-        String::from_utf8_lossy(&out.stdout),
-        String::from_utf8_lossy(&out.stderr)
-    );
+    run_monitor("realtime", &domain("rt"), &file, &dir, &[]);
     let r = report(&dir);
     assert_eq!(r["complete"], true);
     assert_eq!(r["samples"]["sensor_sent"], 4000);
