@@ -43,10 +43,10 @@ use mission::{Mission, Reference};
 use modes::ModeManager;
 use nalgebra::{Matrix3, Vector3};
 use relaxed::RelaxedHover;
-use shared_types::samples::{LAYOUT_VERSION, NO_TICK};
+use shared_types::samples::NO_TICK;
 use shared_types::{
-    CommandSample, FlightMode, GRAVITY_MPS2, HealthSample, Scenario, SensorSample, TICK_S,
-    VehicleParams,
+    AllocationMode, CommandSample, FaultKind, FlightMode, GRAVITY_MPS2, HealthSample, MotorSet,
+    Scenario, SensorSample, TICK_S, VehicleParams, wrap_pi,
 };
 
 /// Loop gains and limits (see the module table for how they were chosen).
@@ -64,8 +64,23 @@ pub struct Gains {
     pub vel_kv: [f64; 3],
     /// Velocity integral gains, 1/s².
     pub vel_ki: [f64; 3],
+    /// Complementary attitude filter time constant, s (gyro above, attitude measurement below).
+    pub att_filter_tau_s: f64,
+    /// Gyro low-pass time constant for the rate loop, s.
+    pub gyro_lpf_tau_s: f64,
+    /// Limits of the loops.
+    pub limits: Limits,
+}
+
+/// What the loops may ask for.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Limits {
     /// Largest commanded tilt, rad.
     pub max_tilt_rad: f64,
+    /// Largest horizontal velocity command, m/s.
+    pub max_vel_xy: f64,
+    /// Largest vertical velocity command, m/s.
+    pub max_vel_z: f64,
     /// Largest horizontal acceleration command, m/s².
     pub max_acc_xy: f64,
     /// Largest vertical acceleration command, m/s².
@@ -74,10 +89,16 @@ pub struct Gains {
     pub max_rate_rp: f64,
     /// Largest yaw rate command, rad/s.
     pub max_rate_yaw: f64,
-    /// Complementary attitude filter time constant, s (gyro above, attitude measurement below).
-    pub att_filter_tau_s: f64,
-    /// Gyro low-pass time constant for the rate loop, s.
-    pub gyro_lpf_tau_s: f64,
+    /// Velocity-integrator limit, m/s·s per axis.
+    pub vel_int_limit: f64,
+    /// Rate-integrator limit, rad/s·s: with K_i = 8 this is 40 rad/s² of authority, enough to
+    /// make up a 40 % loss of one rotor (≈ 38 rad/s² of roll) without the fault-tolerant
+    /// allocation.
+    pub rate_int_limit: f64,
+    /// The integrators run once this long after take-off or above [`Limits::airborne_alt_m`], s.
+    pub airborne_after_s: f64,
+    /// See [`Limits::airborne_after_s`], m above the ground.
+    pub airborne_alt_m: f64,
 }
 
 impl Default for Gains {
@@ -94,28 +115,31 @@ impl Default for Gains {
             pos_kp: [h_p, h_p, v_p],
             vel_kv: [h_v, h_v, v_v],
             vel_ki: [0.4, 0.4, 1.0],
-            max_tilt_rad: 35f64.to_radians(),
-            max_acc_xy: 4.0,
-            max_acc_z: 4.0,
-            max_rate_rp: 4.0,
-            max_rate_yaw: 1.5,
             att_filter_tau_s: 0.1,
             gyro_lpf_tau_s: 0.003,
+            limits: Limits {
+                max_tilt_rad: 35f64.to_radians(),
+                max_vel_xy: 4.0,
+                max_vel_z: 2.0,
+                max_acc_xy: 4.0,
+                max_acc_z: 4.0,
+                max_rate_rp: 4.0,
+                max_rate_yaw: 1.5,
+                vel_int_limit: 2.0,
+                rate_int_limit: 5.0,
+                airborne_after_s: 1.0,
+                airborne_alt_m: 0.3,
+            },
         }
     }
 }
 
-/// Rate-integrator limit, rad/s·s: with K_i = 8 this is 40 rad/s² of authority, enough to make
-/// up a 40 % loss of one rotor (≈ 38 rad/s² of roll) without the fault-tolerant allocation.
-pub const RATE_INT_LIMIT: f64 = 5.0;
-
-/// `CommandSample::fault_tolerant` while the relaxed-hover law flies a vehicle that lost a
-/// rotor (1: the fault-tolerant allocation of eq. 4.27, 0: nominal).
-pub const RELAXED_HOVER: u8 = 2;
-
 /// How long the relaxed-hover law holds the point where the rotor was lost before it lands, s
 /// (the spin settles in this time; then down at 0.5 m/s like any landing).
 pub const RELAXED_HOLD_S: f64 = 3.0;
+
+/// Descent speed of a landing or failsafe, m/s.
+pub const LAND_SPEED_MPS: f64 = 0.5;
 
 /// Health samples older than this many ticks are ignored (nominal allocation).
 pub const HEALTH_STALE_TICKS: u64 = 10;
@@ -137,15 +161,16 @@ pub fn attitude_from_thrust(acc_d: &Vector3<f64>, yaw: f64, mass: f64) -> (f64, 
     (roll, pitch, t)
 }
 
-fn wrap_pi(a: f64) -> f64 {
-    let pi = core::f64::consts::PI;
-    let mut a = a % (2.0 * pi);
-    if a > pi {
-        a -= 2.0 * pi;
-    } else if a < -pi {
-        a += 2.0 * pi;
-    }
-    a
+/// The health a control step may use: the newest fresh HealthSample, read through typed
+/// accessors once.
+#[derive(Debug, Clone, Copy)]
+struct HealthView {
+    /// Thrust effectiveness the allocation uses: 1 − γ̂ of declared motors, 1 otherwise.
+    effectiveness: [f64; 4],
+    /// Tick of the sample used ([`NO_TICK`]: none fresh).
+    tick: u64,
+    /// A fresh sample with the fault-tolerant law on: its declarations may be acted on.
+    actionable: Option<HealthSample>,
 }
 
 /// The flight controller.
@@ -177,6 +202,15 @@ pub struct Controller {
     relaxed_laws: [RelaxedHover; 4],
     /// The law in use once a rotor was lost for good (latched: a dead rotor does not come back).
     relaxed: Option<usize>,
+}
+
+/// What the outer loop asks of the inner one.
+#[derive(Debug, Clone, Copy)]
+struct ThrustDemand {
+    /// Desired force, N (NED): `m·(g·e3 − a_d)`.
+    force_ned: Vector3<f64>,
+    /// Roll and pitch that point the thrust there (tilt-limited), rad.
+    roll_pitch: [f64; 2],
 }
 
 impl Controller {
@@ -223,56 +257,6 @@ impl Controller {
         self.mission.as_ref()
     }
 
-    /// Thrust effectiveness the allocation uses: 1 − γ̂ of motors the latest fresh HealthSample
-    /// flags, 1 otherwise (eq. 4.26; identity with no fault or no fresh health sample).
-    fn effectiveness(&self, tick: u64) -> ([f64; 4], u64) {
-        match &self.health {
-            Some(h)
-                if self.fault_tolerant
-                    && tick.saturating_sub(h.tick) <= HEALTH_STALE_TICKS
-                    && h.fault_mask != 0 =>
-            {
-                let w = core::array::from_fn(|i| {
-                    if h.fault_mask & (1 << i) != 0 {
-                        1.0 - h.gamma[i]
-                    } else {
-                        1.0
-                    }
-                });
-                (w, h.tick)
-            }
-            Some(h) if tick.saturating_sub(h.tick) <= HEALTH_STALE_TICKS => ([1.0; 4], h.tick),
-            _ => ([1.0; 4], NO_TICK),
-        }
-    }
-
-    /// The motor a fresh HealthSample classifies stuck and its effective squared speed, RPM².
-    /// (A dead rotor is not flown this way: holding it at 0 leaves roll/pitch authority
-    /// one-sided about its diagonal; see [`Controller::dead`] and [`relaxed`].)
-    fn stuck(&self, tick: u64) -> Option<(usize, f64)> {
-        let rpm = f64::from(self.health?.stuck_rpm);
-        self.declared(tick, shared_types::samples::fault_kind::STUCK)
-            .filter(|_| rpm > 0.0)
-            .map(|m| (m, rpm * rpm))
-    }
-
-    /// The motor a fresh HealthSample classifies as a total loss (0-based).
-    fn dead(&self, tick: u64) -> Option<usize> {
-        self.declared(tick, shared_types::samples::fault_kind::TOTAL)
-    }
-
-    /// The first motor a fresh HealthSample declares with fault kind `kind` (0-based); none
-    /// with the fault-tolerant law off.
-    fn declared(&self, tick: u64, kind: u8) -> Option<usize> {
-        let h = self.health.as_ref()?;
-        if !self.fault_tolerant || tick.saturating_sub(h.tick) > HEALTH_STALE_TICKS {
-            return None;
-        }
-        (0..4).find(|&m| {
-            h.fault_mask & (1 << m) != 0 && shared_types::samples::fault_kind::of(h.kind, m) == kind
-        })
-    }
-
     /// The rotor lost for good whose relaxed-hover law is flying the vehicle (0-based).
     pub fn relaxed(&self) -> Option<usize> {
         self.relaxed
@@ -281,40 +265,127 @@ impl Controller {
     /// One control step: SensorSample k (validated by the caller) and the newest HealthSample
     /// received for a tick before k, if any.
     pub fn step(&mut self, s: &SensorSample, health: Option<&HealthSample>) -> CommandSample {
+        self.take_health(s.tick, health);
+        let (pos, vel) = (Vector3::from(s.pos_ned_m), Vector3::from(s.vel_ned_mps));
+        self.update_estimates(s, &Vector3::from(s.gyro_radps));
+        let view = self.health_view(s.tick);
+        let mode = self.update_mode(s.tick, pos, vel, &view);
+        let mut cmd = CommandSample {
+            tick: s.tick,
+            sensor_stamp_ns: s.stamp_ns,
+            mode: mode as u8,
+            ..CommandSample::zeroed()
+        };
+        if mode == FlightMode::Disarmed {
+            self.wait_on_ground(pos, &mut cmd);
+            return cmd;
+        }
+        let r = self.reference(s.tick, mode, pos);
+        cmd.pos_ref_ned_m = r.pos.into();
+        let stuck = Self::stuck(&view);
+        // Reduced attitude (a stuck or lost motor): the heading is not steered; roll and pitch
+        // are computed for the heading the vehicle has, so the thrust points where the outer
+        // loop wants it whatever the yaw does.
+        let yaw_ref = if stuck.is_some() || self.relaxed.is_some() {
+            self.att.z
+        } else {
+            0.0
+        };
+        let airborne = self.airborne(s.tick, &pos);
+        let demand = self.position_loop(&r, pos, vel, yaw_ref, airborne);
+        let [roll_d, pitch_d] = demand.roll_pitch;
+        cmd.yaw_ref_rad = yaw_ref;
+        cmd.att_ref_rad = [roll_d, pitch_d, yaw_ref];
+        cmd.health_tick = view.tick;
+        if let Some(j) = self.relaxed {
+            self.fly_relaxed(j, &demand, &view, &mut cmd);
+            return cmd;
+        }
+        let u_d = self.attitude_loop(&demand, yaw_ref, airborne);
+        self.allocate(&u_d, &view, stuck, &mut cmd);
+        cmd
+    }
+
+    /// Keep the newest HealthSample of a tick before `tick` (never one computed in parallel, so
+    /// in-process and multi-process runs agree bit for bit).
+    fn take_health(&mut self, tick: u64, health: Option<&HealthSample>) {
         if let Some(h) = health
-            && h.tick < s.tick
+            && h.tick < tick
             && self.health.is_none_or(|old| h.tick > old.tick)
         {
             self.health = Some(*h);
         }
-        let pos = Vector3::from(s.pos_ned_m);
-        let vel = Vector3::from(s.vel_ned_mps);
-        let gyro = Vector3::from(s.gyro_radps);
-        self.update_estimates(s, &gyro);
+    }
 
-        let t = s.tick as f64 * TICK_S;
+    /// The health this tick may use (eq. 4.26; identity with no fault or no fresh sample).
+    fn health_view(&self, tick: u64) -> HealthView {
+        let fresh = self
+            .health
+            .filter(|h| tick.saturating_sub(h.tick) <= HEALTH_STALE_TICKS);
+        let actionable = fresh.filter(|_| self.fault_tolerant);
+        let effectiveness = match actionable {
+            Some(h) => {
+                let declared = h.declared();
+                core::array::from_fn(|i| {
+                    if declared.contains(i) {
+                        1.0 - h.gamma[i]
+                    } else {
+                        1.0
+                    }
+                })
+            }
+            None => [1.0; 4],
+        };
+        HealthView {
+            effectiveness,
+            tick: fresh.map_or(NO_TICK, |h| h.tick),
+            actionable,
+        }
+    }
+
+    /// The motor a fresh HealthSample classifies stuck and its effective squared speed, RPM².
+    /// (A dead rotor is not flown this way: holding it at 0 leaves roll/pitch authority
+    /// one-sided about its diagonal; see [`relaxed`].)
+    fn stuck(view: &HealthView) -> Option<(usize, f64)> {
+        let h = view.actionable?;
+        let rpm = f64::from(h.stuck_rpm);
+        h.declared_of(FaultKind::Stuck)
+            .first()
+            .filter(|_| rpm > 0.0)
+            .map(|m| (m, rpm * rpm))
+    }
+
+    /// Mode machine for this tick. A rotor lost for good switches to relaxed hover and lands
+    /// after a short hold (latched — a thrown propeller does not come back, and a stale or dead
+    /// FDI must not switch the vehicle back to a law that needs four rotors).
+    fn update_mode(
+        &mut self,
+        tick: u64,
+        pos: Vector3<f64>,
+        vel: Vector3<f64>,
+        view: &HealthView,
+    ) -> FlightMode {
         let prev = self.modes.mode();
+        if self.relaxed.is_none()
+            && prev != FlightMode::Disarmed
+            && let Some(j) = view
+                .actionable
+                .and_then(|h| h.declared_of(FaultKind::Total).first())
+        {
+            self.relaxed = Some(j);
+            self.modes.emergency_land(tick);
+            self.on_mode_change(FlightMode::Land, tick, pos);
+        }
         let tilt = (self.att.x.cos() * self.att.y.cos()).acos();
         let ref_err = self.mission.as_ref().map_or(0.0, |m| {
-            (m.reference((s.tick.saturating_sub(self.takeoff_tick)) as f64 * TICK_S)
+            (m.reference((tick.saturating_sub(self.takeoff_tick)) as f64 * TICK_S)
                 .pos
                 - pos)
                 .norm()
         });
-        // A rotor lost for good: relaxed hover from now on, and down after a short hold
-        // (latched — a thrown propeller does not come back, and a stale or dead FDI must not
-        // switch the vehicle back to a law that needs four rotors).
-        if self.relaxed.is_none()
-            && prev != FlightMode::Disarmed
-            && let Some(j) = self.dead(s.tick)
-        {
-            self.relaxed = Some(j);
-            self.modes.emergency_land(s.tick);
-            self.on_mode_change(prev, FlightMode::Land, s.tick, pos);
-        }
         let prev = self.modes.mode();
         let mode = self.modes.update(
-            t,
+            tick as f64 * TICK_S,
             pos,
             vel,
             tilt,
@@ -323,99 +394,84 @@ impl Controller {
             self.takeoff_tick,
         );
         if mode != prev {
-            self.on_mode_change(prev, mode, s.tick, pos);
+            self.on_mode_change(mode, tick, pos);
         }
+        mode
+    }
 
-        let mut cmd = CommandSample {
-            tick: s.tick,
-            stamp_ns: 0,
-            sensor_stamp_ns: s.stamp_ns,
-            health_tick: NO_TICK,
-            layout_version: LAYOUT_VERSION,
-            mode: mode as u8,
-            ..CommandSample::zeroed()
-        };
-        if mode == FlightMode::Disarmed {
-            self.ground_sum += pos;
-            self.ground_n += 1;
-            self.vel_int = Vector3::zeros();
-            self.rate_int = Vector3::zeros();
-            cmd.pos_ref_ned_m = pos.into();
-            return cmd;
-        }
+    /// Disarmed on the ground: remember where (the mission's origin), integrators at rest.
+    fn wait_on_ground(&mut self, pos: Vector3<f64>, cmd: &mut CommandSample) {
+        self.ground_sum += pos;
+        self.ground_n += 1;
+        self.vel_int = Vector3::zeros();
+        self.rate_int = Vector3::zeros();
+        cmd.pos_ref_ned_m = pos.into();
+    }
 
-        let r = self.reference(s.tick, mode, pos);
-        cmd.pos_ref_ned_m = r.pos.into();
-        // Reduced attitude (a stuck motor): the heading is not steered; roll and pitch are
-        // computed for the heading the vehicle has, so the thrust points where the outer loop
-        // wants whatever the yaw does.
-        let stuck = self.stuck(s.tick);
-        let yaw_ref = if stuck.is_some() || self.relaxed.is_some() {
-            self.att.z
-        } else {
-            0.0
-        };
-        cmd.yaw_ref_rad = yaw_ref;
+    /// The integrators run once the vehicle is clear of the ground.
+    fn airborne(&self, tick: u64, pos: &Vector3<f64>) -> bool {
+        let l = &self.gains.limits;
+        tick.saturating_sub(self.takeoff_tick) as f64 * TICK_S > l.airborne_after_s
+            || pos.z < -l.airborne_alt_m
+    }
 
-        // Outer loop, eq. 3.1–3.3.
-        let g = &self.gains;
-        let airborne =
-            s.tick.saturating_sub(self.takeoff_tick) as f64 * TICK_S > 1.0 || pos.z < -0.3;
+    /// Outer loop, eq. 3.1–3.3: position → velocity → acceleration (feed-forward of the
+    /// reference's velocity and acceleration, integral action on the velocity error), then the
+    /// desired force and the roll and pitch that point the thrust along it.
+    fn position_loop(
+        &mut self,
+        r: &Reference,
+        pos: Vector3<f64>,
+        vel: Vector3<f64>,
+        yaw_ref: f64,
+        airborne: bool,
+    ) -> ThrustDemand {
+        let g = self.gains;
+        let l = &g.limits;
         let e_p = r.pos - pos;
         let v_d = r.vel + Vector3::from_fn(|i, _| g.pos_kp[i] * e_p[i]);
         let v_d = Vector3::new(
-            v_d.x.clamp(-4.0, 4.0),
-            v_d.y.clamp(-4.0, 4.0),
-            v_d.z.clamp(-2.0, 2.0),
+            v_d.x.clamp(-l.max_vel_xy, l.max_vel_xy),
+            v_d.y.clamp(-l.max_vel_xy, l.max_vel_xy),
+            v_d.z.clamp(-l.max_vel_z, l.max_vel_z),
         );
         let e_v = v_d - vel;
         if airborne && !self.last_saturated {
             self.vel_int += e_v * TICK_S;
-            self.vel_int = self.vel_int.map(|x| x.clamp(-2.0, 2.0));
+            self.vel_int = self
+                .vel_int
+                .map(|x| x.clamp(-l.vel_int_limit, l.vel_int_limit));
         }
         let mut a_d =
             r.acc + Vector3::from_fn(|i, _| g.vel_kv[i] * e_v[i] + g.vel_ki[i] * self.vel_int[i]);
         let axy = (a_d.x * a_d.x + a_d.y * a_d.y).sqrt();
-        if axy > g.max_acc_xy {
-            a_d.x *= g.max_acc_xy / axy;
-            a_d.y *= g.max_acc_xy / axy;
+        if axy > l.max_acc_xy {
+            a_d.x *= l.max_acc_xy / axy;
+            a_d.y *= l.max_acc_xy / axy;
         }
-        a_d.z = a_d.z.clamp(-g.max_acc_z, g.max_acc_z);
+        a_d.z = a_d.z.clamp(-l.max_acc_z, l.max_acc_z);
         let (mut roll_d, mut pitch_d, _) = attitude_from_thrust(&a_d, yaw_ref, self.model.mass_kg);
         let tilt_d = (roll_d.cos() * pitch_d.cos()).acos();
-        if tilt_d > g.max_tilt_rad {
-            let k = g.max_tilt_rad / tilt_d;
+        if tilt_d > l.max_tilt_rad {
+            let k = l.max_tilt_rad / tilt_d;
             roll_d *= k;
             pitch_d *= k;
         }
-        cmd.att_ref_rad = [roll_d, pitch_d, yaw_ref];
-        // Collective: the desired force projected on the current body z axis.
-        let f_des = self.model.mass_kg * (Vector3::new(0.0, 0.0, GRAVITY_MPS2) - a_d);
-        let b3 = self.body_z_ned();
-        let thrust = f_des.dot(&b3).max(0.0);
-        let (eff, health_tick) = self.effectiveness(s.tick);
-        if let Some(j) = self.relaxed {
-            let law = &self.relaxed_laws[j];
-            let (omega_sq, collective, saturated) =
-                law.allocate(&f_des, &self.body_to_ned(), &self.gyro_f, &eff);
-            let stopped = [law.dead(), law.off()];
-            self.command_speeds(&mut cmd, &omega_sq);
-            for m in stopped {
-                cmd.motor_stop |= 1 << m;
-                cmd.throttle[m] = 0;
-                cmd.rpm_cmd[m] = 0.0;
-            }
-            let spin = self.gyro_f.z;
-            self.relaxed_laws[j].commanded(&cmd.rpm_cmd, spin);
-            self.last_saturated = saturated;
-            cmd.u_cmd = [collective, 0.0, 0.0, 0.0];
-            cmd.saturated = u8::from(saturated);
-            cmd.fault_tolerant = RELAXED_HOVER;
-            cmd.health_tick = health_tick;
-            return cmd;
+        ThrustDemand {
+            force_ned: self.model.mass_kg * (Vector3::new(0.0, 0.0, GRAVITY_MPS2) - a_d),
+            roll_pitch: [roll_d, pitch_d],
         }
+    }
 
-        // Inner loop, eq. 3.4–3.6 with the full inversion.
+    /// Inner loop, eq. 3.4–3.6: attitude → body-rate command → angular acceleration with
+    /// integral action, then the full dynamic inversion τ_d = I·ω̇_d + ω × (I·ω) with the model
+    /// inertia. Returns the demand `[T, τφ, τθ, τψ]`, T the desired force projected on the
+    /// current body z axis.
+    fn attitude_loop(&mut self, demand: &ThrustDemand, yaw_ref: f64, airborne: bool) -> [f64; 4] {
+        let g = self.gains;
+        let l = &g.limits;
+        let [roll_d, pitch_d] = demand.roll_pitch;
+        let thrust = demand.force_ned.dot(&self.body_z_ned()).max(0.0);
         let att = self.att;
         let e_att = Vector3::new(roll_d - att.x, pitch_d - att.y, wrap_pi(yaw_ref - att.z));
         let eta_dot = Vector3::from_fn(|i, _| g.att_kp[i] * e_att[i]);
@@ -426,38 +482,79 @@ impl Controller {
             cr * eta_dot.y + sr * cp * eta_dot.z,
             -sr * eta_dot.y + cr * cp * eta_dot.z,
         );
-        w_d.x = w_d.x.clamp(-g.max_rate_rp, g.max_rate_rp);
-        w_d.y = w_d.y.clamp(-g.max_rate_rp, g.max_rate_rp);
-        w_d.z = w_d.z.clamp(-g.max_rate_yaw, g.max_rate_yaw);
+        w_d.x = w_d.x.clamp(-l.max_rate_rp, l.max_rate_rp);
+        w_d.y = w_d.y.clamp(-l.max_rate_rp, l.max_rate_rp);
+        w_d.z = w_d.z.clamp(-l.max_rate_yaw, l.max_rate_yaw);
         let w = self.gyro_f;
         let e_w = w_d - w;
         if airborne && !self.last_saturated {
             self.rate_int += e_w * TICK_S;
             self.rate_int = self
                 .rate_int
-                .map(|x| x.clamp(-RATE_INT_LIMIT, RATE_INT_LIMIT));
+                .map(|x| x.clamp(-l.rate_int_limit, l.rate_int_limit));
         }
         let wdot_d =
             Vector3::from_fn(|i, _| g.rate_kd[i] * e_w[i] + g.rate_ki[i] * self.rate_int[i]);
         let inertia = Matrix3::from_diagonal(&Vector3::from(self.model.inertia_kgm2));
         let tau = inertia * wdot_d + w.cross(&(inertia * w));
+        [thrust, tau.x, tau.y, tau.z]
+    }
 
-        let u_d = [thrust, tau.x, tau.y, tau.z];
+    /// Allocate `u_d` (eq. 4.26–4.27; around a stuck motor when one is known) and fill the
+    /// command.
+    fn allocate(
+        &mut self,
+        u_d: &[f64; 4],
+        view: &HealthView,
+        stuck: Option<(usize, f64)>,
+        cmd: &mut CommandSample,
+    ) {
+        let eff = &view.effectiveness;
         let Allocation {
             omega_sq,
             achieved,
             saturated,
         } = match stuck {
-            Some((j, v_j)) => self.allocator.allocate_stuck(&u_d, &eff, j, v_j),
-            None => self.allocator.allocate(&u_d, &eff),
+            Some((j, v_j)) => self.allocator.allocate_stuck(u_d, eff, j, v_j),
+            None => self.allocator.allocate(u_d, eff),
         };
         self.last_saturated = saturated;
-        self.command_speeds(&mut cmd, &omega_sq);
+        self.command_speeds(cmd, &omega_sq);
         cmd.u_cmd = achieved;
         cmd.saturated = u8::from(saturated);
-        cmd.fault_tolerant = u8::from(eff.iter().any(|w| *w < 1.0));
-        cmd.health_tick = health_tick;
-        cmd
+        cmd.fault_tolerant = if eff.iter().any(|w| *w < 1.0) {
+            AllocationMode::FaultTolerant
+        } else {
+            AllocationMode::Nominal
+        } as u8;
+    }
+
+    /// A rotor lost for good: the relaxed-hover law flies the two survivors and stops the dead
+    /// rotor's opposite.
+    fn fly_relaxed(
+        &mut self,
+        j: usize,
+        demand: &ThrustDemand,
+        view: &HealthView,
+        cmd: &mut CommandSample,
+    ) {
+        let r_bn = self.body_to_ned();
+        let law = &self.relaxed_laws[j];
+        let (omega_sq, collective, saturated) =
+            law.allocate(&demand.force_ned, &r_bn, &self.gyro_f, &view.effectiveness);
+        let stopped = MotorSet::single(law.dead()).with(law.off());
+        self.command_speeds(cmd, &omega_sq);
+        for m in stopped.iter() {
+            cmd.throttle[m] = 0;
+            cmd.rpm_cmd[m] = 0.0;
+        }
+        cmd.motor_stop = stopped.bits();
+        let spin = self.gyro_f.z;
+        self.relaxed_laws[j].commanded(&cmd.rpm_cmd, spin);
+        self.last_saturated = saturated;
+        cmd.u_cmd = [collective, 0.0, 0.0, 0.0];
+        cmd.saturated = u8::from(saturated);
+        cmd.fault_tolerant = AllocationMode::RelaxedHover as u8;
     }
 
     /// Throttle (eq. 3.9, ceil) and the speed it commands for squared speeds `omega_sq`, RPM².
@@ -529,7 +626,7 @@ impl Controller {
         self.att.z = wrap_pi(self.att.z);
     }
 
-    fn on_mode_change(&mut self, _from: FlightMode, to: FlightMode, tick: u64, pos: Vector3<f64>) {
+    fn on_mode_change(&mut self, to: FlightMode, tick: u64, pos: Vector3<f64>) {
         match to {
             FlightMode::Takeoff => {
                 let origin = if self.ground_n > 0 {

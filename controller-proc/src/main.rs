@@ -56,7 +56,7 @@ fn run(cli: &Cli, stop: &AtomicBool) -> Result<u64> {
         shared_types::rt::priority::CONTROLLER,
         Some(0),
     );
-    let wake = args.wake();
+    let wake = args.wake;
     let t = Transport::new("controller", &args.domain)?;
     let mut sensor = SensorFeed::new(&t, wake, args.startup_timeout_s)?;
     let health = t.inbox::<HealthSample>(Stream::Health, FLIGHT_BUFFER)?;

@@ -44,7 +44,7 @@ fn run(args: &ProcessArgs, stop: &AtomicBool) -> Result<u64> {
     let scenario = args.load_scenario()?;
     // Real-time set-up before the ports exist, so peers never see us half-ready.
     args.apply_rt("fdi-proc", shared_types::rt::priority::FDI, Some(1));
-    let wake = args.wake();
+    let wake = args.wake;
     let t = Transport::new("fdi", &args.domain)?;
     let mut sensor = SensorFeed::new(&t, wake, args.startup_timeout_s)?;
     let command = t.inbox::<CommandSample>(Stream::Command, FLIGHT_BUFFER)?;

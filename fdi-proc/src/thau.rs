@@ -32,7 +32,7 @@
 //! Discretised with Heun's method at 1 kHz (`k·h ≤ 0.04`, far inside the stability region).
 
 use nalgebra::{Matrix3, Vector3};
-use shared_types::{GRAVITY_MPS2, VehicleParams};
+use shared_types::{GRAVITY_MPS2, VehicleParams, wrap_pi};
 
 /// Observer gains (see the module doc for the design).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -90,17 +90,6 @@ pub struct Thau {
     inertia: Vector3<f64>,
     /// Current estimate.
     pub x: ThauState,
-}
-
-pub(crate) fn wrap_pi(a: f64) -> f64 {
-    let pi = core::f64::consts::PI;
-    if a > pi {
-        a - 2.0 * pi
-    } else if a < -pi {
-        a + 2.0 * pi
-    } else {
-        a
-    }
 }
 
 impl Thau {

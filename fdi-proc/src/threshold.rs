@@ -90,6 +90,71 @@ impl AdaptiveThreshold {
     }
 }
 
+/// The adaptive thresholds of every residual the FDI evaluates: the three attitude-rate
+/// residuals it decides on, the three attitude residuals it reports, and the health channel's δ_w
+/// (learned from `1 − W_new` of all four motors).
+#[derive(Debug, Clone, Copy)]
+pub struct Thresholds {
+    rate: [AdaptiveThreshold; 3],
+    att: [AdaptiveThreshold; 3],
+    w: AdaptiveThreshold,
+}
+
+impl Thresholds {
+    /// From the FDI's tuning, step `h_s`.
+    pub fn new(cfg: &crate::FdiConfig, h_s: f64) -> Self {
+        let rate =
+            AdaptiveThreshold::new(cfg.k_sigma_rate, cfg.floor_rate_radps, cfg.learn_tau_s, h_s);
+        let att = AdaptiveThreshold::new(cfg.k_sigma_att, cfg.floor_att_rad, cfg.learn_tau_s, h_s);
+        Self {
+            rate: [rate; 3],
+            att: [att; 3],
+            w: AdaptiveThreshold::new(cfg.k_sigma_w, cfg.floor_w, cfg.learn_tau_s, h_s),
+        }
+    }
+
+    /// Learn the residuals' σ from a sample taken where the vehicle is known healthy (on the
+    /// ground, or the flight baseline of an FDI that rejoined a flying vehicle).
+    pub fn learn_baseline(&mut self, rate: &[f64; 3], att: &[f64; 3]) {
+        for i in 0..3 {
+            self.rate[i].learn_ground(rate[i]);
+            self.att[i].learn_ground(att[i]);
+        }
+    }
+
+    /// Online update in flight, when `allowed` (nothing suspected or declared).
+    pub fn learn_flight(
+        &mut self,
+        rate: &[f64; 3],
+        att: &[f64; 3],
+        w_new: &[f64; 4],
+        allowed: bool,
+    ) {
+        for i in 0..3 {
+            self.rate[i].learn_flight(rate[i], allowed);
+            self.att[i].learn_flight(att[i], allowed);
+        }
+        for w in w_new {
+            self.w.learn_flight(1.0 - w, allowed);
+        }
+    }
+
+    /// δ of the rate residuals, rad/s.
+    pub fn rate_delta(&self) -> [f64; 3] {
+        core::array::from_fn(|i| self.rate[i].delta())
+    }
+
+    /// δ of the attitude residuals, rad.
+    pub fn att_delta(&self) -> [f64; 3] {
+        core::array::from_fn(|i| self.att[i].delta())
+    }
+
+    /// The health threshold δ_w.
+    pub fn w_delta(&self) -> f64 {
+        self.w.delta()
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

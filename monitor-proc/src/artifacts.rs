@@ -59,9 +59,9 @@ pub fn write_timeseries(path: &Path, records: &[TickRecord]) -> Result<()> {
         let _ = writeln!(
             line,
             ",{},{},{},{}",
-            r.mask,
+            r.mask.bits(),
             r.phase,
-            r.kind,
+            r.kinds.bits(),
             u8::from(r.crashed)
         );
         w.write_all(line.as_bytes()).map_err(io)?;
@@ -224,7 +224,9 @@ fn figures(report: &Report, recs: &[TickRecord], curves: &Curves) -> Result<Vec<
                 series: vec![
                     series(recs, "estimated W", MOTOR[m], |r| f64::from(r.w_est[m])),
                     series(recs, "true W", REFERENCE, |r| f64::from(r.w_true[m])).dashed(),
-                    series(recs, "fault flag", FLAG, |r| f64::from((r.mask >> m) & 1)),
+                    series(recs, "fault flag", FLAG, |r| {
+                        f64::from(u8::from(r.mask.contains(m)))
+                    }),
                 ],
             })
             .collect();
@@ -475,7 +477,13 @@ fn mode_summary(recs: &[TickRecord]) -> String {
     v.join(", ")
 }
 
-/// Everything of one run beside report.json: timeseries.csv (when `timeseries`) and report.html.
+/// Write `value` as pretty JSON (with a final newline) to `path`.
+pub fn write_json(path: &Path, value: &impl serde::Serialize) -> Result<()> {
+    let text = serde_json::to_string_pretty(value)? + "\n";
+    std::fs::write(path, text).with_context(|| format!("writing {}", path.display()))
+}
+
+/// Everything of one run: report.json, timeseries.csv (when `timeseries`) and report.html.
 pub fn write_run(
     dir: &Path,
     report: &Report,
@@ -483,9 +491,7 @@ pub fn write_run(
     curves: &Curves,
     timeseries: bool,
 ) -> Result<()> {
-    let text = serde_json::to_string_pretty(report)? + "\n";
-    let p = dir.join("report.json");
-    std::fs::write(&p, text).with_context(|| format!("writing {}", p.display()))?;
+    write_json(&dir.join("report.json"), report)?;
     if timeseries {
         write_timeseries(&dir.join("timeseries.csv"), recs)?;
     }

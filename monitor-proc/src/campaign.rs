@@ -7,9 +7,17 @@
 //! 2° / 2 °/s noise, 15 % inertia error, 5 % rotor-model error). The same text is shipped as
 //! `scenarios/thesis/*.toml` (a test keeps the files equal to [`thesis_matrix`]).
 
+use crate::artifacts;
+use crate::inprocess::{self, RunOptions};
+use crate::pipeline::{self, LaunchOptions};
 use crate::report::Report;
+use crate::run::RunMode;
+use anyhow::{Context, Result, bail};
 use serde::Serialize;
 use shared_types::Scenario;
+use shared_types::transport::Wake;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::AtomicBool;
 
 /// `[disturbance]` of the disturbed condition.
 pub const DISTURBED: &str = "[disturbance]
@@ -209,6 +217,126 @@ pub fn thesis_table(reports: &[Report]) -> String {
         ));
     }
     s
+}
+
+/// Every `*.toml` of `dir`, validated before any is flown, names unique.
+pub fn load_dir(dir: &Path) -> Result<Vec<Scenario>> {
+    let mut files: Vec<PathBuf> = std::fs::read_dir(dir)
+        .with_context(|| format!("reading {}", dir.display()))?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.extension().is_some_and(|x| x == "toml"))
+        .collect();
+    files.sort();
+    if files.is_empty() {
+        bail!("{}: no *.toml scenario files", dir.display());
+    }
+    // Validate every file before flying any.
+    let scenarios = files
+        .iter()
+        .map(|f| Scenario::from_file(f))
+        .collect::<Result<Vec<_>, _>>()?;
+    let mut names: Vec<&str> = scenarios.iter().map(|s| s.name.as_str()).collect();
+    names.sort_unstable();
+    if let Some(w) = names.windows(2).find(|w| w[0] == w[1]) {
+        bail!(
+            "{}: two scenario files share the name '{}'; report folders would collide",
+            dir.display(),
+            w[0]
+        );
+    }
+    Ok(scenarios)
+}
+
+/// Fly every scenario in `mode`; one folder per scenario (report.json, report.html, and
+/// timeseries.csv when asked), then summary.json, summary.txt and summary.html.
+pub fn run_campaign(
+    list: &[Scenario],
+    mode: RunMode,
+    out: &Path,
+    timeseries: bool,
+    wake: Wake,
+    stop: &AtomicBool,
+) -> Result<bool> {
+    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    let n = list.len();
+    let started = std::time::Instant::now();
+    let bar = indicatif::ProgressBar::new(n as u64);
+    bar.set_style(
+        indicatif::ProgressStyle::with_template(
+            "{spinner} [{elapsed_precise}] {bar:30} {pos}/{len} {msg} (eta {eta})",
+        )
+        .map_err(|e| anyhow::anyhow!("progress bar template: {e}"))?,
+    );
+    let mut reports = Vec::with_capacity(n);
+    for (i, s) in list.iter().enumerate() {
+        bar.set_message(s.name.clone());
+        let dir = out.join(&s.name);
+        std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
+        // The scenario as flown, for the record (and the child processes' --scenario).
+        let file = dir.join("scenario.toml");
+        std::fs::write(&file, s.to_toml())
+            .with_context(|| format!("writing {}", file.display()))?;
+        let report = match mode.pipeline() {
+            None => {
+                let o = inprocess::run(s, RunOptions::default());
+                artifacts::write_run(&dir, &o.report, o.scorer.records(), &[], timeseries)?;
+                o.report
+            }
+            Some(pm) => {
+                let opts = LaunchOptions {
+                    wake,
+                    ..LaunchOptions::new(pm, format!("camp{}n{i}", std::process::id()), &dir)
+                };
+                let o = pipeline::run(s, &file, &opts, stop)?;
+                artifacts::write_run(&dir, &o.report, o.scorer.records(), &o.curves(), timeseries)?;
+                o.report
+            }
+        };
+        let row = SummaryRow::from_report(&report);
+        bar.suspend(|| {
+            eprintln!(
+                "[{:>3}/{n}] {:<28} detected {:<5} worst detection {:>7} false alarms {} flight {}{}",
+                i + 1,
+                report.scenario,
+                row.all_detected,
+                row.detection_time_s
+                    .map_or("-".into(), |t| format!("{t:.3} s")),
+                row.false_alarms,
+                row.outcome,
+                if row.flight_ok { "" } else { " (NOT as it should)" }
+            )
+        });
+        bar.inc(1);
+        reports.push(report);
+        if stop.load(std::sync::atomic::Ordering::Relaxed) {
+            bar.abandon_with_message("interrupted");
+            eprintln!(
+                "campaign interrupted after {} of {n} scenarios; the summary covers those",
+                i + 1
+            );
+            break;
+        }
+    }
+    bar.finish_and_clear();
+    let wall = started.elapsed().as_secs_f64();
+    let rows: Vec<SummaryRow> = reports.iter().map(SummaryRow::from_report).collect();
+    artifacts::write_json(&out.join("summary.json"), &rows)?;
+    let table = thesis_table(&reports);
+    std::fs::write(out.join("summary.txt"), &table)
+        .with_context(|| format!("writing {}", out.display()))?;
+    artifacts::write_summary_html(out, &reports, wall, mode.name())?;
+    println!("{table}");
+    let bad = rows
+        .iter()
+        .filter(|r| !r.all_detected || r.false_alarms > 0 || !r.flight_ok)
+        .count();
+    println!(
+        "{} scenarios in {wall:.1} s wall time ({} mode); {bad} with a missed fault, a false alarm or a flight that did not end as it should (mission completed; landed after a rotor loss)",
+        reports.len(),
+        mode.name()
+    );
+    println!("summary: {}", out.join("summary.html").display());
+    Ok(bad == 0 && reports.len() == n)
 }
 
 #[cfg(test)]

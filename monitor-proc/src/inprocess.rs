@@ -6,13 +6,13 @@
 //! command applied over [t_{k−1}, t_k], i.e. Command_{k−1}) → the plant integrates [t_k, t_k+1]
 //! with Command_k.
 
-use crate::report::{Latency, Report, Samples};
+use crate::report::{Report, RunFacts, Samples};
 use crate::score::Scorer;
 use controller_proc::Controller;
 use fdi_proc::Fdi;
 use plant_proc::Plant;
 use shared_types::samples::LAYOUT_VERSION;
-use shared_types::{CommandSample, FaultKind, HealthSample, Scenario, TruthSample};
+use shared_types::{CommandSample, HealthSample, Scenario, TruthSample};
 
 /// What stands in the FDI's place.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -75,7 +75,7 @@ pub fn ideal_health(truth: &TruthSample, scenario: &Scenario) -> HealthSample {
         let stuck = scenario
             .faults
             .iter()
-            .any(|f| f.motor_index() == m && f.kind == FaultKind::Stuck && t >= f.start_s);
+            .any(|f| f.motor_index() == m && f.stuck_rpm_at(t).is_some());
         if truth.health_w[m] < 1.0 || stuck {
             h.fault_mask |= 1 << m;
             h.isolated_motor = m as u8 + 1;
@@ -121,16 +121,8 @@ pub fn run(scenario: &Scenario, opts: RunOptions) -> RunOutput {
         prev_cmd = Some(cmd);
         prev_health = health;
     }
-    let report = Report {
-        scenario: scenario.name.clone(),
+    let facts = RunFacts {
         mode: "inprocess".into(),
-        seed: scenario.seed,
-        duration_s: scenario.duration_s,
-        faults: scorer.faults(scenario),
-        false_alarms: scorer.false_alarms(),
-        tracking: scorer.tracking(),
-        latency_ns: Latency::default(),
-        deadline_misses: 0,
         samples: Samples {
             sensor_sent: ticks,
             health_received: if opts.fdi == FdiMode::Off { 0 } else { ticks },
@@ -138,9 +130,9 @@ pub fn run(scenario: &Scenario, opts: RunOptions) -> RunOutput {
             rejected: u64::from(fdi.rejected()),
         },
         complete: true,
-        notes: Vec::new(),
-        processes: Vec::new(),
+        ..RunFacts::default()
     };
+    let report = scorer.report(scenario, facts);
     RunOutput {
         report,
         scorer,

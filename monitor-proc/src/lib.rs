@@ -1,18 +1,28 @@
-//! # monitor-proc — scoring, reports, runs and campaigns
+//! # monitor-proc — runs, scoring, reports, campaigns and benches
 //!
-//! - [`score`]: per-tick scoring against the truth (DESIGN.md §6 definitions);
-//! - [`report`]: the report.json structure;
+//! Its rooms, each with one job:
+//!
+//! - [`run`]: one scenario in any mode — the `run` command;
 //! - [`inprocess`]: plant, controller and FDI libraries stepped in one thread with the tick
-//!   timing of DESIGN.md §3 (Command_k answers Sensor_k using Health_{k−1}; Health_k uses the
-//!   command applied over [t_{k−1}, t_k]) — the deterministic reference for the multi-process run;
-//! - [`campaign`]: many scenarios, a summary;
-//! - [`artifacts`] and [`plots`]: timeseries.csv, report.html and summary.html (inline SVG).
+//!   timing of docs/ARCHITECTURE.md — the deterministic reference for the multi-process run;
+//! - [`pipeline`]: a multi-process run — [`pipeline::supervisor`] starts and watches the flight
+//!   processes, [`pipeline::collector`] joins the four streams by tick and measures latency;
+//! - [`score`]: per-tick scoring against the truth, and the one place report.json is built;
+//! - [`report`]: the report.json structure;
+//! - [`campaign`]: many scenarios, a summary, and the thesis matrix;
+//! - [`artifacts`] and [`plots`]: timeseries.csv, report.html and summary.html (inline SVG);
+//! - [`live`]: the dashboard or status line while a multi-process run flies;
+//! - [`bench`]: the bench commands (pipeline, scaling, transport, payload).
 
 #![forbid(unsafe_code)]
 
 pub mod artifacts;
+pub mod bench;
 pub mod campaign;
 pub mod inprocess;
+pub mod live;
+pub mod pipeline;
 pub mod plots;
 pub mod report;
+pub mod run;
 pub mod score;

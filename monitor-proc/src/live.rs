@@ -11,6 +11,7 @@ use ratatui::layout::{Constraint, Direction, Layout};
 use ratatui::style::{Color, Modifier, Style};
 use ratatui::text::{Line, Span};
 use ratatui::widgets::{Block, Borders, Cell, Gauge, Paragraph, Row, Table};
+use shared_types::{FaultKinds, MotorSet};
 use std::io::{IsTerminal, Stdout};
 
 /// What the view shows, taken from the collector and the scorer's newest record.
@@ -34,10 +35,10 @@ pub struct Snapshot {
     pub gamma: [f32; 4],
     /// Injected W per motor.
     pub w_true: [f32; 4],
-    /// Fault mask.
-    pub mask: u8,
-    /// Fault kinds, packed as HealthSample.kind.
-    pub kind: u8,
+    /// Motors declared faulty.
+    pub mask: MotorSet,
+    /// Their fault kinds.
+    pub kinds: FaultKinds,
     /// Rate residuals and their thresholds, rad/s.
     pub residual_rate: [f32; 3],
     /// Thresholds, rad/s.
@@ -139,7 +140,7 @@ fn us(ns: u64) -> f64 {
 /// The plain status line.
 pub fn line(s: &Snapshot) -> String {
     format!(
-        "t {:>6.1} s  mode {:<8} pos [{:+.2} {:+.2} {:+.2}]  W [{:.2} {:.2} {:.2} {:.2}]  mask {:04b}  detection loop p50 {:.1} µs p99 {:.1} µs max {:.1} µs  lost {}  misses {}",
+        "t {:>6.1} s  mode {:<8} pos [{:+.2} {:+.2} {:+.2}]  W [{:.2} {:.2} {:.2} {:.2}]  declared {}  detection loop p50 {:.1} µs p99 {:.1} µs max {:.1} µs  lost {}  misses {}",
         s.t_s,
         s.mode,
         s.pos[0],
@@ -213,7 +214,7 @@ fn draw(f: &mut ratatui::Frame, s: &Snapshot) {
         mid[0],
     );
     let motor_rows = (0..4).map(|m| {
-        let flagged = s.mask & (1 << m) != 0;
+        let flagged = s.mask.contains(m);
         let style = if flagged {
             Style::default().fg(Color::Red).add_modifier(Modifier::BOLD)
         } else {
@@ -224,13 +225,7 @@ fn draw(f: &mut ratatui::Frame, s: &Snapshot) {
             Cell::from(format!("{:.3}", s.w_est[m])),
             Cell::from(format!("{:.3}", s.gamma[m])),
             Cell::from(format!("{:.3}", s.w_true[m])),
-            Cell::from(if flagged {
-                shared_types::samples::fault_kind::name(shared_types::samples::fault_kind::of(
-                    s.kind, m,
-                ))
-            } else {
-                "ok"
-            }),
+            Cell::from(if flagged { s.kinds.get(m).name() } else { "ok" }),
         ])
         .style(style)
     });

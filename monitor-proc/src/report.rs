@@ -1,9 +1,9 @@
 //! report.json (DESIGN.md §6): the keys scripts read.
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 /// One injected fault's scores.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct FaultReport {
     /// Motor 1–4.
     pub motor: u8,
@@ -35,7 +35,7 @@ pub struct FaultReport {
 }
 
 /// Tracking block.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Tracking {
     /// RMS of |position − reference| in flight, m.
     pub pos_rms_m: f64,
@@ -68,7 +68,7 @@ impl Tracking {
 }
 
 /// Percentiles of one latency histogram, ns.
-#[derive(Debug, Clone, Default, PartialEq, Serialize)]
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct LatencySummary {
     /// Samples.
     pub count: u64,
@@ -83,7 +83,7 @@ pub struct LatencySummary {
 }
 
 /// Latency block.
-#[derive(Debug, Clone, Default, PartialEq, Serialize)]
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct Latency {
     /// Health_k published − Sensor_k stamped.
     pub detection_loop: LatencySummary,
@@ -94,7 +94,7 @@ pub struct Latency {
 }
 
 /// Sample accounting.
-#[derive(Debug, Clone, Default, PartialEq, Serialize)]
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct Samples {
     /// Sensor samples the plant published.
     pub sensor_sent: u64,
@@ -107,7 +107,7 @@ pub struct Samples {
 }
 
 /// One launched process.
-#[derive(Debug, Clone, Default, PartialEq, Serialize)]
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct ProcessReport {
     /// Binary name.
     pub name: String,
@@ -124,7 +124,7 @@ pub struct ProcessReport {
 }
 
 /// The whole report.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Report {
     /// Scenario name.
     pub scenario: String,
@@ -151,5 +151,25 @@ pub struct Report {
     /// What went wrong, if anything.
     pub notes: Vec<String>,
     /// The processes of a multi-process run (empty in-process).
+    pub processes: Vec<ProcessReport>,
+}
+
+/// How a run ran, beside what the scorer saw of the flight: the part of report.json that the
+/// runner (in-process or the multi-process pipeline) knows.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct RunFacts {
+    /// realtime | lockstep | inprocess.
+    pub mode: String,
+    /// Latency block (empty in-process).
+    pub latency: Latency,
+    /// Commands or health samples late for their tick.
+    pub deadline_misses: u64,
+    /// Sample accounting.
+    pub samples: Samples,
+    /// The flight ran to its end.
+    pub complete: bool,
+    /// What went wrong, if anything.
+    pub notes: Vec<String>,
+    /// The processes (empty in-process).
     pub processes: Vec<ProcessReport>,
 }

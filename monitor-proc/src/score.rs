@@ -15,21 +15,11 @@
 //! The scorer keeps one compact record per tick (f32, ~200 bytes), preallocated for the whole
 //! run; the same records are the run's `timeseries.csv` and the plots of `report.html`.
 
-use crate::report::{FaultReport, Tracking};
-use shared_types::samples::fault_kind;
+use crate::report::{FaultReport, Report, RunFacts, Tracking};
 use shared_types::{
-    CommandSample, FaultKind, FlightMode, HealthSample, Scenario, TICK_S, TruthSample,
+    CommandSample, FaultKinds, FaultProfile, FlightMode, HealthSample, MotorSet, Scenario, TICK_S,
+    TruthSample,
 };
-
-/// The FDI's name for what the scenario injected.
-pub fn expected_kind(k: FaultKind) -> u8 {
-    match k {
-        FaultKind::Step | FaultKind::Ramp | FaultKind::Staged => fault_kind::LOSS,
-        FaultKind::Total => fault_kind::TOTAL,
-        FaultKind::Stuck => fault_kind::STUCK,
-        FaultKind::Intermittent => fault_kind::INTERMITTENT,
-    }
-}
 
 /// `TickRecord::phase` of a tick without a health sample (FDI not running).
 pub const NO_HEALTH: u8 = 255;
@@ -49,12 +39,12 @@ pub struct TickRecord {
     pub att: [f32; 3],
     /// Inner-loop attitude reference, rad.
     pub att_ref: [f32; 3],
-    /// Fault mask.
-    pub mask: u8,
+    /// Motors declared faulty.
+    pub mask: MotorSet,
     /// FDI phase (HealthSample.phase; 255 without a health sample).
     pub phase: u8,
-    /// Fault kind byte of the health sample.
-    pub kind: u8,
+    /// Fault kinds of the health sample.
+    pub kinds: FaultKinds,
     /// Thau attitude residuals, rad.
     pub residual: [f32; 3],
     /// Their adaptive thresholds, rad.
@@ -91,11 +81,7 @@ impl Scorer {
     /// Preallocate for `scenario`'s duration.
     pub fn new(scenario: &Scenario) -> Self {
         let mut stuck_from = [u64::MAX; 4];
-        for f in scenario
-            .faults
-            .iter()
-            .filter(|f| f.kind == FaultKind::Stuck)
-        {
+        for f in scenario.faults.iter().filter(|f| f.is_stuck()) {
             let m = f.motor_index();
             stuck_from[m] = stuck_from[m].min((f.start_s / TICK_S).round() as u64);
         }
@@ -135,9 +121,9 @@ impl Scorer {
             pos_ref: f(cmd.pos_ref_ned_m),
             att: f(shared_types::euler_from_quat(truth.quat)),
             att_ref: f(cmd.att_ref_rad),
-            mask: h.fault_mask,
+            mask: h.declared(),
             phase: h.phase,
-            kind: h.kind,
+            kinds: h.kinds(),
             residual: f(h.residual_rad),
             threshold: f(h.threshold_rad),
             residual_rate: f(h.residual_radps),
@@ -154,6 +140,25 @@ impl Scorer {
     /// All records.
     pub fn records(&self) -> &[TickRecord] {
         &self.records
+    }
+
+    /// report.json for `scenario`: the scores of the flight and how it ran.
+    pub fn report(&self, scenario: &Scenario, facts: RunFacts) -> Report {
+        Report {
+            scenario: scenario.name.clone(),
+            mode: facts.mode,
+            seed: scenario.seed,
+            duration_s: scenario.duration_s,
+            faults: self.faults(scenario),
+            false_alarms: self.false_alarms(),
+            tracking: self.tracking(),
+            latency_ns: facts.latency,
+            deadline_misses: facts.deadline_misses,
+            samples: facts.samples,
+            complete: facts.complete,
+            notes: facts.notes,
+            processes: facts.processes,
+        }
     }
 
     /// Tracking block.
@@ -199,12 +204,11 @@ impl Scorer {
     /// Number of false-alarm episodes.
     pub fn false_alarms(&self) -> u32 {
         let mut n = 0;
-        let mut prev = 0u8;
+        let mut prev = MotorSet::EMPTY;
         for r in &self.records {
-            let rising = r.mask & !prev;
-            for m in 0..4 {
+            for m in r.mask.minus(prev).iter() {
                 let faulty = r.w_true[m] < 1.0 || r.tick >= self.stuck_from[m];
-                if rising & (1 << m) != 0 && !faulty {
+                if !faulty {
                     n += 1;
                 }
             }
@@ -220,40 +224,37 @@ impl Scorer {
         for f in &scenario.faults {
             let m = f.motor_index();
             let onset_tick = tick_of(f.start_s);
-            let onset = self.records.iter().find(|r| {
-                r.tick >= onset_tick && (r.w_true[m] < 1.0 || f.kind == FaultKind::Stuck)
-            });
+            let onset = self
+                .records
+                .iter()
+                .find(|r| r.tick >= onset_tick && (r.w_true[m] < 1.0 || f.is_stuck()));
             let onset_tick = onset.map_or(onset_tick, |r| r.tick);
             let det = self
                 .records
                 .iter()
-                .find(|r| r.tick >= onset_tick && r.mask & (1 << m) != 0);
+                .find(|r| r.tick >= onset_tick && r.mask.contains(m));
             // Flag raised before the onset and never lowered also "names the motor" from the onset.
             let detection_time_s = det.map(|r| (r.tick - onset_tick) as f64 * TICK_S);
             let isolated_motor = det.map_or(0, |_| u8::try_from(m + 1).unwrap_or(0));
             let gamma_true_end = 1.0 - f.effectiveness_at(scenario.duration_s);
             let (err_pp, gamma_est_end) = self.magnitude_error(scenario, f, m, det.map(|r| r.tick));
-            let err_pp = err_pp.filter(|_| f.kind != FaultKind::Stuck);
-            let expected = expected_kind(f.kind);
+            let err_pp = err_pp.filter(|_| !f.is_stuck());
+            let expected = f.profile.expected_kind();
             let classified = det.and_then(|_| {
                 self.records
                     .iter()
                     .rev()
-                    .find(|r| r.mask & (1 << m) != 0)
-                    .map(|r| fault_kind::of(r.kind, m))
+                    .find(|r| r.mask.contains(m))
+                    .map(|r| r.kinds.get(m))
             });
             let classification_time_s = self
                 .records
                 .iter()
-                .find(|r| {
-                    r.tick >= onset_tick
-                        && r.mask & (1 << m) != 0
-                        && fault_kind::of(r.kind, m) == expected
-                })
+                .find(|r| r.tick >= onset_tick && r.mask.contains(m) && r.kinds.get(m) == expected)
                 .map(|r| (r.tick - onset_tick) as f64 * TICK_S);
             out.push(FaultReport {
                 motor: f.motor,
-                kind: f.kind.name().to_string(),
+                kind: f.kind_name().to_string(),
                 onset_s: onset_tick as f64 * TICK_S,
                 detected: det.is_some(),
                 detection_time_s,
@@ -262,8 +263,8 @@ impl Scorer {
                 magnitude_true: gamma_true_end,
                 magnitude_est: gamma_est_end,
                 magnitude_error_pp: err_pp,
-                kind_expected: fault_kind::name(expected).to_string(),
-                kind_classified: classified.map(|k| fault_kind::name(k).to_string()),
+                kind_expected: expected.name().to_string(),
+                kind_classified: classified.map(|k| k.name().to_string()),
                 classification_time_s,
             });
         }
@@ -291,8 +292,8 @@ impl Scorer {
             .map(|r| f64::from(r.gamma_est[m]))
             .sum::<f64>()
             / self.records.len().clamp(1, 2000) as f64;
-        let pp = match f.kind {
-            FaultKind::Ramp => {
+        let pp = match f.profile {
+            FaultProfile::Ramp { .. } => {
                 let from = det + tick_of(1.0);
                 self.records
                     .iter()

@@ -4,8 +4,8 @@
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
-use shared_types::SensorSample;
 use shared_types::scenario::Disturbance;
+use shared_types::{SensorSample, wrap_pi};
 
 /// Noise levels and the generator.
 #[derive(Debug, Clone)]
@@ -49,18 +49,9 @@ impl SensorNoise {
         Self::add(&mut self.rng, &mut s.euler_rad, self.attitude_rad);
         Self::add(&mut self.rng, &mut s.pos_ned_m, self.position_m);
         Self::add(&mut self.rng, &mut s.vel_ned_mps, self.velocity_mps);
-        let pi = core::f64::consts::PI;
-        let wrap = |a: f64| {
-            if a > pi {
-                a - 2.0 * pi
-            } else if a < -pi {
-                a + 2.0 * pi
-            } else {
-                a
-            }
-        };
-        s.euler_rad[0] = wrap(s.euler_rad[0]);
-        s.euler_rad[1] = s.euler_rad[1].clamp(-pi / 2.0, pi / 2.0);
-        s.euler_rad[2] = wrap(s.euler_rad[2]);
+        let half_pi = core::f64::consts::FRAC_PI_2;
+        s.euler_rad[0] = wrap_pi(s.euler_rad[0]);
+        s.euler_rad[1] = s.euler_rad[1].clamp(-half_pi, half_pi);
+        s.euler_rad[2] = wrap_pi(s.euler_rad[2]);
     }
 }

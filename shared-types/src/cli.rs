@@ -49,8 +49,8 @@ pub struct ProcessArgs {
     pub mode: PipelineMode,
     /// Wake-up strategy: event (measured best, see README), spin, hybrid or
     /// hybrid:LEAD_US:WINDOW_US.
-    #[arg(long, default_value = "event", value_parser = check_wake)]
-    pub wake: String,
+    #[arg(long, default_value = "event", value_parser = Wake::parse)]
+    pub wake: Wake,
     /// Real-time scheduling: SCHED_FIFO, mlockall, CPU affinity (warns and goes on if refused).
     #[arg(long)]
     pub rt: bool,
@@ -68,16 +68,7 @@ pub struct ProcessArgs {
     pub startup_timeout_s: f64,
 }
 
-fn check_wake(s: &str) -> Result<String, String> {
-    Wake::parse(s).map(|_| s.to_string())
-}
-
 impl ProcessArgs {
-    /// The wake-up strategy.
-    pub fn wake(&self) -> Wake {
-        Wake::parse(&self.wake).unwrap_or(Wake::Event)
-    }
-
     /// Load and validate the scenario (or the built-in default).
     pub fn load_scenario(&self) -> Result<Scenario, crate::ScenarioError> {
         match &self.scenario {

@@ -19,6 +19,7 @@
 //! gives −yaw reaction torque), and the sign table 4.1 of the thesis follows from physics (a test
 //! in plant-proc proves it for all four motors).
 
+pub mod bits;
 pub mod cli;
 pub mod encode;
 pub mod latency;
@@ -30,9 +31,10 @@ pub mod scenario;
 pub mod services;
 pub mod transport;
 
+pub use bits::{AllocationMode, FaultKind, FaultKinds, MotorSet};
 pub use params::VehicleParams;
 pub use samples::{CommandSample, FlightMode, HealthSample, SensorSample, TruthSample};
-pub use scenario::{FaultKind, FaultSpec, Scenario, ScenarioError};
+pub use scenario::{FaultProfile, FaultSpec, Scenario, ScenarioError};
 
 /// Simulation and control period: 1 kHz (thesis §5.1).
 pub const TICK_S: f64 = 1e-3;
@@ -51,4 +53,17 @@ pub fn euler_from_quat(q: [f64; 4]) -> [f64; 3] {
     let pitch = (2.0 * (q0 * q2 - q3 * q1)).clamp(-1.0, 1.0).asin();
     let yaw = (2.0 * (q0 * q3 + q1 * q2)).atan2(1.0 - 2.0 * (q2 * q2 + q3 * q3));
     [roll, pitch, yaw]
+}
+
+/// An angle wrapped into [−π, π] (rad): the one wrap used for Euler angles and their
+/// differences everywhere. Exact for |a| < 3π (`%` is exact, and so is the one subtraction).
+pub fn wrap_pi(a: f64) -> f64 {
+    let pi = core::f64::consts::PI;
+    let mut a = a % (2.0 * pi);
+    if a > pi {
+        a -= 2.0 * pi;
+    } else if a < -pi {
+        a += 2.0 * pi;
+    }
+    a
 }

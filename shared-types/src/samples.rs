@@ -5,6 +5,7 @@
 //! Field offsets, types and units are listed for other languages in [`crate::layout`] (and
 //! `docs/LAYOUT.md`, which a test keeps equal to it).
 
+use crate::bits::{AllocationMode, FaultKind, FaultKinds, MotorSet};
 use iceoryx2::prelude::ZeroCopySend;
 
 /// Bumped whenever any sample's layout changes.
@@ -115,9 +116,8 @@ pub struct CommandSample {
     pub layout_version: u32,
     /// [`FlightMode`] as a byte.
     pub mode: u8,
-    /// 1 when the fault-tolerant allocation (eq. 4.27) was active for this command; 2 when the
-    /// relaxed-hover law flew it (a rotor lost for good, yaw given up; controller-proc's
-    /// `relaxed`).
+    /// [`AllocationMode`] as a byte: 0 nominal, 1 the fault-tolerant allocation of eq. 4.27,
+    /// 2 the relaxed-hover law (a rotor lost for good, yaw given up).
     pub fault_tolerant: u8,
     /// 1 when the allocation had to saturate.
     pub saturated: u8,
@@ -147,6 +147,16 @@ impl CommandSample {
     /// Decoded flight mode, `None` for an unknown byte.
     pub fn flight_mode(&self) -> Option<FlightMode> {
         FlightMode::from_u8(self.mode)
+    }
+
+    /// Decoded allocation law, `None` for an unknown byte.
+    pub fn allocation_mode(&self) -> Option<AllocationMode> {
+        AllocationMode::from_u8(self.fault_tolerant)
+    }
+
+    /// Motors the controller stops (`motor_stop`).
+    pub fn stopped(&self) -> MotorSet {
+        MotorSet::from_bits_truncate(self.motor_stop)
     }
 }
 
@@ -190,38 +200,6 @@ impl FdiPhase {
     }
 }
 
-/// The fault kinds the FDI tells apart, as packed in [`HealthSample::kind`].
-pub mod fault_kind {
-    /// Loss of effectiveness: a constant fraction of the thrust gone (thesis §2.2.1).
-    pub const LOSS: u8 = 0;
-    /// Total loss: the rotor gives (almost) nothing (γ̂ ≥ 0.85).
-    pub const TOTAL: u8 = 1;
-    /// Stuck: the rotor holds its speed whatever the command.
-    pub const STUCK: u8 = 2;
-    /// Intermittent: the loss comes and goes.
-    pub const INTERMITTENT: u8 = 3;
-
-    /// Kind of motor `m` (0-based) from the packed byte.
-    pub const fn of(kind: u8, m: usize) -> u8 {
-        (kind >> (2 * m)) & 3
-    }
-
-    /// `kind` with motor `m`'s kind set to `k`.
-    pub const fn with(kind: u8, m: usize, k: u8) -> u8 {
-        (kind & !(3 << (2 * m))) | ((k & 3) << (2 * m))
-    }
-
-    /// Name as in scenario files.
-    pub const fn name(k: u8) -> &'static str {
-        match k & 3 {
-            LOSS => "loss",
-            TOTAL => "total",
-            STUCK => "stuck",
-            _ => "intermittent",
-        }
-    }
-}
-
 /// The FDI's answer to SensorSample k.
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
 #[type_name("quadfdi::HealthSample")]
@@ -244,7 +222,7 @@ pub struct HealthSample {
     /// [`FdiPhase`] as a byte.
     pub phase: u8,
     /// Fault kind of each declared motor, two bits per motor (bits 2i, 2i+1 for motor i+1), see
-    /// [`fault_kind`]; meaningful only where `fault_mask` declares the motor.
+    /// [`FaultKinds`]; meaningful only where `fault_mask` declares the motor.
     pub kind: u8,
     /// Thau attitude residuals r4–r6 (eq. 4.16): measured − estimated roll, pitch, yaw, rad.
     pub residual_rad: [f64; 3],
@@ -274,6 +252,26 @@ impl HealthSample {
     /// Decoded phase, `None` for an unknown byte.
     pub fn fdi_phase(&self) -> Option<FdiPhase> {
         FdiPhase::from_u8(self.phase)
+    }
+
+    /// Motors declared faulty (`fault_mask`).
+    pub fn declared(&self) -> MotorSet {
+        MotorSet::from_bits_truncate(self.fault_mask)
+    }
+
+    /// The fault kind of every motor (meaningful for declared motors only).
+    pub fn kinds(&self) -> FaultKinds {
+        FaultKinds::from_bits(self.kind)
+    }
+
+    /// Declared motors of kind `k`.
+    pub fn declared_of(&self, k: FaultKind) -> MotorSet {
+        self.kinds().motors_of(k, self.declared())
+    }
+
+    /// The motor of the most recent declaration (0-based), if any.
+    pub fn isolated(&self) -> Option<usize> {
+        usize::from(self.isolated_motor).checked_sub(1)
     }
 }
 
@@ -428,8 +426,11 @@ impl CommandSample {
         if self.flight_mode().is_none() {
             return Err(SampleRejection::Impossible("mode"));
         }
-        if self.motor_stop & !0b1111 != 0 {
+        if MotorSet::from_bits(self.motor_stop).is_none() {
             return Err(SampleRejection::Impossible("motor_stop"));
+        }
+        if self.allocation_mode().is_none() {
+            return Err(SampleRejection::Impossible("fault_tolerant"));
         }
         Ok(())
     }
@@ -452,7 +453,7 @@ impl HealthSample {
         if self.gamma.iter().any(|g| !(0.0..=1.0).contains(g)) {
             return Err(SampleRejection::Impossible("gamma"));
         }
-        if self.fault_mask > 0b1111 || self.isolated_motor > 4 {
+        if MotorSet::from_bits(self.fault_mask).is_none() || self.isolated_motor > 4 {
             return Err(SampleRejection::Impossible("fault_mask"));
         }
         if !(self.stuck_rpm.is_finite() && self.stuck_rpm >= 0.0) {

@@ -2,6 +2,7 @@
 //! unknown keys are refused; every value is range-checked in [`Scenario::validate`]; errors name
 //! the file, the key and the reason, before anything starts.
 
+use crate::bits::FaultKind;
 use crate::params::VehicleParams;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
@@ -150,72 +151,86 @@ pub struct Disturbance {
     pub motor_model_error: f64,
 }
 
-/// Fault kinds of DESIGN.md §4.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize)]
-#[serde(rename_all = "lowercase")]
-pub enum FaultKind {
+/// How an injected fault develops over time, with the keys each kind takes (the `kind` key of a
+/// `[[fault]]` table selects the variant; a key of another kind is refused at parse).
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
+#[serde(tag = "kind", rename_all = "lowercase", deny_unknown_fields)]
+pub enum FaultProfile {
     /// W drops to `effectiveness` at `start_s` (eq. 2.25).
-    Step,
-    /// W steps to `effectiveness` at `start_s`, then falls linearly to `end_effectiveness` over `duration_s` (eq. 2.26).
-    Ramp,
+    Step {
+        /// W after the step.
+        effectiveness: f64,
+    },
+    /// W steps to `effectiveness` at `start_s`, then falls linearly to `end_effectiveness` over
+    /// `duration_s` (eq. 2.26; `effectiveness = 1` is slow wear from a healthy motor).
+    Ramp {
+        /// W at the start of the ramp.
+        effectiveness: f64,
+        /// W at its end.
+        end_effectiveness: f64,
+        /// Length of the ramp, s.
+        duration_s: f64,
+    },
     /// W takes `levels[i]` from `start_s + i·stage_s`.
-    Staged,
+    Staged {
+        /// W of each stage (1 to 16).
+        levels: Vec<f64>,
+        /// Length of each stage, s.
+        stage_s: f64,
+    },
     /// The motor holds `rpm` whatever the command, from `start_s`.
-    Stuck,
-    /// W = 0 from `start_s`.
-    Total,
+    Stuck {
+        /// The speed it holds, RPM.
+        rpm: f64,
+    },
+    /// W = 0 from `start_s` (a thrown propeller).
+    Total {},
     /// W = `effectiveness` for the first `duty` fraction of every `period_s`, from `start_s`.
-    Intermittent,
+    Intermittent {
+        /// W while the fault is present.
+        effectiveness: f64,
+        /// Period, s.
+        period_s: f64,
+        /// Fraction of each period the fault is present, strictly between 0 and 1.
+        duty: f64,
+    },
 }
 
-impl FaultKind {
+impl FaultProfile {
     /// Name as written in scenario files.
-    pub fn name(self) -> &'static str {
+    pub fn name(&self) -> &'static str {
         match self {
-            Self::Step => "step",
-            Self::Ramp => "ramp",
-            Self::Staged => "staged",
-            Self::Stuck => "stuck",
-            Self::Total => "total",
-            Self::Intermittent => "intermittent",
+            Self::Step { .. } => "step",
+            Self::Ramp { .. } => "ramp",
+            Self::Staged { .. } => "staged",
+            Self::Stuck { .. } => "stuck",
+            Self::Total {} => "total",
+            Self::Intermittent { .. } => "intermittent",
+        }
+    }
+
+    /// The kind the FDI should give a fault of this profile (a ramp or a stage is a loss of
+    /// effectiveness that changes).
+    pub fn expected_kind(&self) -> FaultKind {
+        match self {
+            Self::Step { .. } | Self::Ramp { .. } | Self::Staged { .. } => FaultKind::Loss,
+            Self::Total {} => FaultKind::Total,
+            Self::Stuck { .. } => FaultKind::Stuck,
+            Self::Intermittent { .. } => FaultKind::Intermittent,
         }
     }
 }
 
-/// One `[[fault]]` entry.
+/// One `[[fault]]` entry: which motor, from when, and how it develops.
 #[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
-#[serde(deny_unknown_fields)]
 pub struct FaultSpec {
     /// Motor 1–4 (1-based as in every user-facing file).
     pub motor: u8,
-    /// Kind of fault.
-    pub kind: FaultKind,
     /// Onset, s.
     pub start_s: f64,
-    /// W after onset (step, ramp start, intermittent).
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub effectiveness: Option<f64>,
-    /// W at the end of a ramp.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub end_effectiveness: Option<f64>,
-    /// Ramp duration, s.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub duration_s: Option<f64>,
-    /// Staged levels of W.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub levels: Option<Vec<f64>>,
-    /// Length of each stage, s.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub stage_s: Option<f64>,
-    /// Stuck motor speed, RPM.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub rpm: Option<f64>,
-    /// Intermittent period, s.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub period_s: Option<f64>,
-    /// Intermittent duty, fraction of each period the fault is present.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub duty: Option<f64>,
+    /// Kind and its keys.
+    #[serde(flatten)]
+    pub profile: FaultProfile,
 }
 
 impl FaultSpec {
@@ -224,39 +239,48 @@ impl FaultSpec {
         usize::from(self.motor.clamp(1, 4) - 1)
     }
 
+    /// Name of the profile as written in scenario files.
+    pub fn kind_name(&self) -> &'static str {
+        self.profile.name()
+    }
+
+    /// True for a stuck motor (which keeps W = 1 but is faulty).
+    pub fn is_stuck(&self) -> bool {
+        matches!(self.profile, FaultProfile::Stuck { .. })
+    }
+
     /// Injected thrust effectiveness W at time `t_s` (1 before onset; stuck motors keep W = 1).
     pub fn effectiveness_at(&self, t_s: f64) -> f64 {
         if t_s < self.start_s {
             return 1.0;
         }
         let dt = t_s - self.start_s;
-        match self.kind {
-            FaultKind::Step => self.effectiveness.unwrap_or(1.0),
-            FaultKind::Ramp => {
-                let (w0, w1) = (
-                    self.effectiveness.unwrap_or(1.0),
-                    self.end_effectiveness.unwrap_or(1.0),
-                );
-                let d = self.duration_s.unwrap_or(0.0);
-                if d <= 0.0 || dt >= d {
-                    w1
+        match &self.profile {
+            FaultProfile::Step { effectiveness } => *effectiveness,
+            FaultProfile::Ramp {
+                effectiveness: w0,
+                end_effectiveness: w1,
+                duration_s: d,
+            } => {
+                if *d <= 0.0 || dt >= *d {
+                    *w1
                 } else {
                     w0 + (w1 - w0) * dt / d
                 }
             }
-            FaultKind::Staged => {
-                let levels = self.levels.as_deref().unwrap_or(&[]);
-                let stage = self.stage_s.unwrap_or(f64::INFINITY);
-                let i = ((dt / stage).floor() as usize).min(levels.len().saturating_sub(1));
+            FaultProfile::Staged { levels, stage_s } => {
+                let i = ((dt / stage_s).floor() as usize).min(levels.len().saturating_sub(1));
                 levels.get(i).copied().unwrap_or(1.0)
             }
-            FaultKind::Stuck => 1.0,
-            FaultKind::Total => 0.0,
-            FaultKind::Intermittent => {
-                let period = self.period_s.unwrap_or(1.0);
-                let phase = (dt / period).fract();
-                if phase < self.duty.unwrap_or(0.0) {
-                    self.effectiveness.unwrap_or(1.0)
+            FaultProfile::Stuck { .. } => 1.0,
+            FaultProfile::Total {} => 0.0,
+            FaultProfile::Intermittent {
+                effectiveness,
+                period_s,
+                duty,
+            } => {
+                if (dt / period_s).fract() < *duty {
+                    *effectiveness
                 } else {
                     1.0
                 }
@@ -266,24 +290,85 @@ impl FaultSpec {
 
     /// Speed a stuck motor holds at `t_s`, RPM, if the fault is active.
     pub fn stuck_rpm_at(&self, t_s: f64) -> Option<f64> {
-        (self.kind == FaultKind::Stuck && t_s >= self.start_s).then(|| self.rpm.unwrap_or(0.0))
+        match self.profile {
+            FaultProfile::Stuck { rpm } if t_s >= self.start_s => Some(rpm),
+            _ => None,
+        }
     }
 
     /// Times at which the injected W changes discontinuously or a ramp ends (for scoring).
     pub fn change_times(&self, duration_s: f64) -> Vec<f64> {
         let mut v = vec![self.start_s];
-        match self.kind {
-            FaultKind::Ramp => v.push(self.start_s + self.duration_s.unwrap_or(0.0)),
-            FaultKind::Staged => {
-                let n = self.levels.as_ref().map_or(0, Vec::len);
-                let s = self.stage_s.unwrap_or(f64::INFINITY);
-                v.extend((1..n).map(|i| self.start_s + i as f64 * s));
+        match &self.profile {
+            FaultProfile::Ramp { duration_s: d, .. } => v.push(self.start_s + d),
+            FaultProfile::Staged { levels, stage_s } => {
+                v.extend((1..levels.len()).map(|i| self.start_s + i as f64 * stage_s));
             }
             _ => {}
         }
         v.retain(|t| *t < duration_s);
         v
     }
+}
+
+/// A number as a person reads it in an error: plain for ordinary magnitudes, scientific
+/// otherwise (`1e300`, not 301 digits).
+pub fn fmt_num(v: f64) -> String {
+    let a = v.abs();
+    if v == 0.0 || (1e-4..1e7).contains(&a) || !v.is_finite() {
+        format!("{v}")
+    } else {
+        format!("{v:e}")
+    }
+}
+
+/// Rewrite a serde error about a `[[fault]]` table so that it names the key as validation does
+/// (`fault[1].rpm`) and says why, instead of serde's wording.
+fn fault_key_error(text: &str, file: &str, e: &toml::de::Error) -> Option<ScenarioError> {
+    // The span is the offending table's `[[fault]]` header: count headers up to its end.
+    let before = text.get(..e.span()?.end)?;
+    let index = before
+        .lines()
+        .filter(|l| l.trim_start().starts_with("[[fault]]"))
+        .count()
+        .checked_sub(1)?;
+    let kind = toml::from_str::<toml::Table>(text)
+        .ok()
+        .and_then(|t| {
+            t.get("fault")?
+                .as_array()?
+                .get(index)?
+                .get("kind")?
+                .as_str()
+                .map(String::from)
+        })
+        .unwrap_or_default();
+    let msg = e.message();
+    let field = msg.split('`').nth(1)?;
+    let reason = if msg.starts_with("missing field") {
+        if field == "kind" {
+            "required: step, ramp, staged, stuck, total or intermittent".to_string()
+        } else {
+            format!("required for a '{kind}' fault")
+        }
+    } else if msg.starts_with("unknown field") {
+        format!("does not apply to a '{kind}' fault")
+    } else if msg.starts_with("unknown variant") {
+        return Some(ScenarioError::Invalid {
+            file: file.to_string(),
+            key: format!("fault[{index}].kind"),
+            reason: format!(
+                "'{field}' is not a fault kind (step, ramp, staged, stuck, total, intermittent)"
+            ),
+        });
+    } else {
+        return None;
+    };
+    Some(ScenarioError::Invalid {
+        file: file.to_string(),
+        key: format!("fault[{index}].{field}"),
+        reason,
+    })
 }
 
 impl Scenario {
@@ -299,9 +384,11 @@ impl Scenario {
 
     /// Parse and validate scenario text; `file` names the source in errors.
     pub fn from_toml_str(text: &str, file: &str) -> Result<Self, ScenarioError> {
-        let s: Scenario = toml::from_str(text).map_err(|e| ScenarioError::Parse {
-            file: file.to_string(),
-            reason: e.to_string().trim_end().replace('\n', " | "),
+        let s: Scenario = toml::from_str(text).map_err(|e| {
+            fault_key_error(text, file, &e).unwrap_or_else(|| ScenarioError::Parse {
+                file: file.to_string(),
+                reason: e.to_string().trim_end().replace('\n', " | "),
+            })
         })?;
         s.validate(file)?;
         Ok(s)
@@ -354,19 +441,11 @@ impl Scenario {
             key: key.to_string(),
             reason,
         };
-        let check = |key: &str, v: f64, lo: f64, hi: f64| -> Result<(), ScenarioError> {
-            if !v.is_finite() {
-                Err(bad(key, format!("{v} is not a finite number")))
-            } else if v < lo || v > hi {
-                Err(bad(key, format!("{v} is outside [{lo}, {hi}]")))
-            } else {
-                Ok(())
-            }
-        };
+        let check = |key: &str, v: f64, lo: f64, hi: f64| range(file, key, v, lo, hi);
         let positive = |key: &str, v: f64, hi: f64| -> Result<(), ScenarioError> {
             check(key, v, 0.0, hi)?;
             if v <= 0.0 {
-                Err(bad(key, format!("{v} must be greater than 0")))
+                Err(bad(key, format!("{} must be greater than 0", fmt_num(v))))
             } else {
                 Ok(())
             }
@@ -451,89 +530,104 @@ impl Scenario {
         )?;
 
         for (i, f) in self.faults.iter().enumerate() {
-            let key = |k: &str| format!("fault[{i}].{k}");
-            if !(1..=4).contains(&f.motor) {
-                return Err(bad(
-                    &key("motor"),
-                    format!("{} is not a motor (1 to 4)", f.motor),
-                ));
-            }
-            check(&key("start_s"), f.start_s, 0.0, self.duration_s)?;
-            let need = |k: &str, v: Option<f64>| -> Result<f64, ScenarioError> {
-                v.ok_or_else(|| bad(&key(k), format!("required for a '{}' fault", f.kind.name())))
-            };
-            let forbid = |k: &str, present: bool| -> Result<(), ScenarioError> {
-                if present {
-                    Err(bad(
-                        &key(k),
-                        format!("does not apply to a '{}' fault", f.kind.name()),
-                    ))
-                } else {
-                    Ok(())
-                }
-            };
-            let eff = |k: &str, v: f64| check(&key(k), v, 0.0, 1.0);
-            use FaultKind::*;
-            forbid(
-                "end_effectiveness",
-                f.end_effectiveness.is_some() && f.kind != Ramp,
-            )?;
-            forbid("duration_s", f.duration_s.is_some() && f.kind != Ramp)?;
-            forbid("levels", f.levels.is_some() && f.kind != Staged)?;
-            forbid("stage_s", f.stage_s.is_some() && f.kind != Staged)?;
-            forbid("rpm", f.rpm.is_some() && f.kind != Stuck)?;
-            forbid("period_s", f.period_s.is_some() && f.kind != Intermittent)?;
-            forbid("duty", f.duty.is_some() && f.kind != Intermittent)?;
-            forbid(
-                "effectiveness",
-                f.effectiveness.is_some() && !matches!(f.kind, Step | Ramp | Intermittent),
-            )?;
-            match f.kind {
-                Step => eff("effectiveness", need("effectiveness", f.effectiveness)?)?,
-                Ramp => {
-                    eff("effectiveness", need("effectiveness", f.effectiveness)?)?;
-                    eff(
-                        "end_effectiveness",
-                        need("end_effectiveness", f.end_effectiveness)?,
-                    )?;
-                    positive(&key("duration_s"), need("duration_s", f.duration_s)?, 1e6)?;
-                }
-                Staged => {
-                    let levels = f.levels.as_ref().ok_or_else(|| {
-                        bad(&key("levels"), "required for a 'staged' fault".into())
-                    })?;
-                    if levels.is_empty() || levels.len() > 16 {
-                        return Err(bad(
-                            &key("levels"),
-                            format!("needs 1 to 16 levels, got {}", levels.len()),
-                        ));
-                    }
-                    for (j, l) in levels.iter().enumerate() {
-                        check(&key(&format!("levels[{j}]")), *l, 0.0, 1.0)?;
-                    }
-                    positive(&key("stage_s"), need("stage_s", f.stage_s)?, 1e6)?;
-                }
-                Stuck => {
-                    let rpm = need("rpm", f.rpm)?;
-                    check(&key("rpm"), rpm, 0.0, p.rpm_from_throttle(100))?;
-                }
-                Total => {}
-                Intermittent => {
-                    eff("effectiveness", need("effectiveness", f.effectiveness)?)?;
-                    positive(&key("period_s"), need("period_s", f.period_s)?, 1e6)?;
-                    let duty = need("duty", f.duty)?;
-                    check(&key("duty"), duty, 0.0, 1.0)?;
-                    if duty <= 0.0 || duty >= 1.0 {
-                        return Err(bad(
-                            &key("duty"),
-                            format!("{duty} must be strictly between 0 and 1"),
-                        ));
-                    }
-                }
-            }
+            self.validate_fault(i, f, file, &p)?;
         }
         Ok(())
     }
+
+    /// Range-check one `[[fault]]` (its shape was checked at parse).
+    fn validate_fault(
+        &self,
+        i: usize,
+        f: &FaultSpec,
+        file: &str,
+        p: &VehicleParams,
+    ) -> Result<(), ScenarioError> {
+        let key = |k: &str| format!("fault[{i}].{k}");
+        let bad = |k: &str, reason: String| ScenarioError::Invalid {
+            file: file.to_string(),
+            key: key(k),
+            reason,
+        };
+        let check = |k: &str, v: f64, lo: f64, hi: f64| range(file, &key(k), v, lo, hi);
+        let positive = |k: &str, v: f64, hi: f64| {
+            check(k, v, 0.0, hi)?;
+            if v > 0.0 {
+                Ok(())
+            } else {
+                Err(bad(k, format!("{} must be greater than 0", fmt_num(v))))
+            }
+        };
+        if !(1..=4).contains(&f.motor) {
+            return Err(bad("motor", format!("{} is not a motor (1 to 4)", f.motor)));
+        }
+        check("start_s", f.start_s, 0.0, self.duration_s)?;
+        match &f.profile {
+            FaultProfile::Step { effectiveness } => {
+                check("effectiveness", *effectiveness, 0.0, 1.0)
+            }
+            FaultProfile::Ramp {
+                effectiveness,
+                end_effectiveness,
+                duration_s,
+            } => {
+                check("effectiveness", *effectiveness, 0.0, 1.0)?;
+                check("end_effectiveness", *end_effectiveness, 0.0, 1.0)?;
+                positive("duration_s", *duration_s, 1e6)
+            }
+            FaultProfile::Staged { levels, stage_s } => {
+                if levels.is_empty() || levels.len() > 16 {
+                    return Err(bad(
+                        "levels",
+                        format!("needs 1 to 16 levels, got {}", levels.len()),
+                    ));
+                }
+                for (j, l) in levels.iter().enumerate() {
+                    check(&format!("levels[{j}]"), *l, 0.0, 1.0)?;
+                }
+                positive("stage_s", *stage_s, 1e6)
+            }
+            FaultProfile::Stuck { rpm } => check("rpm", *rpm, 0.0, p.rpm_from_throttle(100)),
+            FaultProfile::Total {} => Ok(()),
+            FaultProfile::Intermittent {
+                effectiveness,
+                period_s,
+                duty,
+            } => {
+                check("effectiveness", *effectiveness, 0.0, 1.0)?;
+                positive("period_s", *period_s, 1e6)?;
+                check("duty", *duty, 0.0, 1.0)?;
+                if *duty <= 0.0 || *duty >= 1.0 {
+                    return Err(bad(
+                        "duty",
+                        format!("{} must be strictly between 0 and 1", fmt_num(*duty)),
+                    ));
+                }
+                Ok(())
+            }
+        }
+    }
+}
+
+/// `v` must be a finite number in `[lo, hi]`; the error names `file` and `key`.
+fn range(file: &str, key: &str, v: f64, lo: f64, hi: f64) -> Result<(), ScenarioError> {
+    let reason = if !v.is_finite() {
+        format!("{v} is not a finite number")
+    } else if v < lo || v > hi {
+        format!(
+            "{} is outside [{}, {}]",
+            fmt_num(v),
+            fmt_num(lo),
+            fmt_num(hi)
+        )
+    } else {
+        return Ok(());
+    };
+    Err(ScenarioError::Invalid {
+        file: file.to_string(),
+        key: key.to_string(),
+        reason,
+    })
 }
 
 /// The built-in default scenario (DESIGN.md §5): the file `scenarios/default.toml`, compiled in.
@@ -610,6 +704,21 @@ mod tests {
     }
 
     #[test]
+    fn huge_numbers_are_printed_in_scientific_notation() {
+        let e = err(&format!("{BASE}[mission]\naltitude_m = 1e300\n"));
+        assert!(e.contains("1e300 is outside [0, 500]"), "{e}");
+        assert!(e.len() < 120, "{e}");
+    }
+
+    #[test]
+    fn an_unknown_fault_kind_is_named() {
+        let e = err(&format!(
+            "{BASE}[[fault]]\nmotor = 2\nkind = \"wobble\"\nstart_s = 1.0\n"
+        ));
+        assert!(e.contains("fault[0].kind") && e.contains("wobble"), "{e}");
+    }
+
+    #[test]
     fn kind_specific_keys_are_required_and_checked() {
         let e = err(&format!(
             "{BASE}[[fault]]\nmotor = 2\nkind = \"ramp\"\nstart_s = 1.0\neffectiveness = 0.8\n"
@@ -622,6 +731,13 @@ mod tests {
             "{BASE}[[fault]]\nmotor = 2\nkind = \"total\"\nstart_s = 1.0\neffectiveness = 0.8\n"
         ));
         assert!(e.contains("does not apply"), "{e}");
+        let e = err(&format!(
+            "{BASE}[[fault]]\nmotor = 1\nkind = \"total\"\nstart_s = 1.0\n[[fault]]\nmotor = 2\nkind = \"stuck\"\nstart_s = 1.0\nduty = 0.5\n"
+        ));
+        assert!(
+            e.contains("fault[1].duty") && e.contains("does not apply to a 'stuck' fault"),
+            "{e}"
+        );
     }
 
     #[test]

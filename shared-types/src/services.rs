@@ -18,6 +18,19 @@ pub enum Stream {
 }
 
 impl Stream {
+    /// Every stream, in [`Stream::index`] order.
+    pub const ALL: [Stream; 4] = [Self::Sensor, Self::Command, Self::Health, Self::Truth];
+
+    /// Position in [`Stream::ALL`], for per-stream tables.
+    pub const fn index(self) -> usize {
+        match self {
+            Self::Sensor => 0,
+            Self::Command => 1,
+            Self::Health => 2,
+            Self::Truth => 3,
+        }
+    }
+
     /// Last path element of the service name.
     pub fn leaf(self) -> &'static str {
         match self {
@@ -26,6 +39,23 @@ impl Stream {
             Self::Health => "health",
             Self::Truth => "truth",
         }
+    }
+}
+
+/// One value per stream, indexed by [`Stream`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct PerStream<T>(pub [T; 4]);
+
+impl<T> core::ops::Index<Stream> for PerStream<T> {
+    type Output = T;
+    fn index(&self, s: Stream) -> &T {
+        &self.0[s.index()]
+    }
+}
+
+impl<T> core::ops::IndexMut<Stream> for PerStream<T> {
+    fn index_mut(&mut self, s: Stream) -> &mut T {
+        &mut self.0[s.index()]
     }
 }
 

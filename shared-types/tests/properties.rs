@@ -3,7 +3,7 @@
 
 use proptest::prelude::*;
 use shared_types::samples::{MAX_ACCEL_MPS2, MAX_GYRO_RADPS};
-use shared_types::{CommandSample, HealthSample, Scenario, SensorSample};
+use shared_types::{CommandSample, FaultProfile, HealthSample, Scenario, SensorSample};
 
 fn any_f64() -> impl Strategy<Value = f64> {
     prop_oneof![
@@ -46,11 +46,17 @@ proptest! {
                 let f = &s.faults[0];
                 prop_assert!((1..=4).contains(&f.motor));
                 prop_assert!(f.start_s.is_finite() && (0.0..=30.0).contains(&f.start_s));
-                for w in [f.effectiveness, f.end_effectiveness].into_iter().flatten() {
+                let levels: Vec<f64> = match &f.profile {
+                    FaultProfile::Step { effectiveness } => vec![*effectiveness],
+                    FaultProfile::Ramp { effectiveness, end_effectiveness, .. } => {
+                        vec![*effectiveness, *end_effectiveness]
+                    }
+                    FaultProfile::Staged { levels, .. } => levels.clone(),
+                    FaultProfile::Intermittent { effectiveness, .. } => vec![*effectiveness],
+                    FaultProfile::Stuck { .. } | FaultProfile::Total {} => vec![],
+                };
+                for w in levels {
                     prop_assert!(w.is_finite() && (0.0..=1.0).contains(&w));
-                }
-                for w in f.levels.iter().flatten() {
-                    prop_assert!(w.is_finite() && (0.0..=1.0).contains(w));
                 }
                 // Every accepted fault gives a physical W at every time.
                 for t in [0.0, f.start_s, 29.9] {

@@ -25,7 +25,7 @@ fn check(r: &Report, s: &Scenario) -> Vec<f64> {
         );
         let t = f.detection_time_s.unwrap();
         assert!(t <= 0.15, "{who}: detection took {t} s");
-        let limit = if spec.kind.name() == "step" { 2.0 } else { 5.0 };
+        let limit = if spec.kind_name() == "step" { 2.0 } else { 5.0 };
         let e = f.magnitude_error_pp.unwrap();
         assert!(e <= limit, "{who}: magnitude error {e} pp > {limit}");
         det.push(t);

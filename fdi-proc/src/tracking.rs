@@ -1,0 +1,223 @@
+//! What the FDI keeps about each motor it has declared: the magnitude estimate γ̂ the allocation
+//! uses (thesis §4.5, [`crate::magnitude`]), and the fault kind — loss of effectiveness, total
+//! loss, stuck, intermittent — with the evidence each kind needs (docs/ARCHITECTURE.md, "Fault
+//! kinds").
+
+use crate::health::HealthEstimate;
+use crate::kind::CommandFollow;
+use crate::magnitude::MagnitudeEstimator;
+use shared_types::samples::FdiPhase;
+use shared_types::{FaultKind, FaultKinds, MOTORS, MotorSet};
+
+/// Rules that give a declared motor its kind.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct KindConfig {
+    /// Held or settled γ̂ from which a loss counts as total.
+    pub total_loss: f64,
+    /// Instantaneous loss that, held for [`KindConfig::fast_total_ticks`] by a declared motor
+    /// that delivers at most [`KindConfig::fast_total_delivered`] of what it did when declared,
+    /// counts as total before the estimate settles: a dead rotor must be flown differently at
+    /// once (docs/TUNING.md, "Total loss").
+    pub fast_total_loss: f64,
+    /// See [`KindConfig::fast_total_loss`], ticks.
+    pub fast_total_ticks: u32,
+    /// See [`KindConfig::fast_total_loss`]: a stuck motor's apparent loss grows as large while
+    /// its command rises, but it keeps its thrust; a dead rotor's falls to nothing.
+    pub fast_total_delivered: f64,
+    /// No new declaration for this long after a motor's kind changed, ticks (the allocation
+    /// changes its law and the vehicle settles into it).
+    pub reclassify_quiet_ticks: u64,
+}
+
+impl Default for KindConfig {
+    fn default() -> Self {
+        Self {
+            total_loss: 0.85,
+            fast_total_loss: 0.7,
+            fast_total_ticks: 3,
+            fast_total_delivered: 0.5,
+            reclassify_quiet_ticks: 300,
+        }
+    }
+}
+
+/// The declared motors and what is known of each.
+#[derive(Debug, Clone)]
+pub struct DeclaredMotors {
+    cfg: KindConfig,
+    mask: MotorSet,
+    /// Motor of the most recent declaration (0-based).
+    isolated: Option<usize>,
+    gamma: [f64; 4],
+    kinds: FaultKinds,
+    mag: [MagnitudeEstimator; 4],
+    follow: [CommandFollow; 4],
+    /// Consecutive ticks each declared motor met the fast total-loss rule.
+    total_ticks: [u32; 4],
+    /// Each declared motor's expected effective ω² at its declaration, RPM².
+    declared_level: [f64; 4],
+    /// No new declaration before this tick (a kind changed).
+    quiet_until: u64,
+}
+
+impl DeclaredMotors {
+    /// Nothing declared.
+    pub fn new(cfg: KindConfig) -> Self {
+        Self {
+            cfg,
+            mask: MotorSet::EMPTY,
+            isolated: None,
+            gamma: [0.0; 4],
+            kinds: FaultKinds::default(),
+            mag: core::array::from_fn(|_| MagnitudeEstimator::new()),
+            follow: [CommandFollow::default(); 4],
+            total_ticks: [0; 4],
+            declared_level: [0.0; 4],
+            quiet_until: 0,
+        }
+    }
+
+    /// The declared motors.
+    pub fn mask(&self) -> MotorSet {
+        self.mask
+    }
+
+    /// Motor of the most recent declaration (0-based).
+    pub fn isolated(&self) -> Option<usize> {
+        self.isolated
+    }
+
+    /// γ̂ per motor (0 for motors not declared).
+    pub fn gamma(&self) -> &[f64; 4] {
+        &self.gamma
+    }
+
+    /// The kinds, packed as on the wire.
+    pub fn kinds(&self) -> FaultKinds {
+        self.kinds
+    }
+
+    /// Declare motor `m` (0-based) with expected effective ω² `level` (RPM²) at this tick.
+    pub fn declare(&mut self, m: usize, level: f64) {
+        self.mask.insert(m);
+        self.isolated = Some(m);
+        self.mag[m].start();
+        self.follow[m].reset();
+        self.total_ticks[m] = 0;
+        self.declared_level[m] = level;
+    }
+
+    /// The first declared motor of kind `k` (0-based).
+    fn first_of(&self, k: FaultKind) -> Option<usize> {
+        self.kinds.motors_of(k, self.mask).first()
+    }
+
+    /// The first motor classified stuck.
+    pub fn stuck(&self) -> Option<usize> {
+        self.first_of(FaultKind::Stuck)
+    }
+
+    /// The first motor classified as a total loss.
+    pub fn dead(&self) -> Option<usize> {
+        self.first_of(FaultKind::Total)
+    }
+
+    /// The speeds the observers should assume: a stuck motor turns at its own speed, not its
+    /// command's (`trim` converts the delivered effective ω² back to the model's); a dead rotor
+    /// gives nothing.
+    pub fn modelled(&self, mut omega_sq: [f64; 4], trim: f64) -> [f64; 4] {
+        if let Some(j) = self.stuck() {
+            omega_sq[j] = self.follow[j].delivered() / trim.max(0.1);
+        } else if let Some(j) = self.dead() {
+            omega_sq[j] = 0.0;
+        }
+        omega_sq
+    }
+
+    /// Effective speed of the first motor classified stuck, RPM (0 if none).
+    pub fn stuck_rpm(&self) -> f64 {
+        self.stuck()
+            .map_or(0.0, |m| self.follow[m].delivered().max(0.0).sqrt())
+    }
+
+    /// True before `quiet_until` (a kind changed a moment ago).
+    pub fn reclassifying(&self, tick: u64) -> bool {
+        tick < self.quiet_until
+    }
+
+    /// A declared motor now gives more than its estimate says (its loss shrank or went away, and
+    /// the allocation over-compensates), by more than `delta_w`.
+    pub fn any_over_compensated(&self, w_new: &[f64; 4], delta_w: f64) -> bool {
+        self.mask.iter().any(|j| w_new[j] > 1.0 + delta_w)
+    }
+
+    /// A declared motor's estimate is still catching up with a change.
+    pub fn any_unsettled(&self) -> bool {
+        self.mask.iter().any(|j| self.mag[j].unsettled())
+    }
+
+    /// Follow every declared motor one tick: `losses` per motor (the joint fit), the observer's
+    /// estimate and the thrust trim.
+    pub fn track(&mut self, tick: u64, losses: &[f64; 4], est: &HealthEstimate, trim: f64) {
+        for m in self.mask.iter() {
+            let g = losses[m];
+            self.gamma[m] = self.mag[m].update(g);
+            let commanded = trim * est.omega_sq_exp[m];
+            let delivered = (1.0 - g) * commanded;
+            self.total_ticks[m] = if g >= self.cfg.fast_total_loss
+                && delivered <= self.cfg.fast_total_delivered * self.declared_level[m]
+            {
+                self.total_ticks[m].saturating_add(1)
+            } else {
+                0
+            };
+            self.follow[m].update(commanded, delivered);
+            let k = self.classify(m);
+            if k != self.kinds.get(m) {
+                self.quiet_until = tick + self.cfg.reclassify_quiet_ticks;
+            }
+            self.kinds.set(m, k);
+            if k == FaultKind::Total {
+                // A dead rotor's loss is all of it; once it is modelled as giving nothing, the
+                // observer cannot see it any more.
+                self.gamma[m] = 1.0;
+            }
+        }
+    }
+
+    /// Kind of declared motor `m` from its history: stuck once its thrust stopped following its
+    /// command ([`crate::kind`]); intermittent once the loss went away and came back; total once
+    /// the held or settled estimate reaches [`KindConfig::total_loss`] or the fast rule holds;
+    /// else loss. The first kind other than loss is kept (a stuck motor's apparent loss changes
+    /// with its command and would otherwise read as intermittent).
+    fn classify(&self, m: usize) -> FaultKind {
+        let now = self.kinds.get(m);
+        let mag = &self.mag[m];
+        if now != FaultKind::Loss {
+            now
+        } else if self.follow[m].stuck() {
+            FaultKind::Stuck
+        } else if mag.reappeared() > 0 {
+            FaultKind::Intermittent
+        } else if mag.peak() >= self.cfg.total_loss
+            || self.total_ticks[m] >= self.cfg.fast_total_ticks
+        {
+            FaultKind::Total
+        } else {
+            FaultKind::Loss
+        }
+    }
+
+    /// The FDI phase the declarations put it in: the estimation phase of the most recent one.
+    pub fn phase(&self) -> FdiPhase {
+        self.isolated
+            .map_or(FdiPhase::Monitoring, |j| self.mag[j].phase())
+    }
+
+    /// Number of motors declared.
+    pub fn count(&self) -> usize {
+        self.mask.len()
+    }
+}
+
+const _: () = assert!(MOTORS == 4);

@@ -1,0 +1,154 @@
+//! `monitor-proc bench`: the default disturbed scenario through all four processes in realtime,
+//! once per wake-up strategy, with and without `--rt`; then once in lockstep for its speed.
+//! Each run's report and histograms go to `DIR/<config>/`.
+
+use super::{bench_scenario, load, machine, us};
+use crate::artifacts;
+use crate::inprocess::{self, RunOptions};
+use crate::pipeline::{self, LaunchOptions};
+use crate::report::LatencySummary;
+use anyhow::{Context, Result};
+use shared_types::cli::PipelineMode;
+use shared_types::transport::Wake;
+use std::path::Path;
+use std::sync::atomic::{AtomicBool, Ordering::Relaxed};
+
+/// Whether to run with `--rt`, without, or both.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum RtChoice {
+    /// Ordinary scheduling only.
+    Off,
+    /// --rt only.
+    On,
+    /// Both, side by side.
+    Both,
+}
+
+impl RtChoice {
+    fn settings(self) -> &'static [bool] {
+        match self {
+            Self::Off => &[false],
+            Self::On => &[true],
+            Self::Both => &[false, true],
+        }
+    }
+}
+
+fn cells(l: &LatencySummary) -> String {
+    format!(
+        "{:>7.1} {:>7.1} {:>8.1} {:>8.1}",
+        us(l.p50),
+        us(l.p99),
+        us(l.p999),
+        us(l.max)
+    )
+}
+
+/// Run the bench; prints one row per configuration.
+pub fn run(
+    duration_s: f64,
+    wakes: &[Wake],
+    rt: RtChoice,
+    scenario: Option<&Path>,
+    out: &Path,
+    stop: &AtomicBool,
+) -> Result<bool> {
+    let s = bench_scenario(scenario, duration_s)?;
+    println!("machine: {}", machine());
+    println!(
+        "scenario: {} for {duration_s} s realtime, four processes on this machine",
+        s.name
+    );
+    println!(
+        "{:<22} | {:>34} | {:>34} | {:>34} | {:>6} {:>5}",
+        "configuration",
+        "detection loop p50/p99/p99.9/max µs",
+        "control loop p50/p99/p99.9/max µs",
+        "end to end p50/p99/p99.9/max µs",
+        "misses",
+        "lost"
+    );
+    let mut n = 0;
+    for &rt in rt.settings() {
+        for wake in wakes {
+            let name = format!(
+                "{}{}",
+                wake.to_arg().replace(':', "-"),
+                if rt { "-rt" } else { "" }
+            );
+            let dir = out.join(&name);
+            std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
+            let file = dir.join("scenario.toml");
+            std::fs::write(&file, s.to_toml())?;
+            let opts = LaunchOptions {
+                wake: *wake,
+                rt,
+                ..LaunchOptions::new(
+                    PipelineMode::Realtime,
+                    format!("bench{}{n}", std::process::id()),
+                    &dir,
+                )
+            };
+            n += 1;
+            let outcome = pipeline::run(&s, &file, &opts, stop)?;
+            artifacts::write_run(
+                &dir,
+                &outcome.report,
+                outcome.scorer.records(),
+                &outcome.curves(),
+                false,
+            )?;
+            let r = outcome.report;
+            if !outcome.ok {
+                // A configuration that cannot run here (pure spinning at real-time priority
+                // starves the monitor on two cores) is a result, not a reason to stop.
+                println!("{name:<22} | FAILED: {}", r.notes.join("; "));
+                continue;
+            }
+            let l = &r.latency_ns;
+            println!(
+                "{:<22} | {} | {} | {} | {:>6} {:>5}",
+                name,
+                cells(&l.detection_loop),
+                cells(&l.control_loop),
+                cells(&l.end_to_end),
+                r.deadline_misses,
+                r.samples.lost
+            );
+            if stop.load(Relaxed) {
+                return Ok(false);
+            }
+        }
+    }
+    lockstep_speed(scenario, out, stop)?;
+    Ok(true)
+}
+
+/// 60 s of the scenario through the four processes in lockstep, and in one thread.
+fn lockstep_speed(scenario: Option<&Path>, out: &Path, stop: &AtomicBool) -> Result<()> {
+    let dir = out.join("lockstep");
+    std::fs::create_dir_all(&dir)?;
+    let file = dir.join("scenario.toml");
+    let mut ls = load(scenario)?;
+    ls.duration_s = 60.0;
+    std::fs::write(&file, ls.to_toml())?;
+    let opts = LaunchOptions::new(
+        PipelineMode::Lockstep,
+        format!("bench{}ls", std::process::id()),
+        &dir,
+    );
+    let t0 = std::time::Instant::now();
+    let outcome = pipeline::run(&ls, &file, &opts, stop)?;
+    let wall = t0.elapsed().as_secs_f64();
+    artifacts::write_json(&dir.join("report.json"), &outcome.report)?;
+    let t1 = std::time::Instant::now();
+    let _ = inprocess::run(&ls, RunOptions::default());
+    let wall_in = t1.elapsed().as_secs_f64();
+    println!(
+        "lockstep, four processes: 60 s simulated in {wall:.2} s = {:.1}× real time ({:.0} ticks/s); in-process: {wall_in:.3} s = {:.0}× real time",
+        60.0 / wall,
+        60_000.0 / wall,
+        60.0 / wall_in
+    );
+    Ok(())
+}

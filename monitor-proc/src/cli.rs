@@ -1,0 +1,182 @@
+//! The command line of `monitor-proc` (docs/ARCHITECTURE.md, "Command line").
+
+use clap::{Args, Parser, Subcommand};
+use monitor_proc::bench::pipeline::RtChoice;
+use monitor_proc::bench::transport::Kind;
+use monitor_proc::pipeline::LaunchOptions;
+use monitor_proc::run::RunMode;
+use shared_types::cli::PipelineMode;
+use shared_types::transport::Wake;
+use std::path::PathBuf;
+
+#[derive(Parser, Debug)]
+#[command(
+    name = "monitor-proc",
+    version,
+    about = "quadfdi monitor: fly scenarios, score them, write reports"
+)]
+pub struct Cli {
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+/// How the flight processes of a multi-process run are started.
+#[derive(Args, Debug, Clone)]
+pub struct ProcessFlags {
+    /// Wake-up strategy of every process: event (measured best, see README), spin, hybrid
+    /// or hybrid:LEAD_US:WINDOW_US.
+    #[arg(long, default_value = "event", value_parser = Wake::parse)]
+    pub wake: Wake,
+    /// Real-time scheduling for every process (SCHED_FIFO, mlockall, CPU affinity).
+    #[arg(long)]
+    pub rt: bool,
+}
+
+impl ProcessFlags {
+    /// Launch options for `domain` and `out` with these flags (quiet; the caller sets the rest).
+    pub fn launch(&self, mode: PipelineMode, domain: String, out: PathBuf) -> LaunchOptions {
+        LaunchOptions {
+            wake: self.wake,
+            rt: self.rt,
+            ..LaunchOptions::new(mode, domain, out)
+        }
+    }
+}
+
+#[derive(Subcommand, Debug)]
+pub enum Command {
+    /// Fly one scenario and write DIR/report.json.
+    Run {
+        /// Scenario file (default: the built-in 60 s square, 20 % loss on motor 1 at 20 s, disturbed).
+        #[arg(long)]
+        scenario: Option<PathBuf>,
+        #[arg(long, value_enum, default_value_t = RunMode::Realtime)]
+        mode: RunMode,
+        /// Output folder.
+        #[arg(long, default_value = "runs/latest")]
+        out: PathBuf,
+        /// iceoryx2 domain of the run (default: unique to this monitor process).
+        #[arg(long)]
+        domain: Option<String>,
+        #[command(flatten)]
+        process: ProcessFlags,
+        /// Also write every command and health sample to commands.bin / health.bin.
+        #[arg(long)]
+        record_streams: bool,
+        /// No status line while running.
+        #[arg(long)]
+        quiet: bool,
+        /// Extra argument passed to plant-proc (repeatable), e.g. `--plant-arg=--glitch-ticks=5000`.
+        #[arg(long, allow_hyphen_values = true)]
+        plant_arg: Vec<String>,
+        /// Do not write timeseries.csv (one row per tick, ~0.4 MB per simulated second).
+        #[arg(long)]
+        no_timeseries: bool,
+    },
+    /// Latency bench: the default disturbed scenario through all four processes in realtime, once
+    /// per wake-up strategy, with and without --rt; then once in lockstep for its speed. Prints a
+    /// table; each run's report and histograms go to DIR/<config>/.
+    Bench {
+        /// Realtime duration of each run, s.
+        #[arg(long, default_value_t = 60.0)]
+        duration_s: f64,
+        /// Wake-up strategies to compare.
+        #[arg(long, value_delimiter = ',', default_value = "event,hybrid,spin", value_parser = Wake::parse)]
+        wake: Vec<Wake>,
+        /// Run without --rt, with --rt, or both.
+        #[arg(long, value_enum, default_value_t = RtChoice::Both)]
+        rt: RtChoice,
+        /// Scenario (default: the built-in default).
+        #[arg(long)]
+        scenario: Option<PathBuf>,
+        /// Output folder.
+        #[arg(long, default_value = "runs/bench")]
+        out: PathBuf,
+    },
+    /// Transport comparison: 1 kHz ping-pong of the real SensorSample over iceoryx2, a Unix
+    /// datagram socket and an in-process channel, blocking and spinning; percentiles and ratios.
+    BenchTransport {
+        /// Round trips per configuration.
+        #[arg(long, default_value_t = 5000)]
+        round_trips: u64,
+        /// Working folder (socket files).
+        #[arg(long, default_value = "runs/bench-transport")]
+        out: PathBuf,
+    },
+    /// Detection-loop latency against payload size: sensor sample out, real FDI step, health
+    /// sample back, over iceoryx2 between two processes at 1 kHz, payloads of 384 B, 1 KiB, 64 KiB.
+    BenchPayload {
+        /// Round trips per size.
+        #[arg(long, default_value_t = 5000)]
+        round_trips: u64,
+    },
+    /// (internal) The echoing side of bench-payload.
+    #[command(hide = true)]
+    PayloadEcho {
+        #[arg(long)]
+        domain: String,
+        #[arg(long)]
+        pad: usize,
+        #[arg(long)]
+        in_place: bool,
+        #[arg(long)]
+        n: u64,
+    },
+    /// Scaling on this machine: N vehicles at once (N monitors, each with its own plant,
+    /// controller and FDI under its own domain) in realtime, for N = 1..=MAX_N; prints the
+    /// detection-loop percentiles (median of the vehicles' p50, worst p99.9 and max), deadline
+    /// misses and lost samples per N, and the largest N that stays within budget.
+    BenchScaling {
+        /// Largest number of vehicles.
+        #[arg(long, default_value_t = 4)]
+        max_n: usize,
+        /// Realtime duration of each run, s.
+        #[arg(long, default_value_t = 20.0)]
+        duration_s: f64,
+        /// Real-time scheduling for every process.
+        #[arg(long)]
+        rt: bool,
+        /// Scenario (default: the built-in default, shortened to the duration).
+        #[arg(long)]
+        scenario: Option<PathBuf>,
+        /// Output folder.
+        #[arg(long, default_value = "runs/bench-scaling")]
+        out: PathBuf,
+    },
+    /// (internal) The echoing side of bench-transport.
+    #[command(hide = true)]
+    TransportEcho {
+        #[arg(long, value_enum)]
+        kind: Kind,
+        #[arg(long, default_value = "")]
+        domain: String,
+        #[arg(long)]
+        spin: bool,
+        #[arg(long)]
+        dir: PathBuf,
+        #[arg(long)]
+        n: u64,
+    },
+    /// Fly many scenarios; write DIR/summary.json, DIR/summary.txt and DIR/<scenario>/report.json.
+    Campaign {
+        /// Folder of scenario files (*.toml).
+        #[arg(long, conflicts_with = "thesis", required_unless_present = "thesis")]
+        scenarios: Option<PathBuf>,
+        /// The thesis matrix: nominal + sudden LoE ×4 + gradual LoE (ramp, staged) ×4, normal and disturbed.
+        #[arg(long)]
+        thesis: bool,
+        /// inprocess (fast, the default), lockstep (four processes as fast as they go) or
+        /// realtime (four processes at 1 kHz wall clock).
+        #[arg(long, value_enum, default_value_t = RunMode::Inprocess)]
+        mode: RunMode,
+        /// Output folder.
+        #[arg(long, default_value = "runs/campaign")]
+        out: PathBuf,
+        /// Also write each run's timeseries.csv (~0.4 MB per simulated second).
+        #[arg(long)]
+        timeseries: bool,
+        /// Wake-up strategy of the processes (lockstep and realtime).
+        #[arg(long, default_value = "event", value_parser = Wake::parse)]
+        wake: Wake,
+    },
+}

@@ -1,0 +1,324 @@
+//! Multi-process runs (docs/ARCHITECTURE.md, "Processes"): launch plant, controller and FDI as
+//! their own processes under one `--domain`, read every stream over iceoryx2, score the run, and
+//! stop them.
+//!
+//! The monitor never sits in the flight loop: the three flight processes do not depend on it.
+//! [`supervisor`] starts and watches the processes, [`collector`] joins the streams by tick and
+//! hands each complete tick to the [`Scorer`], [`run`] ties them together and the scorer writes
+//! the report.
+
+pub mod collector;
+pub mod supervisor;
+
+use crate::live::{Live, Snapshot};
+use crate::report::{Report, RunFacts};
+use crate::score::{Scorer, TickRecord};
+use anyhow::{Context, Result};
+use collector::{Collector, Inboxes};
+use shared_types::cli::PipelineMode;
+use shared_types::latency::LatencyRecorder;
+use shared_types::rt::now_ns;
+use shared_types::transport::{Transport, Wake};
+use shared_types::{FaultKinds, FlightMode, MotorSet, Scenario};
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering::Relaxed};
+use supervisor::{Exit, Role, Supervisor};
+
+/// Options of a multi-process run.
+#[derive(Debug, Clone)]
+pub struct LaunchOptions {
+    /// realtime or lockstep.
+    pub mode: PipelineMode,
+    /// iceoryx2 domain.
+    pub domain: String,
+    /// Wake-up strategy of every process.
+    pub wake: Wake,
+    /// `--rt` for every process.
+    pub rt: bool,
+    /// Output folder.
+    pub out: PathBuf,
+    /// Write every command and health sample to `commands.bin` / `health.bin`.
+    pub record_streams: bool,
+    /// Show the live view (dashboard or status line).
+    pub status: bool,
+    /// Extra arguments for plant-proc (test aids such as `--glitch-ticks`).
+    pub plant_args: Vec<String>,
+}
+
+impl LaunchOptions {
+    /// A quiet run of `mode` under `domain` writing to `out`, with the default wake-up and
+    /// ordinary scheduling.
+    pub fn new(mode: PipelineMode, domain: impl Into<String>, out: impl Into<PathBuf>) -> Self {
+        Self {
+            mode,
+            domain: domain.into(),
+            wake: Wake::Event,
+            rt: false,
+            out: out.into(),
+            record_streams: false,
+            status: false,
+            plant_args: Vec::new(),
+        }
+    }
+}
+
+/// How long the processes get to finish after the end marker before they are killed, ms.
+const END_GRACE_MS: u64 = 1_000;
+/// How often the processes are looked at, ns.
+const POLL_NS: u64 = 20_000_000;
+
+/// What a multi-process run produced.
+pub struct Outcome {
+    /// report.json content.
+    pub report: Report,
+    /// Every process ended well and the run was not interrupted.
+    pub ok: bool,
+    /// Per-tick records (timeseries.csv, report.html).
+    pub scorer: Scorer,
+    /// Detection loop, control loop and end-to-end histograms.
+    pub latency: [(&'static str, LatencyRecorder); 3],
+}
+
+impl Outcome {
+    /// The histograms by name, for the percentile plot.
+    pub fn curves(&self) -> Vec<(&'static str, &hdrhistogram::Histogram<u64>)> {
+        self.latency
+            .iter()
+            .map(|(n, r)| (*n, r.histogram()))
+            .collect()
+    }
+}
+
+/// How the run is going, from the monitor's side.
+#[derive(Default)]
+struct RunState {
+    notes: Vec<String>,
+    ok: bool,
+    interrupted: bool,
+}
+
+impl RunState {
+    fn note(&mut self, n: String) {
+        self.notes.push(n);
+    }
+}
+
+/// Run `scenario` across processes.
+pub fn run(
+    scenario: &Scenario,
+    scenario_file: &Path,
+    o: &LaunchOptions,
+    stop: &AtomicBool,
+) -> Result<Outcome> {
+    if o.rt {
+        // Low real-time priority: above ordinary processes, below every flight process.
+        let req = shared_types::rt::RtRequest {
+            priority: shared_types::rt::priority::MONITOR,
+            cpu: None,
+        };
+        for w in shared_types::rt::apply_rt(req) {
+            eprintln!("monitor-proc: warning: {w}");
+        }
+    }
+    let t = Transport::new("monitor", &o.domain)?;
+    let inboxes = Inboxes::open(&t)?;
+    let mut plant_extra = vec!["--wait-for", "controller,fdi,monitor"];
+    plant_extra.extend(o.plant_args.iter().map(String::as_str));
+    let mut procs = Supervisor::start(scenario_file, o, &plant_extra)?;
+    let mut col = Collector::new(scenario, o.record_streams, o.mode == PipelineMode::Realtime);
+    let mut scorer = Scorer::new(scenario);
+    let mut state = RunState {
+        ok: true,
+        ..RunState::default()
+    };
+    let mut live = Live::new(o.status);
+    let mut events = Events::default();
+    let mut last_poll = 0u64;
+
+    loop {
+        if stop.load(Relaxed) && !state.interrupted {
+            state.interrupted = true;
+            state.note(format!("interrupted by the user at t = {:.3} s", col.t_s()));
+            procs.terminate();
+        }
+        col.receive(&inboxes)?;
+        col.flush(&mut scorer, false, procs.alive(Role::Fdi));
+        let now = now_ns();
+        if now - last_poll > POLL_NS {
+            last_poll = now;
+            let over = col.end_seen() || state.interrupted;
+            for exit in procs.poll(col.flying(), col.t_s(), over) {
+                on_exit(&exit, col.t_s(), &mut state, &mut events, &live);
+            }
+            if state.interrupted && !procs.all_exited() {
+                procs.terminate();
+            }
+        }
+        if let Some(r) = scorer.records().last() {
+            events.follow(r);
+        }
+        if live.due(now) {
+            live.show(now, &snapshot(scenario, &col, &scorer, &events));
+        }
+        if procs.all_exited() {
+            if !(col.end_seen() || state.interrupted) {
+                state.note("every process ended before the run finished".into());
+                state.ok = false;
+            }
+            break;
+        }
+        if (col.end_seen() || state.interrupted) && !procs.wait_all(END_GRACE_MS) {
+            for role in procs.kill_remaining() {
+                state.note(format!(
+                    "{} did not stop within 1 s of the end; killed",
+                    role.binary()
+                ));
+                state.ok = false;
+            }
+        }
+    }
+    drop(live);
+    col.drain(&inboxes, false)?;
+    col.flush(&mut scorer, true, false);
+
+    // Complete: the flight ran to its end. A process that died is still reported (notes,
+    // processes) and makes the launcher exit non-zero.
+    let complete = col.end_seen() && !state.interrupted;
+    let facts = RunFacts {
+        mode: o.mode.name().into(),
+        latency: col.latency(),
+        deadline_misses: col.deadline_misses(),
+        samples: col.samples(scenario.ticks(), complete, procs.succeeded(Role::Fdi)),
+        complete,
+        notes: state.notes,
+        processes: procs.report(),
+    };
+    let report = scorer.report(scenario, facts);
+    write_histograms(&o.out, &col)?;
+    if o.record_streams {
+        let (commands, healths) = col.recorded();
+        write_stream(&o.out.join("commands.bin"), commands)?;
+        write_stream(&o.out.join("health.bin"), healths)?;
+    }
+    Ok(Outcome {
+        report,
+        ok: state.ok && !state.interrupted,
+        scorer,
+        latency: col.into_histograms(),
+    })
+}
+
+/// A process ended: note it unless it ended well; without a plant or a controller there is no
+/// flight, so the rest is stopped.
+fn on_exit(exit: &Exit, t_s: f64, state: &mut RunState, events: &mut Events, live: &Live) {
+    if exit.clean {
+        return;
+    }
+    let name = exit.role.binary();
+    state.ok = false;
+    state.note(format!("{name} ended with {} at t = {t_s:.3} s", exit.how));
+    events.push(format!("t {t_s:7.3} s  {name} ended with {}", exit.how));
+    if !matches!(live, Live::Dashboard { .. }) {
+        eprintln!("monitor-proc: {name} ended with {}", exit.how);
+    }
+    if exit.role.flight_needs_it() {
+        state.interrupted = true;
+    } else {
+        state.note("the flight went on without health samples (nominal allocation)".into());
+    }
+}
+
+/// Events kept for the live view.
+const EVENTS: usize = 32;
+
+/// The live view's event list: mode changes, declarations and kinds, process exits.
+#[derive(Default)]
+struct Events {
+    list: Vec<String>,
+    mode: Option<u8>,
+    mask: MotorSet,
+    kinds: FaultKinds,
+}
+
+impl Events {
+    fn push(&mut self, e: String) {
+        if self.list.len() == EVENTS {
+            self.list.remove(0);
+        }
+        self.list.push(e);
+    }
+
+    /// Note what changed in the newest record.
+    fn follow(&mut self, r: &TickRecord) {
+        let t = r.tick as f64 * shared_types::TICK_S;
+        if self.mode != Some(r.mode) {
+            self.mode = Some(r.mode);
+            let name = FlightMode::from_u8(r.mode).map_or("?", FlightMode::name);
+            self.push(format!("t {t:7.3} s  mode {name}"));
+        }
+        for m in r.mask.minus(self.mask).iter() {
+            self.push(format!("t {t:7.3} s  motor {} declared faulty", m + 1));
+        }
+        for m in r.mask.iter() {
+            let k = r.kinds.get(m);
+            if k != self.kinds.get(m) {
+                self.push(format!("t {t:7.3} s  motor {}: {k}", m + 1));
+            }
+        }
+        self.mask = r.mask;
+        self.kinds = r.kinds;
+    }
+}
+
+fn snapshot(scenario: &Scenario, col: &Collector, scorer: &Scorer, events: &Events) -> Snapshot {
+    let mut s = Snapshot {
+        scenario: scenario.name.clone(),
+        t_s: col.t_s(),
+        duration_s: scenario.duration_s,
+        mode: "-".into(),
+        detection: col.detection_so_far(),
+        control: col.control_so_far(),
+        lost: col.lost(),
+        misses: col.deadline_misses(),
+        rejected: col.rejected(),
+        events: events.list.clone(),
+        ..Default::default()
+    };
+    if let Some(r) = scorer.records().last() {
+        s.mode = FlightMode::from_u8(r.mode)
+            .map_or("?", FlightMode::name)
+            .into();
+        s.pos = r.pos;
+        s.pos_ref = r.pos_ref;
+        s.w_est = r.w_est;
+        s.gamma = r.gamma_est;
+        s.w_true = r.w_true;
+        s.mask = r.mask;
+        s.kinds = r.kinds;
+        s.residual_rate = r.residual_rate;
+        s.threshold_rate = r.threshold_rate;
+    }
+    s
+}
+
+fn write_histograms(dir: &Path, c: &Collector) -> Result<()> {
+    for (name, h) in c.histograms() {
+        let p = dir.join(format!("{name}.hgrm"));
+        h.write_hgrm(
+            std::fs::File::create(&p).with_context(|| format!("creating {}", p.display()))?,
+        )?;
+        let p = dir.join(format!("{name}.hlog"));
+        h.write_interval_log(
+            std::fs::File::create(&p).with_context(|| format!("creating {}", p.display()))?,
+            1.0,
+            name,
+        )?;
+    }
+    Ok(())
+}
+
+/// Raw samples, back to back, in the layout of docs/LAYOUT.md.
+fn write_stream<T: shared_types::encode::Le>(path: &Path, v: &[T]) -> Result<()> {
+    std::fs::write(path, shared_types::encode::encode_all(v))
+        .with_context(|| format!("writing {}", path.display()))
+}
