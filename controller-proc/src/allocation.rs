@@ -7,7 +7,7 @@
 //!
 //! **Health matrix.** Eq. 4.26 writes `W = diag((1 − γ_i)²)` because the thesis's γ is a loss of
 //! *speed ratio* (eq. 4.22 compares ω, not ω²). quadfdi's γ is the fraction of *thrust* lost
-//! (DESIGN.md §2), so the same matrix is `diag(1 − γ_i)`; both say "a motor with 80 % thrust
+//! (docs/ARCHITECTURE.md §2), so the same matrix is `diag(1 − γ_i)`; both say "a motor with 80 % thrust
 //! effectiveness must be given 1/0.8 of the ω²".
 //!
 //! **Saturation with priorities.** Each motor's effective speed is bounded by

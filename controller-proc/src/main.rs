@@ -1,5 +1,5 @@
 //! `controller-proc`: the flight controller as a process. Answers every SensorSample with a
-//! CommandSample, using the newest HealthSample of an earlier tick (DESIGN.md §3).
+//! CommandSample, using the newest HealthSample of an earlier tick (docs/ARCHITECTURE.md §3).
 //!
 //! Health handling: the allocation uses γ̂ from the newest valid HealthSample whose tick is
 //! before the sensor tick; when health samples stop (the FDI died) they go stale after
@@ -14,7 +14,7 @@ use shared_types::cli::{PipelineMode, ProcessArgs};
 use shared_types::latency::LatencyRecorder;
 use shared_types::rt::now_ns;
 use shared_types::services::Stream;
-use shared_types::transport::{FLIGHT_BUFFER, SensorFeed, TickRing, Transport, Wake};
+use shared_types::transport::{FLIGHT_BUFFER, PeerWait, SensorFeed, TickRing, Transport};
 use shared_types::{CommandSample, HealthSample};
 use std::sync::atomic::AtomicBool;
 
@@ -99,16 +99,12 @@ fn run(cli: &Cli, stop: &AtomicBool) -> Result<u64> {
         // may not have reached our queue yet; wait for it (briefly: if the FDI died the plant
         // says so), so the run stays bit-identical to in-process. Realtime never waits.
         if lockstep && seen_health && s.tick > 0 && ring.at(s.tick - 1).is_none() {
-            let give_up = now_ns() + 200_000_000;
-            while ring.at(s.tick - 1).is_none() {
-                match health.recv_until(Wake::Event, 0, give_up, stop)? {
-                    Some(h) => take(h, &mut ring),
-                    None => {
-                        seen_health = false; // the FDI is gone: stop waiting for it
-                        break;
-                    }
-                }
-            }
+            let wait = health.await_peer(&t, stop, |h| {
+                take(h, &mut ring);
+                ring.at(s.tick - 1).is_some()
+            })?;
+            // The FDI gone or hung: stop waiting for it (the flight never depends on it).
+            seen_health = wait == PeerWait::Arrived;
         }
         let mut cmd = ctrl.step(&s, ring.newest_before(s.tick));
         cmd.rejected = rejected;

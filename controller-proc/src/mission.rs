@@ -1,4 +1,4 @@
-//! Mission reference (DESIGN.md §4, thesis §5.2): a list of straight segments flown with a
+//! Mission reference (docs/ARCHITECTURE.md §4, thesis §5.2): a list of straight segments flown with a
 //! trapezoidal speed profile (accelerate at [`ACCEL_MPS2`], cruise, stop at the end), so the
 //! reference has a continuous velocity and a bounded acceleration that the outer loop can feed
 //! forward. The square stops at each corner: north, east, south, west, back to the start point.

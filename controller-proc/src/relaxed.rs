@@ -1,4 +1,4 @@
-//! Relaxed hover: flying on two rotors after one rotor is lost for good (issue 9).
+//! Relaxed hover: flying on two rotors after one rotor is lost for good.
 //!
 //! A quadrotor that has lost one rotor cannot hold its heading: three (or two) rotors cannot
 //! balance their drag torques and still carry the weight. What it can still do is keep its
@@ -60,9 +60,7 @@ const R_STEP: f64 = (R_MAX - R_MIN) / (N_GAINS - 1) as f64;
 
 /// LQR weights: tilt error (per component of n, ≈ rad), body rates p, q (rad/s), the modelled
 /// differential thrust (N, not weighted), and the commanded differential thrust (N). Bryson's
-/// rule around 0.1 rad, 2 rad/s and 5 N.
-/// (Any of the three moved by 10× either way changes the worst tilt of the tumble test below by
-/// < 0.3 % — 1.333 to 1.336 rad: the transient is set by the spin-up, not by these.)
+/// rule around 0.1 rad, 2 rad/s and 5 N (insensitive: docs/TUNING.md, "Relaxed hover").
 const Q_TILT: f64 = 100.0;
 const Q_RATE: f64 = 0.25;
 const R_U: f64 = 0.04;
@@ -252,8 +250,7 @@ impl RelaxedHover {
         if !self.spun_up {
             // Spin-up: the survivors at full thrust (less the differential). Their drag torque,
             // and so the spin that makes the tilt about their diagonal controllable, grows with
-            // thrust; the climb it causes is the price (measured: with 2× the weight instead,
-            // 8 of 40 total-loss runs crash in the tumble; with full thrust none).
+            // thrust; the climb it causes is the price (docs/TUNING.md, "Relaxed hover").
             thrust = 2.0 * self.thrust_max;
         }
         // Differential first: the collective moves, then u shrinks, to stay within the rotors.
@@ -354,7 +351,7 @@ mod flight {
     use super::*;
     use plant_proc::Plant;
     use plant_proc::dynamics::BodyState;
-    use shared_types::{CommandSample, FlightMode, GRAVITY_MPS2, Scenario};
+    use shared_types::{CommandSample, FlightMode, GRAVITY_MPS2, MotorSet, Scenario};
 
     /// What one flight of the law alone showed.
     struct Flown {
@@ -396,7 +393,7 @@ mod flight {
             let (v, _, _) = law.allocate(&f_d, &r_bn, &s.omega, &[1.0; 4]);
             let mut cmd = CommandSample {
                 mode: FlightMode::Hold as u8,
-                motor_stop: (1 << dead) | (1 << law.off()),
+                motor_stop: MotorSet::single(dead).with(law.off()).bits(),
                 ..CommandSample::zeroed()
             };
             let mut rpm_cmd = [0.0; 4];

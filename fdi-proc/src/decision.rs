@@ -15,6 +15,8 @@
 //!   W = 1, or votes that come and go, keep `c` near 0 (Page's test; κ half the smallest loss
 //!   to be found).
 
+use shared_types::MotorSet;
+
 /// Table 4.1: residual signs (roll, pitch, yaw) for a thrust loss on motors 1–4.
 pub const SIGN_TABLE: [[i8; 3]; 4] = [[-1, -1, 1], [1, -1, -1], [1, 1, 1], [-1, 1, -1]];
 
@@ -106,10 +108,10 @@ impl Isolator {
         votes: &[i8; 3],
         w: &[f64; 4],
         delta_w: f64,
-        excluded: u8,
+        excluded: MotorSet,
     ) -> Option<usize> {
         let consistent = consistent_motors(votes);
-        let pointed = (0..4).find(|&m| consistent[m] && excluded & (1 << m) == 0);
+        let pointed = (0..4).find(|&m| consistent[m] && !excluded.contains(m));
         self.pointed_count = match (pointed, self.pointed) {
             (Some(a), Some(b)) if a == b => self.pointed_count.saturating_add(1),
             (Some(_), _) => 1,
@@ -129,7 +131,7 @@ impl Isolator {
                 } else {
                     0.0
                 };
-                self.cusum[m] = if excluded & (1 << m) != 0 {
+                self.cusum[m] = if excluded.contains(m) {
                     0.0
                 } else {
                     (self.cusum[m] + step - self.cusum_ref).max(0.0)
@@ -147,7 +149,7 @@ impl Isolator {
         }
         let mut best: Option<usize> = None;
         for m in 0..4 {
-            if excluded & (1 << m) != 0 || !consistent[m] || w[m] >= 1.0 - delta_w {
+            if excluded.contains(m) || !consistent[m] || w[m] >= 1.0 - delta_w {
                 continue;
             }
             if best.is_none_or(|b| w[m] < w[b]) {
@@ -169,9 +171,8 @@ impl Isolator {
 
     /// True while some motor is a candidate, or (slow path on) the Thau votes alone have
     /// pointed at one motor for the persistence window: this freezes threshold and trim
-    /// learning, which would otherwise learn a small loss's persistent residual as noise —
-    /// the roll-rate threshold grew 0.055 → 0.199 rad/s in 0.39 s after a 5 % loss — before its W has fallen far
-    /// enough for the slow path to add it up.
+    /// learning, which would otherwise learn a small loss's persistent residual as noise before
+    /// its W has fallen far enough for the slow path to add it up (docs/TUNING.md).
     pub fn suspicious(&self) -> bool {
         self.candidate.is_some() || self.hold > 0
     }
@@ -204,19 +205,34 @@ mod tests {
         let mut iso = Isolator::new(5);
         let w_bad = [0.8, 1.0, 1.0, 1.0];
         for _ in 0..4 {
-            assert_eq!(iso.update(&[-1, -1, 0], &w_bad, 0.05, 0), None);
+            assert_eq!(
+                iso.update(&[-1, -1, 0], &w_bad, 0.05, MotorSet::EMPTY),
+                None
+            );
         }
         // Health disagrees for one tick: the count restarts.
-        assert_eq!(iso.update(&[-1, -1, 0], &[1.0; 4], 0.05, 0), None);
+        assert_eq!(
+            iso.update(&[-1, -1, 0], &[1.0; 4], 0.05, MotorSet::EMPTY),
+            None
+        );
         for _ in 0..4 {
-            assert_eq!(iso.update(&[-1, -1, 0], &w_bad, 0.05, 0), None);
+            assert_eq!(
+                iso.update(&[-1, -1, 0], &w_bad, 0.05, MotorSet::EMPTY),
+                None
+            );
         }
-        assert_eq!(iso.update(&[-1, -1, 0], &w_bad, 0.05, 0), Some(0));
+        assert_eq!(
+            iso.update(&[-1, -1, 0], &w_bad, 0.05, MotorSet::EMPTY),
+            Some(0)
+        );
         // Thau alone, or health alone, never declares.
         let mut iso = Isolator::new(3);
         for _ in 0..10 {
-            assert_eq!(iso.update(&[0, 0, 0], &w_bad, 0.05, 0), None);
-            assert_eq!(iso.update(&[1, 1, 1], &[1.0; 4], 0.05, 0), None);
+            assert_eq!(iso.update(&[0, 0, 0], &w_bad, 0.05, MotorSet::EMPTY), None);
+            assert_eq!(
+                iso.update(&[1, 1, 1], &[1.0; 4], 0.05, MotorSet::EMPTY),
+                None
+            );
         }
     }
 
@@ -225,11 +241,18 @@ mod tests {
         // 5 % loss: W = 0.95 sits on the fast path's threshold (1 − δ_w = 0.95), never below.
         let mut iso = Isolator::new(8).with_cusum(0.025, 2.5);
         let w = [0.95, 1.0, 1.0, 1.0];
-        let at = (1..=1000).find(|_| iso.update(&[-1, -1, 0], &w, 0.05, 0).is_some());
+        let at = (1..=1000).find(|_| {
+            iso.update(&[-1, -1, 0], &w, 0.05, MotorSet::EMPTY)
+                .is_some()
+        });
         assert_eq!(at, Some(100), "(0.05 − 0.025) per tick up to 2.5");
         // Without the slow path it is never declared.
         let mut fast_only = Isolator::new(8);
-        assert!((0..10_000).all(|_| fast_only.update(&[-1, -1, 0], &w, 0.05, 0).is_none()));
+        assert!((0..10_000).all(|_| {
+            fast_only
+                .update(&[-1, -1, 0], &w, 0.05, MotorSet::EMPTY)
+                .is_none()
+        }));
         // Health noise around W = 1 while the votes point at motor 1: nothing, ever.
         let mut iso = Isolator::new(8).with_cusum(0.025, 2.5);
         let mut x: u64 = 1;
@@ -239,13 +262,16 @@ mod tests {
                 .wrapping_add(1442695040888963407);
             let noise = ((x >> 33) as f64 / (1u64 << 31) as f64 - 0.5) * 0.04; // ±2 %
             let w = [1.0 + noise, 1.0, 1.0, 1.0];
-            assert_eq!(iso.update(&[-1, -1, 0], &w, 0.05, 0), None);
+            assert_eq!(iso.update(&[-1, -1, 0], &w, 0.05, MotorSet::EMPTY), None);
         }
         // A loss the Thau votes do not point at does not add up either.
         let mut iso = Isolator::new(8).with_cusum(0.025, 2.5);
-        assert!((0..10_000).all(|_| iso.update(&[0, 0, 0], &w, 0.05, 0).is_none()));
+        assert!((0..10_000).all(|_| iso.update(&[0, 0, 0], &w, 0.05, MotorSet::EMPTY).is_none()));
         // Already declared motors are not candidates of the slow path.
         let mut iso = Isolator::new(8).with_cusum(0.025, 2.5);
-        assert!((0..10_000).all(|_| iso.update(&[-1, -1, 0], &w, 0.05, 0b0001).is_none()));
+        assert!((0..10_000).all(|_| {
+            iso.update(&[-1, -1, 0], &w, 0.05, MotorSet::single(0))
+                .is_none()
+        }));
     }
 }

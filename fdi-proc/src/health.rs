@@ -1,7 +1,7 @@
 //! Dynamic-inversion complementary observer (thesis §4.3, eq. 4.17–4.23): from what the IMU
 //! measured, back-compute the thrust and torques the rotors produced, compare with what the
 //! commanded speeds should have produced, and express the difference per motor as thrust
-//! effectiveness W_i (DESIGN.md §2: W, not the ω-ratio √W of eq. 4.22).
+//! effectiveness W_i (docs/ARCHITECTURE.md §2: W, not the ω-ratio √W of eq. 4.22).
 //!
 //! - Thrust (eq. 4.17, FRD): `T̂ = −m·a_z` from the accelerometer's specific force.
 //! - Torque (eq. 4.18, completed with the gyroscopic term the inversion must undo):
@@ -23,7 +23,7 @@
 //!   (as PX4's hover-thrust estimator does) and freezes it once a fault is suspected.
 
 use crate::filters::Butter2;
-use shared_types::VehicleParams;
+use shared_types::{MotorSet, VehicleParams};
 
 /// Gyro / accelerometer / expected-speed filter cut-off, Hz.
 pub const FAST_FC_HZ: f64 = 20.0;
@@ -192,12 +192,12 @@ impl HealthObserver {
     /// low-passed at 2 Hz. In steady flight the measured torques are ≈ 0 whatever the inertia
     /// error, so the torque deficit is the commanded imbalance the losses cancel. Motors outside
     /// `mask` read 0.
-    pub fn losses(&self, est: &HealthEstimate, mask: u8, trim: f64) -> [f64; 4] {
+    pub fn losses(&self, est: &HealthEstimate, mask: MotorSet, trim: f64) -> [f64; 4] {
         let mut out = [0.0; 4];
         let mut motors = [0usize; 4];
         let mut k = 0;
         for m in 0..4 {
-            if mask & (1 << m) != 0 {
+            if mask.contains(m) {
                 motors[k] = m;
                 k += 1;
             }
@@ -295,7 +295,7 @@ mod tests {
                 ],
                 ..HealthEstimate::default()
             };
-            let mask = (1 << pair.0) | (1 << pair.1);
+            let mask = MotorSet::single(pair.0).with(pair.1);
             let got = obs.losses(&est, mask, 1.0);
             for m in 0..4 {
                 assert!(

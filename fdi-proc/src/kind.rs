@@ -1,4 +1,4 @@
-//! Telling a stuck motor from a loss of effectiveness (issue 9).
+//! Telling a stuck motor from a loss of effectiveness.
 //!
 //! Both look alike at the declaration: the motor gives less thrust than its command asks. They
 //! differ in how the thrust answers the command. Slow changes do not tell them apart: in closed

@@ -21,7 +21,7 @@
 //! steers. After a declaration the observers' model includes the estimated loss, so the
 //! residuals return to noise and a later fault on another motor can still be seen.
 //!
-//! ## Phases (thesis §5.1.1; docs/ARCHITECTURE.md, "The FDI")
+//! ## Phases (thesis §5.1.1; docs/ARCHITECTURE.md §9)
 //! - *Learning* (disarmed, on the ground): the observer runs with the ground model; thresholds
 //!   learn σ of every residual.
 //! - *Settling* (from take-off): the observer is initialised from one measurement; decisions
@@ -386,7 +386,7 @@ impl Fdi {
         }
         if let Some(m) = self
             .isolator
-            .update(&votes, &w, delta_w, self.declared.mask().bits())
+            .update(&votes, &w, delta_w, self.declared.mask())
         {
             let level = self.trim.value * obs.est.omega_sq_exp[m];
             self.declared.declare(m, level);
@@ -399,7 +399,7 @@ impl Fdi {
             .learn_flight(&obs.rate, &obs.att, &obs.est.w_new, quiet);
         let losses = self
             .health
-            .losses(&obs.est, self.declared.mask().bits(), self.trim.value);
+            .losses(&obs.est, self.declared.mask(), self.trim.value);
         self.declared
             .track(tick, &losses, &obs.est, self.trim.value);
         self.phase = self.declared.phase();
@@ -437,7 +437,7 @@ impl Fdi {
         if let Some(j) = self.declared.stuck().or_else(|| self.declared.dead()) {
             votes[2] = 0;
             let others = MotorSet::ALL.without(j).minus(stopped);
-            let g = self.health.losses(&obs.est, others.bits(), self.trim.value);
+            let g = self.health.losses(&obs.est, others, self.trim.value);
             w = core::array::from_fn(|m| if m == j { 1.0 } else { 1.0 - g[m] });
             if obs.clear {
                 self.report_dead_rotor(&w, stopped);

@@ -10,7 +10,7 @@ use shared_types::latency::LatencyRecorder;
 use shared_types::rt::now_ns;
 use shared_types::samples::NO_TICK;
 use shared_types::services::Stream;
-use shared_types::transport::{FLIGHT_BUFFER, SensorFeed, TickRing, Transport, Wake};
+use shared_types::transport::{FLIGHT_BUFFER, SensorFeed, TickRing, Transport};
 use shared_types::{CommandSample, HealthSample};
 use std::sync::atomic::AtomicBool;
 
@@ -63,13 +63,11 @@ fn run(args: &ProcessArgs, stop: &AtomicBool) -> Result<u64> {
         // plant can publish the next sensor sample in between (seen once under load).
         // Realtime never waits: a late command is the held one, as on board.
         if lockstep && s.cmd_tick != NO_TICK && ring.at(s.cmd_tick).is_none() {
-            let give_up = now_ns() + 2_000_000_000;
-            while ring.at(s.cmd_tick).is_none() {
-                match command.recv_until(Wake::Event, 0, give_up, stop)? {
-                    Some(c) => ring.push(c),
-                    None => break,
-                }
-            }
+            // A peer gone or silent is the plant's to report; the held command is used.
+            command.await_peer(&t, stop, |c| {
+                ring.push(c);
+                c.tick == s.cmd_tick
+            })?;
         }
         // The library validates both samples, counts rejections and holds its state on a bad one.
         let applied = ring.at(s.cmd_tick).or_else(|| ring.newest_before(s.tick));

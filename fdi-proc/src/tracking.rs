@@ -1,7 +1,6 @@
 //! What the FDI keeps about each motor it has declared: the magnitude estimate γ̂ the allocation
 //! uses (thesis §4.5, [`crate::magnitude`]), and the fault kind — loss of effectiveness, total
-//! loss, stuck, intermittent — with the evidence each kind needs (docs/ARCHITECTURE.md, "Fault
-//! kinds").
+//! loss, stuck, intermittent — with the evidence each kind needs (docs/ARCHITECTURE.md §9).
 
 use crate::health::HealthEstimate;
 use crate::kind::CommandFollow;

@@ -1,4 +1,4 @@
-//! Step costs (issue 8): one 1 kHz tick of each library, measured by criterion on a realistic
+//! Step costs: one 1 kHz tick of each library, measured by criterion on a realistic
 //! state (the default disturbed scenario, flown to mid-mission first).
 //! `cargo bench -p monitor-proc --bench steps`
 

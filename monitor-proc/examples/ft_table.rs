@@ -1,4 +1,4 @@
-//! Controller fault tolerance (issue 3): a step loss at 20 s with an ideal FDI, with and without
+//! Controller fault tolerance: a step loss at 20 s with an ideal FDI, with and without
 //! the eq. 4.27 allocation, normal and disturbed conditions.
 //! `cargo run --release -p monitor-proc --example ft_table`
 use monitor_proc::campaign::DISTURBED;

@@ -1,4 +1,4 @@
-//! Smallest detectable loss (issue 9): step losses of decreasing size on each motor in the
+//! Smallest detectable loss: step losses of decreasing size on each motor in the
 //! disturbed condition (thesis Table 5.1) over ten seeds, in-process; the smallest loss that is
 //! detected and isolated in every run with no false alarm.
 //! `cargo run --release -p monitor-proc --example smallest_loss -- [seeds] [floor_w] [k_sigma_w]

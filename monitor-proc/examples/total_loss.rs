@@ -1,4 +1,4 @@
-//! Total rotor loss study (issue 9): each motor lost for good, in hover and in the square, over
+//! Total rotor loss study: each motor lost for good, in hover and in the square, over
 //! several seeds, disturbed condition, in-process. Prints one row per run and the tally: how many
 //! were detected and classified total, how fast, and how many landed in one piece.
 //! `cargo run --release -p monitor-proc --example total_loss -- [seeds]` (default 5: 40 runs;

@@ -1,8 +1,8 @@
-//! Campaigns: many scenarios, one summary (DESIGN.md §5), and the thesis matrix.
+//! Campaigns: many scenarios, one summary (docs/ARCHITECTURE.md §5), and the thesis matrix.
 //!
 //! The thesis matrix (§5.2–5.3, Table 5.1): nominal; sudden LoE (W → 0.8 at 20 s, 60 s runs);
 //! gradual LoE (120 s runs) as the ramp 0.8 → 0.6 over 25 s from 20 s (§5.2) and as three stages
-//! 10 → 25 → 40 % over 25 s (§5.3.4); each on motors 1–4, each in the normal condition (DESIGN.md
+//! 10 → 25 → 40 % over 25 s (§5.3.4); each on motors 1–4, each in the normal condition (docs/ARCHITECTURE.md
 //! §4: no wind, no noise, no model error) and the disturbed one (3 m/s wind, 2 m/s gust at 10 s,
 //! 2° / 2 °/s noise, 15 % inertia error, 5 % rotor-model error). The same text is shipped as
 //! `scenarios/thesis/*.toml` (a test keeps the files equal to [`thesis_matrix`]).

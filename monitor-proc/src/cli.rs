@@ -1,4 +1,4 @@
-//! The command line of `monitor-proc` (docs/ARCHITECTURE.md, "Command line").
+//! The command line of `monitor-proc` (docs/ARCHITECTURE.md §5).
 
 use clap::{Args, Parser, Subcommand};
 use monitor_proc::bench::pipeline::RtChoice;

@@ -1,5 +1,5 @@
 //! In-process runs: the three flight libraries stepped in one thread, with exactly the tick
-//! timing of DESIGN.md §3 — fast and deterministic, the reference the multi-process lockstep run
+//! timing of docs/ARCHITECTURE.md §3 — fast and deterministic, the reference the multi-process lockstep run
 //! must reproduce bit for bit.
 //!
 //! Per tick k: Sensor_k → Command_k (controller, with Health_{k−1}) and Health_k (FDI, with the
@@ -77,7 +77,7 @@ pub fn ideal_health(truth: &TruthSample, scenario: &Scenario) -> HealthSample {
             .iter()
             .any(|f| f.motor_index() == m && f.stuck_rpm_at(t).is_some());
         if truth.health_w[m] < 1.0 || stuck {
-            h.fault_mask |= 1 << m;
+            h.fault_mask = h.declared().with(m).bits();
             h.isolated_motor = m as u8 + 1;
             h.gamma[m] = 1.0 - truth.health_w[m];
         }

@@ -1,5 +1,5 @@
 //! `monitor-proc`: runs, campaigns, benches and reports. Parse the command line, hand it to the
-//! library, map the result to an exit code (docs/ARCHITECTURE.md, "Command line").
+//! library, map the result to an exit code (docs/ARCHITECTURE.md §5).
 
 mod cli;
 

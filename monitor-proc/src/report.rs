@@ -1,4 +1,4 @@
-//! report.json (DESIGN.md §6): the keys scripts read.
+//! report.json (docs/ARCHITECTURE.md §6): the keys scripts read.
 
 use serde::{Deserialize, Serialize};
 
@@ -48,7 +48,7 @@ pub struct Tracking {
     /// Hit the ground hard or turned over.
     pub crashed: bool,
     /// Took off and ended on the ground in one piece (an emergency landing after a rotor was
-    /// lost, or a mission flown to the ground). Added with the relaxed-hover law (issue 9).
+    /// lost, or a mission flown to the ground).
     pub landed: bool,
 }
 

@@ -1,4 +1,4 @@
-//! Scoring against the truth (DESIGN.md §6).
+//! Scoring against the truth (docs/ARCHITECTURE.md §6).
 //!
 //! - detection time: first tick whose fault mask names the faulty motor − onset tick (for ramp
 //!   and staged faults the onset is the first tick the injected W is below 1);

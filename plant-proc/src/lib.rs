@@ -29,7 +29,7 @@ use nalgebra::Vector3;
 use sensors::SensorNoise;
 use shared_types::samples::{LAYOUT_VERSION, NO_TICK};
 use shared_types::{
-    CommandSample, FaultSpec, FlightMode, Scenario, SensorSample, TICK_S, TruthSample,
+    CommandSample, FaultSpec, FlightMode, MotorSet, Scenario, SensorSample, TICK_S, TruthSample,
     VehicleParams,
 };
 use wind::Wind;
@@ -49,7 +49,7 @@ pub struct Plant {
     tick: u64,
     cmd_tick: u64,
     throttle: [u8; 4],
-    motor_stop: u8,
+    motor_stop: MotorSet,
     armed: bool,
     on_ground: bool,
     crashed: bool,
@@ -70,7 +70,7 @@ impl Plant {
             tick: 0,
             cmd_tick: NO_TICK,
             throttle: [0; 4],
-            motor_stop: 0,
+            motor_stop: MotorSet::EMPTY,
             armed: false,
             on_ground: true,
             crashed: false,
@@ -109,7 +109,7 @@ impl Plant {
         self.throttle = cmd
             .throttle
             .map(|t| t.min(shared_types::params::THROTTLE_MAX));
-        self.motor_stop = cmd.motor_stop;
+        self.motor_stop = cmd.stopped();
         self.armed = cmd.flight_mode().is_some_and(FlightMode::is_armed);
         self.cmd_tick = cmd.tick;
     }
@@ -139,7 +139,7 @@ impl Plant {
         let rpm_cmd = if self.armed {
             // A stopped motor (the ESC's disarmed output) spins down to 0, not to idle.
             core::array::from_fn(|m| {
-                if self.motor_stop & (1 << m) != 0 {
+                if self.motor_stop.contains(m) {
                     0.0
                 } else {
                     self.params.rpm_from_throttle(self.throttle[m])
@@ -157,7 +157,7 @@ impl Plant {
     }
 
     /// Integrate one tick with the motor speeds set directly (no lag, no throttle map): the
-    /// open-loop validation mode of DESIGN.md §5.
+    /// open-loop validation mode of docs/ARCHITECTURE.md §5.
     pub fn step_with_rpm(&mut self, rpm: [f64; 4]) {
         let t = self.time_s();
         self.motors.rpm = rpm;

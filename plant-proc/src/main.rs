@@ -1,5 +1,5 @@
 //! `plant-proc`: the simulated vehicle as a process (the pipeline's clock), or, with
-//! `open-loop`, the plant alone from a CSV of motor speeds (DESIGN.md §5).
+//! `open-loop`, the plant alone from a CSV of motor speeds (docs/ARCHITECTURE.md §5).
 
 mod node;
 
@@ -41,7 +41,7 @@ enum Command {
         /// Output CSV of states.
         #[arg(long)]
         out: PathBuf,
-        /// Scenario for vehicle parameters and wind (default: DESIGN.md §2 parameters, no wind).
+        /// Scenario for vehicle parameters and wind (default: the parameters of docs/ARCHITECTURE.md §2, no wind).
         #[arg(long)]
         scenario: Option<PathBuf>,
     },
@@ -74,14 +74,14 @@ fn main() -> std::process::ExitCode {
 }
 
 fn open_loop_cmd(rpm: PathBuf, out: PathBuf, scenario: Option<PathBuf>) -> Result<()> {
-    let scenario = match scenario {
-        Some(p) => Scenario::from_file(&p)?,
-        None => Scenario::from_toml_str("name = \"open-loop\"\nduration_s = 1.0\n", "<open-loop>")?,
-    };
     let text =
         std::fs::read_to_string(&rpm).with_context(|| format!("reading {}", rpm.display()))?;
     let rows =
         open_loop::parse_rpm_csv(&text, &rpm.display().to_string()).map_err(anyhow::Error::msg)?;
+    let scenario = match scenario {
+        Some(p) => Scenario::from_file(&p)?,
+        None => open_loop::default_scenario(),
+    };
     let states = open_loop::run(&scenario, &rows);
     let mut w = std::io::BufWriter::new(
         std::fs::File::create(&out).with_context(|| format!("creating {}", out.display()))?,

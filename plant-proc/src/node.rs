@@ -1,4 +1,4 @@
-//! The plant as a process: the clock of the pipeline (DESIGN.md §3).
+//! The plant as a process: the clock of the pipeline (docs/ARCHITECTURE.md §3).
 //!
 //! Realtime: Sensor_k is published at t_0 + k·1 ms (absolute-deadline sleeps, no drift). Between
 //! ticks the plant waits — until the next deadline, never longer — for Command_k, notes when it
@@ -13,9 +13,9 @@ use plant_proc::Plant;
 use shared_types::cli::{PipelineMode, ProcessArgs};
 use shared_types::latency::LatencyRecorder;
 use shared_types::rt::{now_ns, sleep_until_ns};
-use shared_types::samples::{NO_TICK, SENSOR_FLAG_END};
+use shared_types::samples::{NO_TICK, SENSOR_FLAG_END, SENSOR_FLAG_GLITCH};
 use shared_types::services::Stream;
-use shared_types::transport::{FLIGHT_BUFFER, Inbox, Outbox, Transport, Wake};
+use shared_types::transport::{FLIGHT_BUFFER, Inbox, Outbox, PeerWait, Transport, Wake};
 use shared_types::{CommandSample, HealthSample, SensorSample, TICK_NS, TruthSample};
 use std::sync::atomic::{AtomicBool, Ordering::Relaxed};
 
@@ -42,6 +42,9 @@ pub struct Summary {
     /// Ended by Ctrl-C / SIGTERM.
     pub interrupted: bool,
 }
+
+/// Lead of the first tick over the start of the clock, ticks (time for every peer to be waiting).
+const START_LEAD_TICKS: u64 = 100;
 
 struct Ports {
     sensor: Outbox<SensorSample>,
@@ -84,6 +87,140 @@ fn wait_for_peers(
     }
 }
 
+/// The plant process's state between ticks.
+struct Node<'a> {
+    t: Transport,
+    ports: Ports,
+    plant: Plant,
+    glitch_ticks: &'a [u64],
+    sum: Summary,
+    /// The newest valid command and when it arrived.
+    newest: Option<CommandSample>,
+    received_ns: u64,
+    /// Lockstep waits for the FDI's answer while it lives.
+    wait_fdi: bool,
+    step_hist: LatencyRecorder,
+}
+
+impl Node<'_> {
+    /// Latch the newest command held and integrate [t_{k−1}, t_k]; a tick without the command
+    /// answering Sensor_{k−1} is a deadline miss.
+    fn advance(&mut self, k: u64) -> Result<()> {
+        // Take whatever else arrived (late answers), newest wins.
+        while let Some(c) = self.ports.command.try_recv()? {
+            self.accept(c);
+        }
+        if self.newest.is_none_or(|c| c.tick != k - 1) {
+            self.sum.deadline_misses += 1;
+        }
+        if let Some(c) = self.newest {
+            self.plant.apply(&c);
+        }
+        let t_step = now_ns();
+        self.plant.step();
+        self.step_hist.record(now_ns() - t_step);
+        Ok(())
+    }
+
+    /// Publish Sensor_k (with the end marker on the last tick) and Truth_k.
+    fn publish(&mut self, k: u64, end: bool) -> Result<SensorSample> {
+        let mut s = self.plant.sense();
+        if self.glitch_ticks.contains(&k) {
+            // Test aid: a sensor glitch (NaN gyro, impossible acceleration) that every receiver
+            // must reject and count.
+            s.gyro_radps[0] = f64::NAN;
+            s.accel_mps2[2] = 1e6;
+            s.flags |= SENSOR_FLAG_GLITCH;
+        }
+        s.cmd_received_ns = if self.newest.is_some_and(|c| c.tick == s.cmd_tick) {
+            self.received_ns
+        } else {
+            0
+        };
+        if end {
+            s.flags |= SENSOR_FLAG_END;
+        }
+        s.stamp_ns = now_ns();
+        self.ports.sensor.send(s)?;
+        let mut truth = self.plant.truth();
+        truth.stamp_ns = s.stamp_ns;
+        truth.cmd_deadline_misses = self.sum.deadline_misses;
+        truth.cmd_rejected = self.sum.rejected;
+        self.ports.truth.send(truth)?;
+        self.sum.ticks += 1;
+        Ok(s)
+    }
+
+    fn accept(&mut self, c: CommandSample) {
+        if c.validate().is_err() {
+            self.sum.rejected += 1;
+            return;
+        }
+        if self.newest.is_none_or(|n| c.tick > n.tick) {
+            self.newest = Some(c);
+            self.received_ns = now_ns();
+        }
+    }
+
+    fn answered(&self, k: u64) -> bool {
+        self.newest.is_some_and(|c| c.tick >= k)
+    }
+
+    /// Realtime: wait for Command_k until the next tick's deadline, never longer. Always blocked
+    /// on the event: the plant only needs the command before the next tick, and spinning at the
+    /// plant's priority would starve the controller sharing its core.
+    fn await_command_by(&mut self, k: u64, deadline_ns: u64, stop: &AtomicBool) -> Result<()> {
+        while !self.answered(k) {
+            match self
+                .ports
+                .command
+                .recv_until(Wake::Event, 0, deadline_ns, stop)?
+            {
+                Some(c) => self.accept(c),
+                None => break,
+            }
+        }
+        Ok(())
+    }
+
+    /// Lockstep: wait for Command_k (the flight cannot go on without it) and Health_k (while the
+    /// FDI lives: the flight never depends on it).
+    fn await_peers(&mut self, k: u64, stop: &AtomicBool) -> Result<()> {
+        if !self.answered(k) {
+            let mut got = Vec::new();
+            let wait = self.ports.command.await_peer(&self.t, stop, |c| {
+                got.push(c);
+                c.validate().is_ok() && c.tick >= k
+            });
+            for c in got {
+                self.accept(c);
+            }
+            match wait? {
+                PeerWait::Arrived | PeerWait::Stopped => {}
+                PeerWait::Gone => bail!("controller-proc is gone (its node died or left)"),
+                PeerWait::Silent => bail!("controller-proc did not answer tick {k} in time"),
+            }
+        }
+        if self.wait_fdi {
+            match self
+                .ports
+                .health
+                .await_peer(&self.t, stop, |h| h.tick != NO_TICK && h.tick >= k)?
+            {
+                PeerWait::Arrived | PeerWait::Stopped => {}
+                PeerWait::Gone => {
+                    eprintln!(
+                        "plant-proc: fdi-proc is gone at tick {k}; lockstep goes on without it"
+                    );
+                    self.wait_fdi = false;
+                }
+                PeerWait::Silent => bail!("fdi-proc did not answer tick {k} in time"),
+            }
+        }
+        Ok(())
+    }
+}
+
 /// Run the plant until the scenario ends or `stop` is set.
 pub fn run(
     args: &ProcessArgs,
@@ -97,178 +234,61 @@ pub fn run(
     args.apply_rt("plant-proc", shared_types::rt::priority::PLANT, Some(0));
     let t = Transport::new("plant", &args.domain)?;
     let delivery = args.mode.delivery();
-    let mut p = Ports {
+    let ports = Ports {
         sensor: t.outbox(Stream::Sensor, delivery)?,
         truth: t.outbox(Stream::Truth, delivery)?,
         command: t.inbox(Stream::Command, FLIGHT_BUFFER)?,
         health: t.inbox(Stream::Health, FLIGHT_BUFFER)?,
     };
-    wait_for_peers(&t, &p, peers, args.startup_timeout_s, stop).context("starting the pipeline")?;
-
-    let mut plant = Plant::new(&scenario);
+    wait_for_peers(&t, &ports, peers, args.startup_timeout_s, stop)
+        .context("starting the pipeline")?;
+    let mut node = Node {
+        t,
+        ports,
+        plant: plant_proc::Plant::new(&scenario),
+        glitch_ticks,
+        sum: Summary::default(),
+        newest: None,
+        received_ns: 0,
+        wait_fdi: peers.contains(&Peer::Fdi),
+        step_hist: LatencyRecorder::new(1, u64::MAX),
+    };
     let ticks = scenario.ticks();
-    let mut step_hist = LatencyRecorder::new(1, u64::MAX);
-    let mut sum = Summary::default();
-    let mut newest: Option<CommandSample> = None;
-    let mut received_ns = 0u64;
-    let mut last_health = NO_TICK;
-    let mut wait_fdi = peers.contains(&Peer::Fdi);
     let lockstep = args.mode == PipelineMode::Lockstep;
-    let t0 = now_ns() + 100 * TICK_NS;
-
+    let t0 = now_ns() + START_LEAD_TICKS * TICK_NS;
     for k in 0..=ticks {
         if stop.load(Relaxed) {
-            sum.interrupted = true;
+            node.sum.interrupted = true;
             break;
         }
         if k > 0 {
             if !lockstep {
                 sleep_until_ns(t0 + k * TICK_NS);
             }
-            // Take whatever else arrived (late answers), newest wins.
-            drain_commands(&p.command, &mut newest, &mut received_ns, &mut sum)?;
-            let on_time = newest.is_some_and(|c| c.tick == k - 1);
-            if !on_time {
-                sum.deadline_misses += 1;
-            }
-            if let Some(c) = newest {
-                plant.apply(&c);
-            }
-            let t_step = now_ns();
-            plant.step();
-            step_hist.record(now_ns() - t_step);
+            node.advance(k)?;
         }
-        let mut s = plant.sense();
-        if glitch_ticks.contains(&k) {
-            // Test aid: a sensor glitch (NaN gyro, impossible acceleration) that every receiver
-            // must reject and count.
-            s.gyro_radps[0] = f64::NAN;
-            s.accel_mps2[2] = 1e6;
-            s.flags |= shared_types::samples::SENSOR_FLAG_GLITCH;
-        }
-        s.cmd_received_ns = if newest.is_some_and(|c| c.tick == s.cmd_tick) {
-            received_ns
-        } else {
-            0
-        };
         let end = k == ticks;
-        if end {
-            s.flags |= SENSOR_FLAG_END;
-        }
-        s.stamp_ns = now_ns();
-        p.sensor.send(s)?;
-        let mut truth = plant.truth();
-        truth.stamp_ns = s.stamp_ns;
-        truth.cmd_deadline_misses = sum.deadline_misses;
-        truth.cmd_rejected = sum.rejected;
-        p.truth.send(truth)?;
-        sum.ticks += 1;
+        node.publish(k, end)?;
         if end {
             break;
         }
-        // Wait for Command_k: until the next tick's deadline (realtime) or for as long as the
-        // controller lives (lockstep).
-        let deadline = if lockstep {
-            now_ns() + 2_000_000_000
-        } else {
-            t0 + (k + 1) * TICK_NS
-        };
-        // Always block on the event here: the plant only needs the command before the next tick,
-        // and spinning at the plant's priority would starve the controller sharing its core.
-        let wake = Wake::Event;
-        while newest.is_none_or(|c| c.tick < k) {
-            match p
-                .command
-                .recv_until(wake, s.stamp_ns + 30_000, deadline, stop)?
-            {
-                Some(c) => accept_command(c, &mut newest, &mut received_ns, &mut sum),
-                None => break,
-            }
-        }
         if lockstep {
-            if newest.is_none_or(|c| c.tick < k) && !stop.load(Relaxed) {
-                check_alive(&t, &p.command, "controller-proc")?;
-                bail!("controller-proc did not answer tick {k} within 2 s");
-            }
-            if wait_fdi {
-                let give_up = now_ns() + 2_000_000_000;
-                while last_health < k || last_health == NO_TICK {
-                    match p
-                        .health
-                        .recv_until(Wake::Event, 0, now_ns() + 100_000_000, stop)?
-                    {
-                        Some(h) => last_health = h.tick,
-                        None if stop.load(Relaxed) => break,
-                        None => {
-                            // The flight never depends on the FDI: if it is gone, go on without it.
-                            if check_alive(&t, &p.health, "fdi-proc").is_err() {
-                                eprintln!(
-                                    "plant-proc: fdi-proc is gone at tick {k}; lockstep goes on without it"
-                                );
-                                wait_fdi = false;
-                                break;
-                            }
-                            if now_ns() < give_up {
-                                continue;
-                            }
-                            bail!("fdi-proc did not answer tick {k} within 2 s");
-                        }
-                    }
-                }
-            }
+            node.await_peers(k, stop)?;
+        } else {
+            node.await_command_by(k, t0 + (k + 1) * TICK_NS, stop)?;
         }
     }
-    if sum.interrupted {
+    if node.sum.interrupted {
         // Tell the others the run is over.
-        let mut s = plant.sense();
+        let mut s = node.plant.sense();
         s.flags |= SENSOR_FLAG_END;
         s.stamp_ns = now_ns();
-        p.sensor.send(s).ok();
+        node.ports.sensor.send(s).ok();
     }
     if let Some(dir) = &args.out {
-        write_hist(dir, "plant_step", &step_hist)?;
+        write_hist(dir, "plant_step", &node.step_hist)?;
     }
-    Ok(sum)
-}
-
-fn accept_command(
-    c: CommandSample,
-    newest: &mut Option<CommandSample>,
-    received_ns: &mut u64,
-    sum: &mut Summary,
-) {
-    if c.validate().is_err() {
-        sum.rejected += 1;
-        return;
-    }
-    if newest.is_none_or(|n| c.tick > n.tick) {
-        *newest = Some(c);
-        *received_ns = now_ns();
-    }
-}
-
-fn drain_commands(
-    inbox: &Inbox<CommandSample>,
-    newest: &mut Option<CommandSample>,
-    received_ns: &mut u64,
-    sum: &mut Summary,
-) -> Result<()> {
-    while let Some(c) = inbox.try_recv()? {
-        accept_command(c, newest, received_ns, sum);
-    }
-    Ok(())
-}
-
-fn check_alive<T: core::fmt::Debug + Copy + iceoryx2::prelude::ZeroCopySend + 'static>(
-    t: &Transport,
-    inbox: &Inbox<T>,
-    who: &str,
-) -> Result<()> {
-    t.cleanup_dead_nodes();
-    if inbox.publishers() == 0 {
-        bail!("{who} is gone (its node died or left)");
-    }
-    Ok(())
+    Ok(node.sum)
 }
 
 /// Write `<dir>/<name>.hgrm` (the monitor writes the interval logs of the pipeline histograms).

@@ -1,4 +1,4 @@
-//! Open-loop validation (DESIGN.md §5): the plant alone, fed actual motor speeds, writing the
+//! Open-loop validation (docs/ARCHITECTURE.md §5): the plant alone, fed actual motor speeds, writing the
 //! true state — so the model can be compared with logged flights or another simulator.
 //!
 //! Input rows `t_s,rpm1,rpm2,rpm3,rpm4` (times increasing, first at or after 0); between rows the
@@ -9,6 +9,13 @@
 use crate::Plant;
 use crate::dynamics::BodyState;
 use shared_types::{Scenario, TICK_S};
+
+/// The scenario of an open-loop run without `--scenario`: the default vehicle in still air.
+/// (Only its vehicle and wind are used; its duration and mission do not limit the input.)
+pub fn default_scenario() -> Scenario {
+    Scenario::from_toml_str("name = \"open-loop\"\nduration_s = 60.0\n", "<open-loop>")
+        .expect("the built-in open-loop scenario is valid")
+}
 
 /// One input row.
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -1,6 +1,6 @@
 //! The small typed values packed into the samples' bytes: a set of motors, the fault kind the FDI
 //! gives a declared motor, and the allocation law a command was flown with. Each is decoded here
-//! once; no other crate shifts bits (docs/ARCHITECTURE.md, "Bits on the wire").
+//! once; no other crate shifts bits (docs/ARCHITECTURE.md §8).
 
 use crate::MOTORS;
 use core::fmt;

@@ -1,4 +1,4 @@
-//! Command-line flags every process shares (DESIGN.md §5), and the stop flag that Ctrl-C and
+//! Command-line flags every process shares (docs/ARCHITECTURE.md §5), and the stop flag that Ctrl-C and
 //! SIGTERM set.
 
 use crate::Scenario;

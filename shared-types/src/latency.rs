@@ -1,4 +1,4 @@
-//! Latency histograms (DESIGN.md §3): hdrhistogram in ns, 3 significant digits, written as the
+//! Latency histograms (docs/ARCHITECTURE.md §3): hdrhistogram in ns, 3 significant digits, written as the
 //! classic `.hgrm` percentile distribution and as V2 interval logs, so standard HdrHistogram tools
 //! (HistogramLogAnalyzer, the online plotter) read them.
 //!

@@ -50,7 +50,7 @@ const fn size_of_field<S, T>(_: fn(&S) -> &T) -> usize {
     size_of::<T>()
 }
 
-/// Every sample's layout, in the order of DESIGN.md §1.
+/// Every sample's layout, in the order of docs/ARCHITECTURE.md §1.
 pub const LAYOUTS: &[Layout] = &[
     Layout {
         type_name: "quadfdi::SensorSample",

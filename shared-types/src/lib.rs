@@ -1,7 +1,7 @@
 //! # shared-types — the one crate that owns the wire
 //!
 //! Every sample that crosses a process boundary, every service name, the vehicle's default
-//! parameters (thesis Tables 2.1, 2.2, 3.1) and the scenario file (DESIGN.md §4) live here, so that
+//! parameters (thesis Tables 2.1, 2.2, 3.1) and the scenario file (docs/ARCHITECTURE.md §4) live here, so that
 //! plant, controller, FDI and monitor agree by construction.
 //!
 //! ## Frames and signs (decided once, here)

@@ -1,6 +1,6 @@
 //! Vehicle parameters: thesis Table 2.1 (platform), Table 2.2 (motors), Table 3.1 (throttle map),
 //! plus the few values the thesis leaves open (motor time constant, drag area), chosen as
-//! DESIGN.md §2 says.
+//! docs/ARCHITECTURE.md §2 says.
 
 use crate::GRAVITY_MPS2;
 
@@ -23,7 +23,7 @@ pub struct VehicleParams {
     pub throttle_a0: f64,
     /// See [`VehicleParams::throttle_a0`].
     pub throttle_a1: f64,
-    /// Motor first-order time constant τ_m, s (eq. 2.21; not in the thesis, DESIGN.md §2 assumes 0.02 s).
+    /// Motor first-order time constant τ_m, s (eq. 2.21; not in the thesis, docs/ARCHITECTURE.md §2 assumes 0.02 s).
     pub motor_tau_s: f64,
     /// Drag reference area times drag coefficient `A·C_D`, m² (eq. 2.32; not in the thesis:
     /// 0.05 m² is a 0.25 m × 0.2 m frame with C_D ≈ 1).
@@ -56,7 +56,7 @@ pub const THROTTLE_MAX: u8 = 100;
 
 impl VehicleParams {
     /// The parameters an autopilot believes: inertia scaled by `1 + inertia_error` and the
-    /// rotor coefficients `k_t`, `d` by `1 + motor_model_error` (DESIGN.md §4). Mass, geometry,
+    /// rotor coefficients `k_t`, `d` by `1 + motor_model_error` (docs/ARCHITECTURE.md §4). Mass, geometry,
     /// time constant and throttle map are taken as known.
     pub fn autopilot_model(&self, inertia_error: f64, motor_model_error: f64) -> Self {
         let mut m = *self;

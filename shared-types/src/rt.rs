@@ -6,7 +6,7 @@ use nix::sys::mman::{MlockAllFlags, mlockall};
 use nix::sys::time::TimeSpec;
 use nix::time::{ClockId, ClockNanosleepFlags, clock_gettime, clock_nanosleep};
 
-/// CLOCK_MONOTONIC now, ns. Every process on a host shares this clock (DESIGN.md §3).
+/// CLOCK_MONOTONIC now, ns. Every process on a host shares this clock (docs/ARCHITECTURE.md §3).
 pub fn now_ns() -> u64 {
     match clock_gettime(ClockId::CLOCK_MONOTONIC) {
         Ok(ts) => ts.tv_sec() as u64 * 1_000_000_000 + ts.tv_nsec() as u64,

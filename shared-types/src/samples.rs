@@ -1,4 +1,4 @@
-//! The four samples exchanged at 1 kHz (DESIGN.md §1, §3).
+//! The four samples exchanged at 1 kHz (docs/ARCHITECTURE.md §1, §3).
 //!
 //! All are `#[repr(C)]`, `Copy`, flat (arrays, not nalgebra types), carry their tick and stamp
 //! first, and carry [`LAYOUT_VERSION`] so a reader built against another layout can refuse them.

@@ -1,4 +1,4 @@
-//! The scenario file (DESIGN.md §4): one TOML file describes one run. Parsed with serde + toml;
+//! The scenario file (docs/ARCHITECTURE.md §4): one TOML file describes one run. Parsed with serde + toml;
 //! unknown keys are refused; every value is range-checked in [`Scenario::validate`]; errors name
 //! the file, the key and the reason, before anything starts.
 
@@ -25,7 +25,7 @@ pub enum ScenarioError {
     },
 }
 
-/// One run: DESIGN.md §4.
+/// One run: docs/ARCHITECTURE.md §4.
 #[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct Scenario {
@@ -33,10 +33,10 @@ pub struct Scenario {
     pub name: String,
     /// Simulated duration, s.
     pub duration_s: f64,
-    /// Seed of the one random generator of the run (DESIGN.md §2).
+    /// Seed of the one random generator of the run (docs/ARCHITECTURE.md §2).
     #[serde(default)]
     pub seed: u64,
-    /// Vehicle parameters; every key defaults to DESIGN.md §2.
+    /// Vehicle parameters; every key defaults to docs/ARCHITECTURE.md §2.
     #[serde(default)]
     pub vehicle: VehicleConfig,
     /// The mission flown.
@@ -143,7 +143,7 @@ pub struct Disturbance {
     pub accel_noise_mps2: f64,
     /// Position noise, m (1σ).
     pub position_noise_m: f64,
-    /// Velocity noise, m/s (1σ). Not in DESIGN.md §4's example; an addition, default 0.
+    /// Velocity noise, m/s (1σ). Not in docs/ARCHITECTURE.md §4's example; an addition, default 0.
     pub velocity_noise_mps: f64,
     /// The autopilot's inertia = true inertia × (1 + error).
     pub inertia_error: f64,
@@ -394,7 +394,7 @@ impl Scenario {
         Ok(s)
     }
 
-    /// The built-in default of DESIGN.md §5: 60 s square, sudden 20 % LoE on motor 1 at 20 s,
+    /// The built-in default of docs/ARCHITECTURE.md §5: 60 s square, sudden 20 % LoE on motor 1 at 20 s,
     /// disturbed condition of thesis Table 5.1.
     pub fn builtin_default() -> Self {
         Self::from_toml_str(BUILTIN_DEFAULT, "<built-in default>")
@@ -630,7 +630,7 @@ fn range(file: &str, key: &str, v: f64, lo: f64, hi: f64) -> Result<(), Scenario
     })
 }
 
-/// The built-in default scenario (DESIGN.md §5): the file `scenarios/default.toml`, compiled in.
+/// The built-in default scenario (docs/ARCHITECTURE.md §5): the file `scenarios/default.toml`, compiled in.
 pub const BUILTIN_DEFAULT: &str = include_str!("../../scenarios/default.toml");
 
 #[cfg(test)]

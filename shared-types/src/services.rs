@@ -4,7 +4,7 @@
 /// Default domain when `--domain` is not given.
 pub const DEFAULT_DOMAIN: &str = "default";
 
-/// The streams of DESIGN.md §1.
+/// The streams of docs/ARCHITECTURE.md §1.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Stream {
     /// SensorSample, plant → all.

@@ -1,4 +1,4 @@
-//! iceoryx2 transport shared by the four binaries (DESIGN.md §1, §3).
+//! iceoryx2 transport shared by the four binaries (docs/ARCHITECTURE.md §1, §3).
 //!
 //! One publish-subscribe service per sample stream, `quadfdi/<domain>/<stream>`, plus one event
 //! service per stream, `quadfdi/<domain>/<stream>/ready`, that the publisher notifies after each
@@ -52,8 +52,56 @@ pub enum Delivery {
     Lossless,
 }
 
-/// How long a lossless publisher waits for a full queue before dropping.
-pub const LOSSLESS_GIVE_UP: Duration = Duration::from_secs(2);
+/// The pipeline's timing policy (docs/ARCHITECTURE.md §3): every wait of every process
+/// has one of these bounds, so that no dead or hung peer can hang another process.
+///
+/// - Realtime never waits for a peer: the plant steps at its deadline with the newest command
+///   it holds, the controller and the FDI answer the sample they have.
+/// - Lockstep waits for the peer's sample of the tick, [`timing::LOCKSTEP_POLL`] at a time,
+///   looking after each whether the peer's publisher still exists; a peer that is gone is
+///   given up at once, a living one after [`timing::LOCKSTEP_GIVE_UP`].
+pub mod timing {
+    use core::time::Duration;
+
+    /// A lockstep wait for a peer's sample looks this often whether the peer still lives.
+    pub const LOCKSTEP_POLL: Duration = Duration::from_millis(100);
+    /// A lockstep wait gives up on a living but silent peer after this long.
+    pub const LOCKSTEP_GIVE_UP: Duration = Duration::from_secs(2);
+    /// A lossless (lockstep) publisher waits this long for room in a full queue before dropping.
+    pub const LOSSLESS_GIVE_UP: Duration = Duration::from_secs(2);
+    /// Sleep between a lossless publisher's retries.
+    pub const LOSSLESS_RETRY: Duration = Duration::from_micros(20);
+    /// A sensor feed that hears nothing for this long looks whether the plant still lives.
+    pub const SENSOR_QUIET: Duration = Duration::from_secs(1);
+    /// A sensor feed gives up on a living but silent plant after this long.
+    pub const SENSOR_SILENT_LIMIT: Duration = Duration::from_secs(5);
+    /// Opening a service another process is creating is retried this often...
+    pub const OPEN_RETRIES: u32 = 50;
+    /// ... this long apart.
+    pub const OPEN_RETRY: Duration = Duration::from_millis(10);
+    /// A blocking wait on an event wakes at least this often (to look at the stop flag).
+    pub const EVENT_SLICE: Duration = Duration::from_millis(100);
+
+    /// `d` in nanoseconds.
+    pub const fn ns(d: Duration) -> u64 {
+        d.as_nanos() as u64
+    }
+}
+
+pub use timing::LOSSLESS_GIVE_UP;
+
+/// How a lockstep wait for a peer's sample ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum PeerWait {
+    /// The awaited sample came.
+    Arrived,
+    /// The peer's publisher is gone (its process died or left).
+    Gone,
+    /// The peer lives but sent nothing for [`timing::LOCKSTEP_GIVE_UP`].
+    Silent,
+    /// The stop flag was set.
+    Stopped,
+}
 
 /// How a receiver waits for its next sample.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -81,9 +129,7 @@ impl Wake {
 
     /// Parse `event`, `spin`, `hybrid` or `hybrid:LEAD:WINDOW` (µs).
     ///
-    /// The default is `event`: measured on the 2-core target (README "Performance"), it has the
-    /// shortest tail and the fewest deadline misses with and without `--rt`, and burns no CPU;
-    /// `hybrid --rt` has the lowest median (≈ 12 µs) at the price of a longer tail.
+    /// The default is `event` (docs/TUNING.md, "Transport").
     pub fn parse(s: &str) -> Result<Self, String> {
         match s {
             "event" => Ok(Self::Event),
@@ -136,12 +182,12 @@ fn open_with_retry<T, E: Debug>(
     mut open: impl FnMut() -> Result<T, E>,
 ) -> Result<T, TransportError> {
     let mut last = String::new();
-    for _ in 0..50 {
+    for _ in 0..timing::OPEN_RETRIES {
         match open() {
             Ok(f) => return Ok(f),
             Err(e) => {
                 last = format!("{e:?}");
-                std::thread::sleep(Duration::from_millis(10));
+                std::thread::sleep(timing::OPEN_RETRY);
             }
         }
     }
@@ -247,7 +293,7 @@ impl Transport {
             Delivery::Lossless => {
                 builder.set_backpressure_handler(|info: &iceoryx2::port::BackpressureInfo| {
                     if info.elapsed_time < LOSSLESS_GIVE_UP {
-                        std::thread::sleep(Duration::from_micros(20));
+                        std::thread::sleep(timing::LOSSLESS_RETRY);
                         BackpressureAction::Retry
                     } else {
                         BackpressureAction::DiscardData
@@ -389,6 +435,36 @@ impl<T: Debug + Copy + ZeroCopySend + 'static> Inbox<T> {
         self.service.dynamic_config().number_of_publishers()
     }
 
+    /// Lockstep: receive until `arrived` says the awaited sample came (every sample received is
+    /// handed to it), the peer is gone, it stayed silent past the give-up, or `stop` is set —
+    /// the one wait for a peer's tick every process uses ([`timing`]).
+    pub fn await_peer(
+        &self,
+        t: &Transport,
+        stop: &core::sync::atomic::AtomicBool,
+        mut arrived: impl FnMut(T) -> bool,
+    ) -> Result<PeerWait, TransportError> {
+        use core::sync::atomic::Ordering::Relaxed;
+        let give_up = now_ns() + timing::ns(timing::LOCKSTEP_GIVE_UP);
+        loop {
+            let slice = (now_ns() + timing::ns(timing::LOCKSTEP_POLL)).min(give_up);
+            match self.recv_until(Wake::Event, 0, slice, stop)? {
+                Some(v) if arrived(v) => return Ok(PeerWait::Arrived),
+                Some(_) => {}
+                None if stop.load(Relaxed) => return Ok(PeerWait::Stopped),
+                None => {
+                    t.cleanup_dead_nodes();
+                    if self.publishers() == 0 {
+                        return Ok(PeerWait::Gone);
+                    }
+                    if now_ns() >= give_up {
+                        return Ok(PeerWait::Silent);
+                    }
+                }
+            }
+        }
+    }
+
     /// Block on the stream's event for at most `timeout`; true if notified.
     pub fn wait_event(&self, timeout: Duration) -> bool {
         self.listener
@@ -441,7 +517,7 @@ impl<T: Debug + Copy + ZeroCopySend + 'static> Inbox<T> {
                     std::thread::yield_now();
                 }
             } else {
-                let left = (deadline_ns - now).min(100_000_000);
+                let left = (deadline_ns - now).min(timing::ns(timing::EVENT_SLICE));
                 self.listener
                     .timed_wait(|_| {}, Duration::from_nanos(left))
                     .ok();
@@ -550,10 +626,12 @@ impl SensorFeed {
             } else {
                 self.last_stamp + crate::TICK_NS
             };
-            match self
-                .inbox
-                .recv_until(self.wake, expected, now_ns() + 1_000_000_000, stop)?
-            {
+            match self.inbox.recv_until(
+                self.wake,
+                expected,
+                now_ns() + timing::ns(timing::SENSOR_QUIET),
+                stop,
+            )? {
                 Some(s) => {
                     self.last_seen = now_ns();
                     if s.flags & crate::samples::SENSOR_FLAG_END != 0 {
@@ -574,7 +652,7 @@ impl SensorFeed {
                             "plant-proc is gone: no sensor sample for {quiet_s:.1} s and no publisher"
                         )));
                     }
-                    if quiet_s > 5.0 {
+                    if quiet_s > timing::SENSOR_SILENT_LIMIT.as_secs_f64() {
                         return Err(TransportError(format!(
                             "no sensor sample for {quiet_s:.1} s"
                         )));

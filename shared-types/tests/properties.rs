@@ -1,4 +1,4 @@
-//! Issue 7: property tests for the scenario parser and the sample validators — whatever comes
+//! Property tests for the scenario parser and the sample validators — whatever comes
 //! in, they answer with a value or an error, never a panic, and they accept only what is valid.
 
 use proptest::prelude::*;

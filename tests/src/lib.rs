@@ -312,3 +312,83 @@ pub mod runs {
         }
     }
 }
+
+/// A Python interpreter with the PyPI packages a test needs, so that `cargo test` runs the
+/// tests that talk to other tools instead of skipping them: `$QUADFDI_PYTHON` if set, else a
+/// virtual environment kept under `target/python-venv` and created (`python3 -m venv`, then
+/// `pip install` of what is missing) on first use. A failure to install is a test failure with
+/// pip's output, never a silent pass.
+pub mod python {
+    use std::path::PathBuf;
+    use std::process::{Command, Stdio};
+    use std::sync::Mutex;
+
+    /// Serialises installs between tests of one binary.
+    static INSTALL: Mutex<()> = Mutex::new(());
+
+    fn target_dir() -> PathBuf {
+        let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..");
+        std::env::var_os("CARGO_TARGET_DIR").map_or(root.join("target"), PathBuf::from)
+    }
+
+    fn imports(py: &PathBuf, module: &str) -> bool {
+        Command::new(py)
+            .args(["-c", &format!("import {module}")])
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .status()
+            .is_ok_and(|s| s.success())
+    }
+
+    /// An interpreter that imports every `(module, pip requirement)` of `packages`.
+    pub fn with(packages: &[(&str, &str)]) -> PathBuf {
+        if let Some(p) = std::env::var_os("QUADFDI_PYTHON") {
+            let py = PathBuf::from(p);
+            for (module, _) in packages {
+                assert!(
+                    imports(&py, module),
+                    "$QUADFDI_PYTHON ({}) cannot import {module}",
+                    py.display()
+                );
+            }
+            return py;
+        }
+        let _guard = INSTALL.lock().unwrap_or_else(|e| e.into_inner());
+        let venv = target_dir().join("python-venv");
+        let py = venv.join("bin/python");
+        if !py.exists() {
+            let st = Command::new("python3")
+                .args(["-m", "venv"])
+                .arg(&venv)
+                .status()
+                .expect("running python3 -m venv");
+            assert!(st.success(), "python3 -m venv {} failed", venv.display());
+        }
+        let missing: Vec<&str> = packages
+            .iter()
+            .filter(|(m, _)| !imports(&py, m))
+            .map(|(_, req)| *req)
+            .collect();
+        if !missing.is_empty() {
+            eprintln!("installing {} into {}", missing.join(" "), venv.display());
+            let out = Command::new(&py)
+                .args([
+                    "-m",
+                    "pip",
+                    "install",
+                    "--quiet",
+                    "--disable-pip-version-check",
+                ])
+                .args(&missing)
+                .output()
+                .expect("running pip");
+            assert!(
+                out.status.success(),
+                "pip install {} failed:\n{}",
+                missing.join(" "),
+                String::from_utf8_lossy(&out.stderr)
+            );
+        }
+        py
+    }
+}

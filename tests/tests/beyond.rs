@@ -1,4 +1,4 @@
-//! Issue 9 (beyond the thesis), in-process on the shipped `scenarios/beyond/*.toml`: two faults
+//! Beyond the thesis, in-process on the shipped `scenarios/beyond/*.toml`: two faults
 //! at once, an intermittent fault, a stuck motor and a total rotor loss — what is detected,
 //! when, on which motor, how large, and of which kind — and how the flight goes on.
 

@@ -1,4 +1,4 @@
-//! Issue 3: the controller flies the square, nominal and disturbed, and with an ideal FDI the
+//! The controller flies the square, nominal and disturbed, and with an ideal FDI the
 //! fault-tolerant allocation keeps it on the mission after a motor loses thrust.
 
 use monitor_proc::inprocess::{FdiMode, RunOptions, run};

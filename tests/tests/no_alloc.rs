@@ -1,4 +1,4 @@
-//! Issue 8: nothing on the 1 kHz path allocates. A counting global allocator watches 10,000 ticks
+//! Nothing on the 1 kHz path allocates. A counting global allocator watches 10,000 ticks
 //! of each loop body (plant, controller, FDI, scoring) after start-up.
 
 use controller_proc::Controller;

@@ -1,4 +1,4 @@
-//! Issue 5: the real binaries, over real iceoryx2 shared memory, each run under its own domain
+//! The real binaries, over real iceoryx2 shared memory, each run under its own domain
 //! with a hard timeout.
 
 use monitor_proc::inprocess::{RunOptions, run};

@@ -1,9 +1,8 @@
-//! Issue 6: another tool reads the live HealthSamples — `examples/python/health_monitor.py`,
+//! Another tool reads the live HealthSamples — `examples/python/health_monitor.py`,
 //! through iceoryx2's own Python binding, against a real four-process realtime run.
 //!
-//! The interpreter is `$QUADFDI_PYTHON`, else `.venv/bin/python` at the workspace root (where
-//! `.ci/run` installs the binding), else `python3`. Without the binding the test says so and
-//! passes, unless `QUADFDI_REQUIRE_PYTHON=1` (set by `.ci/run`), where that is a failure.
+//! The interpreter comes from [`quadfdi_tests::python::with`]: it installs the binding on first
+//! use, so the test always runs.
 
 use quadfdi_tests::procs::{domain, out_dir, report};
 use quadfdi_tests::runs;
@@ -11,32 +10,9 @@ use std::path::PathBuf;
 use std::process::{Command, Stdio};
 use std::time::Duration;
 
-fn python() -> Option<PathBuf> {
-    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..");
-    let candidates = [
-        std::env::var_os("QUADFDI_PYTHON").map(PathBuf::from),
-        Some(root.join(".venv/bin/python")),
-        Some(PathBuf::from("python3")),
-    ];
-    candidates.into_iter().flatten().find(|p| {
-        Command::new(p)
-            .args(["-c", "import iceoryx2"])
-            .stderr(Stdio::null())
-            .status()
-            .is_ok_and(|s| s.success())
-    })
-}
-
 #[test]
 fn the_python_example_reads_the_same_detection_as_report_json() {
-    let Some(py) = python() else {
-        assert!(
-            std::env::var("QUADFDI_REQUIRE_PYTHON").as_deref() != Ok("1"),
-            "QUADFDI_REQUIRE_PYTHON=1 but no interpreter with the iceoryx2 binding was found"
-        );
-        eprintln!("skipped: no Python with the iceoryx2 binding (pip install iceoryx2==0.10.0)");
-        return;
-    };
+    let py = quadfdi_tests::python::with(&[("iceoryx2", "iceoryx2==0.10.0")]);
     let script =
         PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../examples/python/health_monitor.py");
     let dir = out_dir("python");

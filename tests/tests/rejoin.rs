@@ -1,4 +1,4 @@
-//! Issue 7: an FDI that (re)joins a vehicle already in flight learns from the flight, raises no
+//! An FDI that (re)joins a vehicle already in flight learns from the flight, raises no
 //! false alarm, and detects a fault injected after it joined — in-process, deterministic, over
 //! several seeds and both conditions (the multi-process restart is in reliability.rs).
 
@@ -28,11 +28,11 @@ fn fly(disturbed: bool, seed: u64, m: u8, join_s: f64) -> (Option<u64>, u64, boo
         let c = ctrl.step(&sensor, health.as_ref());
         let h = fdi.step(&sensor, cmd.as_ref());
         for i in 0..4 {
-            if h.fault_mask & (1 << i) != 0 && truth.health_w[i] >= 1.0 {
+            if h.declared().contains(i) && truth.health_w[i] >= 1.0 {
                 false_flags += 1;
             }
         }
-        if det.is_none() && h.fault_mask & (1 << (m - 1)) != 0 {
+        if det.is_none() && h.declared().contains(usize::from(m - 1)) {
             det = Some(k);
         }
         plant.apply(&c);

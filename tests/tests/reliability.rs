@@ -1,4 +1,4 @@
-//! Issue 7: break something in a real multi-process run and check what the others did.
+//! Break something in a real multi-process run and check what the others did.
 
 use nix::sys::signal::Signal;
 use quadfdi_tests::procs::{bin, domain, out_dir, report};

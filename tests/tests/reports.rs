@@ -1,4 +1,4 @@
-//! Issue 6: what a run and a campaign leave behind — report.html, timeseries.csv, summary.html —
+//! What a run and a campaign leave behind — report.html, timeseries.csv, summary.html —
 //! checked as a reader would: every link opens a file that exists, every figure has data, and
 //! the time series says the same as report.json.
 

@@ -1,4 +1,4 @@
-//! Issue 7: Ctrl-C and SIGTERM. In a test binary of its own, so that no other run creates
+//! Ctrl-C and SIGTERM. In a test binary of its own, so that no other run creates
 //! shared-memory segments while it counts them.
 
 use nix::sys::signal::Signal;

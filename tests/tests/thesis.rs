@@ -1,4 +1,4 @@
-//! Issue 4: the thesis matrix, in-process. Every fault detected and isolated to the right motor,
+//! The thesis matrix, in-process. Every fault detected and isolated to the right motor,
 //! no false alarm anywhere, detection ≤ 0.15 s (median ≤ 0.10 s), magnitude error ≤ 2 pp for
 //! sudden and ≤ 5 pp for gradual faults, mission completed — for the shipped seed and ten others.
 

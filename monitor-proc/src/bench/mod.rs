@@ -1,5 +1,5 @@
 //! Bench commands: each prints a table of figures measured in one run on this machine, with the
-//! machine named above it (docs/ARCHITECTURE.md, "Measuring speed").
+//! machine named above it (docs/ARCHITECTURE.md §7).
 //!
 //! - [`pipeline`]: the four processes in realtime, per wake-up strategy and with/without `--rt`,
 //!   and lockstep's speed;

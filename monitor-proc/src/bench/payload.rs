@@ -1,4 +1,4 @@
-//! Detection-loop latency against payload size (issue 8): does a bigger sample cost more?
+//! Detection-loop latency against payload size: does a bigger sample cost more?
 //!
 //! A miniature detection loop across two processes over iceoryx2, paced at 1 kHz, event
 //! wake-up (the pipeline's default): the pinging side senses the real plant and publishes the

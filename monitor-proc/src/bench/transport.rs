@@ -1,4 +1,4 @@
-//! Transport comparison (issue 8): one ping-pong harness, the real SensorSample payload, paced
+//! Transport comparison: one ping-pong harness, the real SensorSample payload, paced
 //! at 1 kHz like the pipeline, the same wake-up strategy on both sides:
 //!
 //! - **iceoryx2** publish-subscribe (zero-copy shared memory), woken by its event (`block`) or

@@ -1,7 +1,7 @@
 //! The monitor's side of the four streams: receive every sample, account for each stream's
 //! sequence, join the samples of one tick in a preallocated ring, hand complete ticks to the
 //! [`Scorer`] in order, and record the pipeline's latencies from the stamps the samples carry
-//! (docs/ARCHITECTURE.md, "Timing"):
+//! (docs/ARCHITECTURE.md §3):
 //! detection loop = Health_k.stamp − Health_k.sensor_stamp; control loop =
 //! Sensor_{k+1}.cmd_received − Sensor_k.stamp; end to end = Health_k received here − Sensor_k.stamp.
 

@@ -1,4 +1,4 @@
-//! Multi-process runs (docs/ARCHITECTURE.md, "Processes"): launch plant, controller and FDI as
+//! Multi-process runs (docs/ARCHITECTURE.md §1): launch plant, controller and FDI as
 //! their own processes under one `--domain`, read every stream over iceoryx2, score the run, and
 //! stop them.
 //!
