@@ -17,6 +17,7 @@
 //! fraction of its demand that still fits.
 
 use shared_types::VehicleParams;
+use shared_types::num::clamp;
 
 /// Lowest thrust effectiveness the allocation will compensate; below it a motor is treated as
 /// this weak (a dead rotor needs a different control law, not a larger division).
@@ -98,7 +99,7 @@ impl Allocator {
             (cmin, cmax) = window(&rp);
             saturated = true;
         }
-        let c = c_des.clamp(cmin, cmax.max(cmin));
+        let c = clamp(c_des, cmin, cmax.max(cmin));
         if c != c_des {
             saturated = true;
         }
@@ -116,7 +117,7 @@ impl Allocator {
         if sy < 1.0 {
             saturated = true;
         }
-        let v: [f64; 4] = core::array::from_fn(|i| (c + rp[i] + sy * yaw[i]).clamp(lo[i], hi[i]));
+        let v: [f64; 4] = core::array::from_fn(|i| clamp(c + rp[i] + sy * yaw[i], lo[i], hi[i]));
         let achieved = mat_vec(&self.a, &v);
         Allocation {
             omega_sq: core::array::from_fn(|i| v[i] / w[i]),
@@ -182,7 +183,7 @@ impl Allocator {
             v = solve_for(&[u_d[0], ok * u_d[1], ok * u_d[2]]);
         }
         for &i in &free {
-            v[i] = v[i].clamp(w[i] * self.omega_sq_min, w[i] * self.omega_sq_max);
+            v[i] = clamp(v[i], w[i] * self.omega_sq_min, w[i] * self.omega_sq_max);
         }
         let achieved = mat_vec(&self.a, &v);
         Allocation {

@@ -141,6 +141,13 @@ pub const RELAXED_HOLD_S: f64 = 3.0;
 /// Descent speed of a landing or failsafe, m/s.
 pub const LAND_SPEED_MPS: f64 = 0.5;
 
+/// Half-period of the probe on a motor held as stuck, ticks: its command steps one throttle
+/// count up and down at 4 Hz. A motor that is really stuck ignores it; one that is only weak (a
+/// wrong verdict) passes it on as ±4 % of its thrust, which is what lets the FDI see its mistake
+/// and revise it (fdi-proc's `kind`). Without it the command of a held motor never moves and a
+/// wrong verdict could never be undone.
+pub const STUCK_PROBE_TICKS: u64 = 125;
+
 /// Health samples older than this many ticks are ignored (nominal allocation).
 pub const HEALTH_STALE_TICKS: u64 = 10;
 
@@ -520,6 +527,9 @@ impl Controller {
         };
         self.last_saturated = saturated;
         self.command_speeds(cmd, &omega_sq);
+        if let Some((j, _)) = stuck {
+            self.probe(cmd, j);
+        }
         cmd.u_cmd = achieved;
         cmd.saturated = u8::from(saturated);
         cmd.fault_tolerant = if eff.iter().any(|w| *w < 1.0) {
@@ -527,6 +537,17 @@ impl Controller {
         } else {
             AllocationMode::Nominal
         } as u8;
+    }
+
+    /// Step motor `j`'s throttle one count up or down ([`STUCK_PROBE_TICKS`]).
+    fn probe(&self, cmd: &mut CommandSample, j: usize) {
+        let t = cmd.throttle[j];
+        cmd.throttle[j] = if (cmd.tick / STUCK_PROBE_TICKS).is_multiple_of(2) {
+            t.saturating_add(1).min(shared_types::params::THROTTLE_MAX)
+        } else {
+            t.saturating_sub(1)
+        };
+        cmd.rpm_cmd[j] = self.model.rpm_from_throttle(cmd.throttle[j]);
     }
 
     /// A rotor lost for good: the relaxed-hover law flies the two survivors and stops the dead

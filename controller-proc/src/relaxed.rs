@@ -44,6 +44,7 @@
 //!   The controller holds the point for a while and lands (crate root, `RELAXED_HOLD_S`).
 
 use nalgebra::{Matrix3, SMatrix, SVector, Vector3};
+use shared_types::num::clamp;
 use shared_types::{TICK_S, VehicleParams};
 
 type M5 = SMatrix<f64, 5, 5>;
@@ -255,10 +256,10 @@ impl RelaxedHover {
         }
         // Differential first: the collective moves, then u shrinks, to stay within the rotors.
         let (lo, hi) = (self.thrust_min, self.thrust_max);
-        let u = u.clamp(-(hi - lo), hi - lo);
+        let u = clamp(u, -(hi - lo), hi - lo);
         let c_min = lo + 0.5 * u.abs();
         let c_max = hi - 0.5 * u.abs();
-        let c = (0.5 * thrust).clamp(c_min, c_max);
+        let c = clamp(0.5 * thrust, c_min, c_max);
         let saturated = c != 0.5 * thrust;
         let (ta, tb) = (c + 0.5 * u, c - 0.5 * u);
         let mut v = [0.0; 4];

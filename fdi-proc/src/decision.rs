@@ -45,11 +45,62 @@ pub fn consistent_motors(v: &[i8; 3]) -> [bool; 4] {
 /// ~0.2–0.4 s to add a 4–5 % loss up).
 pub const POINTED_HOLD_TICKS: u32 = 500;
 
+/// A motor's excess must persist this many persistence windows (an excess is rarer than a loss
+/// and the transient of a loss elsewhere can mimic one for a few ticks).
+pub const EXCESS_PERSIST_FACTOR: u32 = 2;
+
+/// What the isolation looks at in one tick.
+#[derive(Debug, Clone, Copy)]
+pub struct IsolationInputs {
+    /// Sign votes of the rate residuals.
+    pub votes: [i8; 3],
+    /// Each motor's effectiveness relative to what is known (W_new).
+    pub w: [f64; 4],
+    /// Each motor's loss as the thrust channel alone sees it (the collective deficit put on that
+    /// motor): positive when the vehicle lifts less than the commands say.
+    pub thrust_loss: [f64; 4],
+    /// Health threshold δ_w.
+    pub delta_w: f64,
+    /// Motors already declared.
+    pub excluded: MotorSet,
+}
+
+impl IsolationInputs {
+    /// A loss on `m`: its Table 4.1 row agrees with the votes, its W is below the threshold, and
+    /// the thrust falls short (an excess elsewhere — a motor stuck high — makes the same roll and
+    /// pitch pattern and can smear a low W onto `m` through the slow yaw channel, but it lifts
+    /// more, not less).
+    fn loss_candidate(&self, m: usize, consistent: &[bool; 4]) -> bool {
+        !self.excluded.contains(m)
+            && consistent[m]
+            && self.w[m] < 1.0 - self.delta_w
+            && self.thrust_loss[m] > 0.5 * self.delta_w
+    }
+
+    /// An excess on `m` (a motor giving more than it is asked: stuck above its command): the
+    /// votes agree with its row negated, its W is above 1 + δ_w and the thrust is too high.
+    fn excess_candidate(&self, m: usize, opposed: &[bool; 4]) -> bool {
+        !self.excluded.contains(m)
+            && opposed[m]
+            && self.w[m] > 1.0 + self.delta_w
+            && self.thrust_loss[m] < -0.5 * self.delta_w
+    }
+}
+
+/// A declaration.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Finding {
+    /// The motor, 0-based.
+    pub motor: usize,
+    /// It gives more than it is asked (stuck high), not less.
+    pub excess: bool,
+}
+
 /// Persistence filter over the joint decision.
 #[derive(Debug, Clone, Copy)]
 pub struct Isolator {
     persist: u32,
-    candidate: Option<usize>,
+    candidate: Option<(usize, bool)>,
     count: u32,
     /// CUSUM reference κ and decision limit h; κ = 0 disables the slow path.
     cusum_ref: f64,
@@ -96,21 +147,50 @@ impl Isolator {
         self.cusum
     }
 
-    /// The candidate this tick, if any (exposed for logging).
-    pub fn candidate(&self) -> Option<usize> {
+    /// The candidate this tick, if any, and whether as an excess (exposed for logging).
+    pub fn candidate(&self) -> Option<(usize, bool)> {
         self.candidate
     }
 
-    /// Feed one tick; returns `Some(motor)` (0-based) on the tick the declaration is made.
-    /// `excluded` motors (already declared) are not candidates.
-    pub fn update(
-        &mut self,
-        votes: &[i8; 3],
-        w: &[f64; 4],
-        delta_w: f64,
-        excluded: MotorSet,
-    ) -> Option<usize> {
-        let consistent = consistent_motors(votes);
+    /// Feed one tick; returns the finding on the tick a declaration is made. Motors in
+    /// `i.excluded` (already declared) are not candidates.
+    pub fn update(&mut self, i: &IsolationInputs) -> Option<Finding> {
+        let consistent = consistent_motors(&i.votes);
+        self.follow_pointing(&consistent, i.excluded);
+        if let Some(m) = self.slow_path(&consistent, i) {
+            return Some(Finding {
+                motor: m,
+                excess: false,
+            });
+        }
+        let loss = (0..4)
+            .filter(|&m| i.loss_candidate(m, &consistent))
+            .min_by(|&a, &b| i.w[a].total_cmp(&i.w[b]));
+        let opposed = consistent_motors(&i.votes.map(|v| -v));
+        let excess = (0..4)
+            .filter(|&m| i.excess_candidate(m, &opposed))
+            .max_by(|&a, &b| i.w[a].total_cmp(&i.w[b]));
+        // A loss is preferred when both are possible (its evidence comes first).
+        let best = loss.map(|m| (m, false)).or(excess.map(|m| (m, true)));
+        match (best, self.candidate) {
+            (Some(b), Some(c)) if b == c => self.count += 1,
+            (Some(_), _) => self.count = 1,
+            (None, _) => self.count = 0,
+        }
+        self.candidate = best;
+        let needed = match best {
+            Some((_, true)) => EXCESS_PERSIST_FACTOR * self.persist,
+            _ => self.persist,
+        };
+        match best {
+            Some((motor, excess)) if self.count == needed => Some(Finding { motor, excess }),
+            _ => None,
+        }
+    }
+
+    /// Count how long the Thau votes alone have pointed at one undeclared motor, and hold the
+    /// learning freeze that starts once they did for the persistence window.
+    fn follow_pointing(&mut self, consistent: &[bool; 4], excluded: MotorSet) {
         let pointed = (0..4).find(|&m| consistent[m] && !excluded.contains(m));
         self.pointed_count = match (pointed, self.pointed) {
             (Some(a), Some(b)) if a == b => self.pointed_count.saturating_add(1),
@@ -123,50 +203,36 @@ impl Isolator {
         } else {
             self.hold.saturating_sub(1)
         };
-        if self.cusum_ref > 0.0 {
-            let mut slow = None;
-            for m in 0..4 {
-                let step = if consistent[m] && w[m].is_finite() {
-                    (1.0 - w[m]).clamp(-1.0, 1.0)
-                } else {
-                    0.0
-                };
-                self.cusum[m] = if excluded.contains(m) {
-                    0.0
-                } else {
-                    (self.cusum[m] + step - self.cusum_ref).max(0.0)
-                };
-                if self.cusum[m] >= self.cusum_limit && slow.is_none_or(|s| w[m] < w[s]) {
-                    slow = Some(m);
-                }
-            }
-            if let Some(m) = slow {
-                self.cusum = [0.0; 4];
-                self.candidate = None;
-                self.count = 0;
-                return Some(m);
-            }
+    }
+
+    /// The CUSUM of each motor's loss on the ticks the votes point at it (and the thrust
+    /// channel shows a deficit); the motor whose sum crosses the limit, if any.
+    fn slow_path(&mut self, consistent: &[bool; 4], i: &IsolationInputs) -> Option<usize> {
+        if self.cusum_ref <= 0.0 {
+            return None;
         }
-        let mut best: Option<usize> = None;
+        let mut slow = None;
         for m in 0..4 {
-            if excluded.contains(m) || !consistent[m] || w[m] >= 1.0 - delta_w {
-                continue;
+            let step = if consistent[m] && i.w[m].is_finite() && i.thrust_loss[m] > 0.0 {
+                (1.0 - i.w[m]).clamp(-1.0, 1.0)
+            } else {
+                0.0
+            };
+            self.cusum[m] = if i.excluded.contains(m) {
+                0.0
+            } else {
+                (self.cusum[m] + step - self.cusum_ref).max(0.0)
+            };
+            if self.cusum[m] >= self.cusum_limit && slow.is_none_or(|s: usize| i.w[m] < i.w[s]) {
+                slow = Some(m);
             }
-            if best.is_none_or(|b| w[m] < w[b]) {
-                best = Some(m);
-            }
         }
-        match (best, self.candidate) {
-            (Some(b), Some(c)) if b == c => self.count += 1,
-            (Some(_), _) => self.count = 1,
-            (None, _) => self.count = 0,
+        if slow.is_some() {
+            self.cusum = [0.0; 4];
+            self.candidate = None;
+            self.count = 0;
         }
-        self.candidate = best;
-        if self.count == self.persist {
-            best
-        } else {
-            None
-        }
+        slow
     }
 
     /// True while some motor is a candidate, or (slow path on) the Thau votes alone have
@@ -181,6 +247,17 @@ impl Isolator {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Inputs with the thrust channel agreeing with W, δ_w = 0.05.
+    fn inp(votes: &[i8; 3], w: &[f64; 4], excluded: MotorSet) -> IsolationInputs {
+        IsolationInputs {
+            votes: *votes,
+            w: *w,
+            thrust_loss: w.map(|w| 1.0 - w),
+            delta_w: 0.05,
+            excluded,
+        }
+    }
 
     #[test]
     fn sign_patterns_isolate_each_motor() {
@@ -201,36 +278,82 @@ mod tests {
     }
 
     #[test]
+    fn a_motor_stuck_high_is_found_as_an_excess_and_not_as_a_loss_of_its_diagonal() {
+        // Motor 1 gives more than asked: roll and pitch look like a loss of motor 3, the slow
+        // yaw channel smears a low W onto motor 3, but the vehicle lifts more than commanded.
+        let inputs = IsolationInputs {
+            votes: [1, 1, 0],
+            w: [1.4, 1.0, 0.9, 1.0],
+            thrust_loss: [-0.4, -0.4, -0.4, -0.4],
+            delta_w: 0.05,
+            excluded: MotorSet::EMPTY,
+        };
+        let mut iso = Isolator::new(8);
+        let found = (0..100).find_map(|_| iso.update(&inputs));
+        assert_eq!(
+            found,
+            Some(Finding {
+                motor: 0,
+                excess: true
+            })
+        );
+        // A real loss of motor 3 (the thrust falls short) is a loss.
+        let inputs = IsolationInputs {
+            w: [1.0, 1.0, 0.75, 1.0],
+            thrust_loss: [0.25; 4],
+            ..inputs
+        };
+        let mut iso = Isolator::new(8);
+        let found = (0..100).find_map(|_| iso.update(&inputs));
+        assert_eq!(
+            found,
+            Some(Finding {
+                motor: 2,
+                excess: false
+            })
+        );
+    }
+
+    #[test]
     fn declaration_needs_both_channels_for_the_whole_window() {
         let mut iso = Isolator::new(5);
         let w_bad = [0.8, 1.0, 1.0, 1.0];
         for _ in 0..4 {
             assert_eq!(
-                iso.update(&[-1, -1, 0], &w_bad, 0.05, MotorSet::EMPTY),
+                iso.update(&inp(&[-1, -1, 0], &w_bad, MotorSet::EMPTY))
+                    .map(|f| f.motor),
                 None
             );
         }
         // Health disagrees for one tick: the count restarts.
         assert_eq!(
-            iso.update(&[-1, -1, 0], &[1.0; 4], 0.05, MotorSet::EMPTY),
+            iso.update(&inp(&[-1, -1, 0], &[1.0; 4], MotorSet::EMPTY))
+                .map(|f| f.motor),
             None
         );
         for _ in 0..4 {
             assert_eq!(
-                iso.update(&[-1, -1, 0], &w_bad, 0.05, MotorSet::EMPTY),
+                iso.update(&inp(&[-1, -1, 0], &w_bad, MotorSet::EMPTY))
+                    .map(|f| f.motor),
                 None
             );
         }
         assert_eq!(
-            iso.update(&[-1, -1, 0], &w_bad, 0.05, MotorSet::EMPTY),
+            iso.update(&inp(&[-1, -1, 0], &w_bad, MotorSet::EMPTY))
+                .map(|f| f.motor),
             Some(0)
         );
         // Thau alone, or health alone, never declares.
         let mut iso = Isolator::new(3);
         for _ in 0..10 {
-            assert_eq!(iso.update(&[0, 0, 0], &w_bad, 0.05, MotorSet::EMPTY), None);
             assert_eq!(
-                iso.update(&[1, 1, 1], &[1.0; 4], 0.05, MotorSet::EMPTY),
+                iso.update(&inp(&[0, 0, 0], &w_bad, MotorSet::EMPTY))
+                    .map(|f| f.motor),
+                None
+            );
+            assert_eq!(
+                iso.update(&inp(&[1, 1, 1], &[1.0; 4], MotorSet::EMPTY))
+                    .map(|f| f.motor),
                 None
             );
         }
@@ -242,7 +365,8 @@ mod tests {
         let mut iso = Isolator::new(8).with_cusum(0.025, 2.5);
         let w = [0.95, 1.0, 1.0, 1.0];
         let at = (1..=1000).find(|_| {
-            iso.update(&[-1, -1, 0], &w, 0.05, MotorSet::EMPTY)
+            iso.update(&inp(&[-1, -1, 0], &w, MotorSet::EMPTY))
+                .map(|f| f.motor)
                 .is_some()
         });
         assert_eq!(at, Some(100), "(0.05 − 0.025) per tick up to 2.5");
@@ -250,7 +374,7 @@ mod tests {
         let mut fast_only = Isolator::new(8);
         assert!((0..10_000).all(|_| {
             fast_only
-                .update(&[-1, -1, 0], &w, 0.05, MotorSet::EMPTY)
+                .update(&inp(&[-1, -1, 0], &w, MotorSet::EMPTY))
                 .is_none()
         }));
         // Health noise around W = 1 while the votes point at motor 1: nothing, ever.
@@ -262,15 +386,24 @@ mod tests {
                 .wrapping_add(1442695040888963407);
             let noise = ((x >> 33) as f64 / (1u64 << 31) as f64 - 0.5) * 0.04; // ±2 %
             let w = [1.0 + noise, 1.0, 1.0, 1.0];
-            assert_eq!(iso.update(&[-1, -1, 0], &w, 0.05, MotorSet::EMPTY), None);
+            assert_eq!(
+                iso.update(&inp(&[-1, -1, 0], &w, MotorSet::EMPTY))
+                    .map(|f| f.motor),
+                None
+            );
         }
         // A loss the Thau votes do not point at does not add up either.
         let mut iso = Isolator::new(8).with_cusum(0.025, 2.5);
-        assert!((0..10_000).all(|_| iso.update(&[0, 0, 0], &w, 0.05, MotorSet::EMPTY).is_none()));
+        assert!((0..10_000).all(|_| {
+            iso.update(&inp(&[0, 0, 0], &w, MotorSet::EMPTY))
+                .map(|f| f.motor)
+                .is_none()
+        }));
         // Already declared motors are not candidates of the slow path.
         let mut iso = Isolator::new(8).with_cusum(0.025, 2.5);
         assert!((0..10_000).all(|_| {
-            iso.update(&[-1, -1, 0], &w, 0.05, MotorSet::single(0))
+            iso.update(&inp(&[-1, -1, 0], &w, MotorSet::single(0)))
+                .map(|f| f.motor)
                 .is_none()
         }));
     }

@@ -81,13 +81,16 @@ impl Butter2 {
     }
 }
 
-/// Fixed-length sliding window with running mean (for the windowed averages μ(·) of eq. 4.25).
+/// Fixed-length sliding window with running mean (for the windowed averages μ(·) of eq. 4.25)
+/// and running least-squares line (for following a loss that changes).
 #[derive(Debug, Clone)]
 pub struct Window {
     buf: Box<[f64]>,
     head: usize,
     len: usize,
     sum: f64,
+    /// Σ x_i·g_i with x = 0 for the newest sample, −1 for the one before, …
+    sxg: f64,
 }
 
 impl Window {
@@ -98,19 +101,40 @@ impl Window {
             head: 0,
             len: 0,
             sum: 0.0,
+            sxg: 0.0,
         }
     }
     /// Push a sample, dropping the oldest when full.
     pub fn push(&mut self, x: f64) {
         let n = self.buf.len();
         if self.len == n {
-            self.sum -= self.buf[self.head];
+            let old = self.buf[self.head];
+            self.sum -= old;
+            self.sxg += (n as f64 - 1.0) * old;
         } else {
             self.len += 1;
         }
+        // Every sample already held moves one step back (x − 1); the new one sits at x = 0.
+        self.sxg -= self.sum;
         self.buf[self.head] = x;
         self.sum += x;
         self.head = (self.head + 1) % n;
+    }
+
+    /// The least-squares line through the samples held, as (its value at the newest sample, its
+    /// slope per sample); `None` with fewer than two samples.
+    pub fn trend(&self) -> Option<(f64, f64)> {
+        if self.len < 2 {
+            return None;
+        }
+        let n = self.len as f64;
+        // x = 0, −1, …, −(n − 1).
+        let sx = -n * (n - 1.0) / 2.0;
+        let sxx = (n - 1.0) * n * (2.0 * n - 1.0) / 6.0;
+        let den = n * sxx - sx * sx;
+        let slope = (n * self.sxg - sx * self.sum) / den;
+        let at_newest = (self.sum - slope * sx) / n;
+        Some((at_newest, slope))
     }
     /// Mean of the samples held (0 when empty). The running sum is recomputed on wrap-around to
     /// keep rounding error from accumulating.
@@ -138,13 +162,18 @@ impl Window {
         self.len = 0;
         self.head = 0;
         self.sum = 0.0;
+        self.sxg = 0.0;
     }
-    /// Re-sum the buffer (call now and then; O(n)).
+    /// Re-sum the buffer (call now and then; O(n)): rounding cannot accumulate.
     pub fn resum(&mut self) {
         let n = self.buf.len();
-        self.sum = (0..self.len)
-            .map(|i| self.buf[(self.head + n - 1 - i) % n])
-            .sum();
+        let (mut sum, mut sxg) = (0.0, 0.0);
+        for i in 0..self.len {
+            let v = self.buf[(self.head + n - 1 - i) % n];
+            sum += v;
+            sxg -= i as f64 * v;
+        }
+        (self.sum, self.sxg) = (sum, sxg);
     }
 }
 
@@ -173,6 +202,20 @@ mod tests {
             peak < 0.015,
             "200 Hz through a 20 Hz 2nd-order filter: {peak}"
         );
+    }
+
+    #[test]
+    fn window_trend_follows_a_line_while_sliding() {
+        let mut w = Window::new(100);
+        for k in 0..250 {
+            w.push(0.2 + 0.001 * f64::from(k));
+            if k % 37 == 0 {
+                w.resum();
+            }
+        }
+        let (v, slope) = w.trend().unwrap();
+        assert!((v - (0.2 + 0.249)).abs() < 1e-9, "value {v}");
+        assert!((slope - 0.001).abs() < 1e-12, "slope {slope}");
     }
 
     #[test]

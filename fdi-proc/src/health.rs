@@ -41,8 +41,12 @@ pub struct HealthEstimate {
     pub thrust_est: f64,
     /// Collective thrust the commands should give a healthy vehicle by the FDI's model, N (filtered, untrimmed).
     pub thrust_exp: f64,
-    /// Filtered expected ω² per motor, RPM².
+    /// Filtered expected ω² per motor, RPM² (as the observers model the motors: a motor held
+    /// stuck at its own speed, a dead one at 0).
     pub omega_sq_exp: [f64; 4],
+    /// Filtered ω² the commands ask of each motor, RPM² (equal to `omega_sq_exp` unless a motor
+    /// is modelled stuck or dead).
+    pub omega_sq_cmd: [f64; 4],
     /// What the healthy model expected minus what was measured, trimmed: collective thrust (N),
     /// roll and pitch torque (N·m) — the wrench the unknown losses took away.
     pub deficit: [f64; 3],
@@ -59,6 +63,7 @@ pub struct HealthObserver {
     gyro_f: [Butter2; 3],
     accel_f: Butter2,
     exp_f: [Butter2; 4],
+    cmd_f: [Butter2; 4],
     acc_f: [Butter2; 4],
     yaw_est: Butter2,
     yaw_exp: Butter2,
@@ -81,6 +86,7 @@ impl HealthObserver {
             gyro_f: [fast; 3],
             accel_f: fast,
             exp_f: [fast; 4],
+            cmd_f: [fast; 4],
             acc_f: [fast; 4],
             yaw_est: Butter2::new(YAW_FC_HZ, fs),
             yaw_exp: Butter2::new(YAW_FC_HZ, fs),
@@ -96,6 +102,7 @@ impl HealthObserver {
             .gyro_f
             .iter_mut()
             .chain(self.exp_f.iter_mut())
+            .chain(self.cmd_f.iter_mut())
             .chain(self.acc_f.iter_mut())
         {
             f.reset();
@@ -107,12 +114,14 @@ impl HealthObserver {
     }
 
     /// One tick: gyro (rad/s), accelerometer z (m/s², FRD), the interval-mean expected ω² per
-    /// motor (RPM²), the losses γ̂ already declared, the thrust trim `s`.
+    /// motor as modelled and as commanded (RPM²), the losses γ̂ already declared, the thrust
+    /// trim `s`.
     pub fn update(
         &mut self,
         gyro: &[f64; 3],
         accel_z: f64,
         omega_sq_exp: &[f64; 4],
+        omega_sq_cmd: &[f64; 4],
         gamma: &[f64; 4],
         trim: f64,
     ) -> HealthEstimate {
@@ -133,6 +142,7 @@ impl HealthObserver {
         ];
         let thrust_est = -self.mass * self.accel_f.update(accel_z);
         let v_exp: [f64; 4] = core::array::from_fn(|m| self.exp_f[m].update(omega_sq_exp[m]));
+        let v_cmd: [f64; 4] = core::array::from_fn(|m| self.cmd_f[m].update(omega_sq_cmd[m]));
         let v_acc: [f64; 4] =
             core::array::from_fn(|m| self.acc_f[m].update((1.0 - gamma[m]) * omega_sq_exp[m]));
         let thrust_exp: f64 = (0..4).map(|c| self.a[0][c] * v_exp[c]).sum();
@@ -163,6 +173,7 @@ impl HealthObserver {
             thrust_est,
             thrust_exp,
             omega_sq_exp: v_exp,
+            omega_sq_cmd: v_cmd,
             deficit: [
                 trim * thrust_exp - thrust_est,
                 trim * healthy(1) - tau_est[0],

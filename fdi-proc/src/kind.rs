@@ -1,116 +1,186 @@
-//! Telling a stuck motor from a loss of effectiveness.
+//! Telling a stuck motor from a loss of effectiveness, with evidence for each.
 //!
 //! Both look alike at the declaration: the motor gives less thrust than its command asks. They
 //! differ in how the thrust answers the command. Slow changes do not tell them apart: in closed
-//! loop the delivered thrust is whatever the vehicle needs, and a growing loss raises the command
-//! just as a stuck motor's runaway does. The fast fluctuations do: the attitude loop moves every
-//! command by a few percent from tick to tick; a motor that lost a fraction of its effectiveness
-//! passes them on scaled by its W, a stuck motor passes on nothing. [`CommandFollow`] regresses
-//! the delivered effective ω² `y = (1 − g)·x` on the commanded `x`, both about their running
-//! means (τ 50 ms), over 100-tick windows: a slope below [`STUCK_SLOPE`] with enough excitation,
-//! [`VOTES`] windows in a row, says stuck.
+//! loop the delivered thrust is whatever the vehicle needs. The fast fluctuations do: a motor that
+//! lost a fraction of its effectiveness passes its command's fluctuations on scaled by its W, a
+//! stuck motor passes on nothing.
 //!
-//! Limits (said in the README too): a motor stuck *above* the speed it is asked for reads as an
-//! excess, not a loss, and Table 4.1 then points at its diagonal neighbour; and a vehicle whose
-//! commands do not fluctuate (no noise, no disturbance) gives the test nothing to work on.
+//! [`StuckTest`] is a sequential likelihood-ratio test between the two (Wald's SPRT, clamped so
+//! that old evidence for one side cannot mask new evidence for the other): the delivered
+//! effective ω² `y` against the commanded `x`, both about their running means ([`MEAN_TICKS`]),
+//! sampled every [`DECIMATE`] ticks (the health filters make neighbouring ticks nearly the same
+//! number: counting each would overstate the evidence), in windows of [`WINDOW`] samples. The
+//! loss hypothesis is "y follows x with a slope W between [`W_FLOOR`] and 1" (a loss of up to
+//! 70 %: larger ones are the total-loss rule's), taken at its best fit (a generalised likelihood
+//! ratio, so a wrong γ̂ cannot bias it); the stuck hypothesis is slope 0. Per window, with the
+//! noise variance σ² pooled over windows,
+//!
+//! `Λ = (RSS_loss − RSS_stuck) / 2σ²`, `RSS_loss = Σ(dy − W*·dx)²`, `RSS_stuck = Σ dy²`.
+//!
+//! The evidence a window can give is `W_FLOOR²·Σdx²/2σ²` — the **excitation**, measured: a
+//! window below [`MIN_EXCITATION`] adds nothing, so a vehicle hovering in still air (commands
+//! that barely move) gets no verdict, and the kind stays what it was. The test says *stuck*
+//! once the sum reaches [`DECIDE`] and *follows* once it falls to −[`DECIDE`]; a verdict is
+//! revised by later evidence the same way (the controller keeps a small probe on a motor it
+//! holds as stuck, so that evidence keeps coming: controller-proc's `STUCK_PROBE_TICKS`).
+//!
+//! Limits (README too): a motor stuck *above* the speed it is asked for reads as an excess, which
+//! the isolation handles as a stuck motor directly; a motor stuck at exactly the speed the
+//! vehicle needs, with commands that do not move, is indistinguishable from a healthy one.
 
-/// Window length, ticks.
-pub const WINDOW: u32 = 100;
+/// Ticks between the samples the test uses (the 20 Hz health filters' noise is correlated over
+/// a few ticks; 10 ticks apart it is about half as correlated as neighbours).
+pub const DECIMATE: u32 = 10;
+/// Samples per window.
+pub const WINDOW: u32 = 10;
 /// Time constant of the running means the fluctuations are taken about, ticks.
 pub const MEAN_TICKS: f64 = 50.0;
-/// Smallest relative fluctuation of the command (RMS over the window) that makes the test
-/// meaningful.
-pub const MIN_EXCITATION: f64 = 0.003;
-/// Slope of delivered against commanded fluctuations below which the motor is stuck; a motor
-/// that lost a fraction of its effectiveness shows its W (≥ 0.15 for anything but a total loss).
-pub const STUCK_SLOPE: f64 = 0.1;
+/// Smallest slope of the loss hypothesis.
+pub const W_FLOOR: f64 = 0.3;
+/// Smallest excitation `W_FLOOR²·Σdx²/2σ²` of a window that counts.
+pub const MIN_EXCITATION: f64 = 0.5;
+/// Log-likelihood ratio at which the test decides (e^12 ≈ 160,000 to 1, a margin for noise that
+/// is not quite independent or Gaussian).
+pub const DECIDE: f64 = 12.0;
+
 /// Time constant with which a stuck motor's delivered speed keeps being tracked, ticks.
 pub const STUCK_TRACK_TICKS: f64 = 500.0;
-/// Consecutive windows that must agree.
-pub const VOTES: u32 = 2;
+/// Weight of a new window in the pooled noise variance.
+const POOL: f64 = 0.2;
 
-/// Whether one motor's thrust follows its command.
+/// What the test says.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Follow {
+    /// Not enough evidence either way.
+    #[default]
+    Undecided,
+    /// The delivered thrust does not follow the command: stuck.
+    Stuck,
+    /// It follows, scaled by its W: a loss of effectiveness.
+    Follows,
+}
+
+/// The sequential test for one declared motor.
 #[derive(Debug, Clone, Copy, Default)]
-pub struct CommandFollow {
+pub struct StuckTest {
     mx: f64,
     my: f64,
     primed: u32,
-    sxy: f64,
+    phase: u32,
     sxx: f64,
+    sxy: f64,
+    syy: f64,
     n: u32,
-    votes: u32,
-    stuck: bool,
+    sigma2: f64,
+    windows: u32,
+    llr: f64,
+    verdict: Follow,
     delivered: f64,
-    slope: f64,
+    excitation: f64,
 }
 
-impl CommandFollow {
+impl StuckTest {
     /// Start over (at a declaration).
     pub fn reset(&mut self) {
         *self = Self::default();
     }
 
-    /// Feed one tick: commanded ω² `x` and delivered effective ω² `y` (RPM²). Returns true once
-    /// the motor is judged stuck (latched).
-    pub fn update(&mut self, x: f64, y: f64) -> bool {
+    /// Feed one tick: commanded effective ω² `x` (what the command asks of the motor) and
+    /// delivered `y` (what the measurements say it gave), RPM². Returns the verdict.
+    pub fn update(&mut self, x: f64, y: f64) -> Follow {
         if !x.is_finite() || !y.is_finite() {
-            return self.stuck;
-        }
-        if self.stuck {
-            // Once stuck, the FDI models the motor at `delivered` (not at its command), and
-            // the estimate keeps correcting it slowly towards what the motor gives.
-            self.my += (y - self.my) / STUCK_TRACK_TICKS;
-            self.delivered = self.my;
-            return true;
+            return self.verdict;
         }
         if self.primed == 0 {
             (self.mx, self.my) = (x, y);
+            self.delivered = y;
         }
         let a = 1.0 / MEAN_TICKS;
         self.mx += a * (x - self.mx);
         self.my += a * (y - self.my);
-        self.delivered = self.my;
+        self.delivered += (y - self.delivered)
+            / if self.verdict == Follow::Stuck {
+                STUCK_TRACK_TICKS
+            } else {
+                MEAN_TICKS
+            };
         // Fluctuations only once the means have followed for a while.
-        if self.primed < 2 * MEAN_TICKS as u32 {
+        if self.primed < MEAN_TICKS as u32 {
             self.primed += 1;
-            return false;
+            return self.verdict;
         }
+        self.phase += 1;
+        if self.phase < DECIMATE {
+            return self.verdict;
+        }
+        self.phase = 0;
         let (dx, dy) = (x - self.mx, y - self.my);
-        self.sxy += dx * dy;
         self.sxx += dx * dx;
+        self.sxy += dx * dy;
+        self.syy += dy * dy;
         self.n += 1;
-        if self.n < WINDOW {
-            return false;
+        if self.n >= WINDOW {
+            self.close_window();
         }
-        let rms = (self.sxx / f64::from(self.n)).sqrt();
-        self.slope = if self.sxx > 0.0 {
+        self.verdict
+    }
+
+    fn close_window(&mut self) {
+        let n = f64::from(self.n);
+        let rss = |w: f64| self.syy - 2.0 * w * self.sxy + w * w * self.sxx;
+        let slope = if self.sxx > 0.0 {
             self.sxy / self.sxx
         } else {
-            1.0
+            0.0
         };
-        if rms > MIN_EXCITATION * self.mx.abs() {
-            if self.slope < STUCK_SLOPE {
-                self.votes += 1;
-            } else {
-                self.votes = 0;
+        let rss_stuck = rss(0.0);
+        let rss_loss = rss(slope.clamp(W_FLOOR, 1.0));
+        // The noise: the residual about the best slope the two hypotheses allow together.
+        let s2 = rss(slope.clamp(0.0, 1.0)).max(0.0) / (n - 1.0).max(1.0);
+        self.sigma2 = if self.windows == 0 {
+            s2
+        } else {
+            self.sigma2 + POOL * (s2 - self.sigma2)
+        };
+        self.windows += 1;
+        let sigma2 = self.sigma2.max(1e-300);
+        self.excitation = W_FLOOR * W_FLOOR * self.sxx / (2.0 * sigma2);
+        if self.excitation >= MIN_EXCITATION {
+            let lambda = (rss_loss - rss_stuck) / (2.0 * sigma2);
+            if lambda.is_finite() {
+                self.llr = (self.llr + lambda).clamp(-DECIDE, DECIDE);
+            }
+            if self.llr >= DECIDE {
+                self.verdict = Follow::Stuck;
+            } else if self.llr <= -DECIDE {
+                self.verdict = Follow::Follows;
             }
         }
-        (self.sxy, self.sxx, self.n) = (0.0, 0.0, 0);
-        self.stuck = self.votes >= VOTES;
-        self.stuck
+        (self.sxx, self.sxy, self.syy, self.n) = (0.0, 0.0, 0.0, 0);
     }
 
-    /// Judged stuck.
+    /// The verdict so far.
+    pub fn verdict(&self) -> Follow {
+        self.verdict
+    }
+
+    /// True once judged stuck (and not revised since).
     pub fn stuck(&self) -> bool {
-        self.stuck
+        self.verdict == Follow::Stuck
     }
 
-    /// Slope of the last complete window.
-    pub fn slope(&self) -> f64 {
-        self.slope
+    /// The log-likelihood ratio, stuck over loss (clamped to ±[`DECIDE`]).
+    pub fn llr(&self) -> f64 {
+        self.llr
     }
 
-    /// Delivered effective ω², running mean, RPM².
+    /// Excitation of the last window.
+    pub fn excitation(&self) -> f64 {
+        self.excitation
+    }
+
+    /// Delivered effective ω², running mean, RPM² (slow once stuck: the model of its speed).
     pub fn delivered(&self) -> f64 {
         self.delivered
     }
@@ -120,13 +190,27 @@ impl CommandFollow {
 mod tests {
     use super::*;
 
-    /// Command fluctuating ±2 % around `x0`, delivered `w` of it (weak) or constant (stuck).
-    fn run(stuck: bool, ticks: u32) -> CommandFollow {
+    /// Deterministic noise, ±`amp` uniform.
+    struct Noise(u64);
+    impl Noise {
+        fn next(&mut self, amp: f64) -> f64 {
+            self.0 = self
+                .0
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            ((self.0 >> 33) as f64 / (1u64 << 31) as f64 - 0.5) * 2.0 * amp
+        }
+    }
+
+    /// Command fluctuating by `exc` (relative) around `x0`, delivered `w` of it (weak) or
+    /// constant (stuck), with measurement noise of 1 % of `x0`.
+    fn run(stuck: bool, exc: f64, ticks: u32) -> StuckTest {
         let (x0, w) = (1.0e8, 0.75);
-        let mut c = CommandFollow::default();
+        let mut c = StuckTest::default();
+        let mut noise = Noise(7);
         for k in 0..ticks {
-            let x = x0 * (1.0 + 0.02 * (f64::from(k) * 0.37).sin());
-            let y = if stuck { w * x0 } else { w * x };
+            let x = x0 * (1.0 + exc * (f64::from(k) * 0.05).sin());
+            let y = if stuck { w * x0 } else { w * x } + noise.next(0.01 * x0);
             c.update(x, y);
         }
         c
@@ -134,20 +218,41 @@ mod tests {
 
     #[test]
     fn a_stuck_motor_does_not_follow_its_command_and_a_weak_one_does() {
-        let stuck = run(true, 2000);
-        assert!(stuck.stuck(), "slope {}", stuck.slope());
-        assert!((stuck.delivered() - 0.75e8).abs() < 1.0);
-        let weak = run(false, 2000);
-        assert!(!weak.stuck());
-        assert!((weak.slope() - 0.75).abs() < 0.05, "slope {}", weak.slope());
+        let stuck = run(true, 0.03, 3000);
+        assert_eq!(stuck.verdict(), Follow::Stuck, "llr {}", stuck.llr());
+        let weak = run(false, 0.03, 3000);
+        assert_eq!(weak.verdict(), Follow::Follows, "llr {}", weak.llr());
     }
 
     #[test]
     fn no_verdict_without_excitation() {
-        let mut c = CommandFollow::default();
-        for _ in 0..5000 {
-            c.update(1.0e8, 0.7e8);
+        // Commands that barely move under the noise: whatever the truth, nothing is decided.
+        for stuck in [true, false] {
+            let c = run(stuck, 0.0002, 60_000);
+            assert_eq!(
+                c.verdict(),
+                Follow::Undecided,
+                "stuck {stuck}: llr {}",
+                c.llr()
+            );
         }
-        assert!(!c.stuck());
+    }
+
+    #[test]
+    fn a_verdict_is_revised_by_later_evidence() {
+        let (x0, w) = (1.0e8, 0.75);
+        let mut c = StuckTest::default();
+        let mut noise = Noise(3);
+        let mut first_stuck = None;
+        for k in 0..8000u32 {
+            let x = x0 * (1.0 + 0.03 * (f64::from(k) * 0.05).sin());
+            // Stuck for 3 s, then it follows again.
+            let y = if k < 3000 { w * x0 } else { w * x } + noise.next(0.01 * x0);
+            if c.update(x, y) == Follow::Stuck && first_stuck.is_none() {
+                first_stuck = Some(k);
+            }
+        }
+        assert!(first_stuck.is_some_and(|k| k < 3000));
+        assert_eq!(c.verdict(), Follow::Follows);
     }
 }

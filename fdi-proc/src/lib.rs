@@ -48,10 +48,10 @@ pub mod thau;
 pub mod threshold;
 pub mod tracking;
 
-use decision::Isolator;
+use decision::{Finding, IsolationInputs, Isolator};
 use filters::Lpf1;
 use health::{HealthEstimate, HealthObserver};
-use motor_model::MotorModel;
+use motor_model::{MotorDrive, MotorModel};
 use shared_types::samples::{FdiPhase, LAYOUT_VERSION, NO_TICK};
 use shared_types::{
     CommandSample, GRAVITY_MPS2, HealthSample, MOTORS, MotorSet, Scenario, SensorSample, TICK_S,
@@ -155,8 +155,16 @@ struct Observation {
 }
 
 /// The thrust trim `s`: the common scale of all four rotors that cannot be told from a model
-/// error (the autopilot's k_t), learned in nominal flight as PX4's hover-thrust estimator does,
-/// frozen once a fault is suspected.
+/// error (the autopilot's k_t, a heavier vehicle), learned in nominal flight as PX4's
+/// hover-thrust estimator does, frozen once a fault is suspected.
+///
+/// It learns **only what is common to all four motors**. The collective thrust ratio would also
+/// take in a quarter of one weak motor's loss (a motor weak from take-off, or one wearing slowly
+/// before it is declared), which then hides that motor's W and biases its γ̂ for the rest of the
+/// flight. So the trim follows the median of the four motors' effectiveness `W_new` (each from
+/// the thrust, roll, pitch and yaw channels together): one motor that deviates moves the median
+/// not at all, a scale common to all four moves it fully. The first value, before `W_new` can be
+/// trusted, is the thrust ratio.
 #[derive(Debug, Clone, Copy)]
 struct Trim {
     value: f64,
@@ -164,17 +172,25 @@ struct Trim {
 }
 
 impl Trim {
-    /// Move towards the measured/expected thrust ratio with time constant `tau_s` (the first
-    /// sample sets it).
+    /// Move towards the common scale with time constant `tau_s` (the first sample sets it from
+    /// the thrust ratio).
     fn learn(&mut self, est: &HealthEstimate, tau_s: f64) {
-        let ratio = est.thrust_est / est.thrust_exp;
         if self.primed {
-            self.value += (TICK_S / tau_s) * (ratio - self.value);
+            let common = median4(est.w_new);
+            if common.is_finite() {
+                self.value *= 1.0 + (TICK_S / tau_s) * (common - 1.0);
+            }
         } else {
-            self.value = ratio;
+            self.value = est.thrust_est / est.thrust_exp;
             self.primed = true;
         }
     }
+}
+
+/// Median of four values (the mean of the middle two).
+fn median4(mut v: [f64; 4]) -> f64 {
+    v.sort_by(f64::total_cmp);
+    0.5 * (v[1] + v[2])
 }
 
 /// The fault detection and isolation system.
@@ -257,6 +273,11 @@ impl Fdi {
         self.rejected
     }
 
+    /// The declared motors and what is known of them (for logging and studies).
+    pub fn declared(&self) -> &DeclaredMotors {
+        &self.declared
+    }
+
     /// One FDI step: SensorSample k and the command applied over [t_{k−1}, t_k] (`None` before
     /// the first command). A sample that fails validation is counted and ignored: the previous
     /// health is repeated for this tick and no state but the motor model moves.
@@ -268,7 +289,7 @@ impl Fdi {
             return self.repeat_last(s);
         }
         self.update_phase(s, drive.armed);
-        let obs = self.observe(s, &omega_sq, drive.armed);
+        let obs = self.observe(s, &omega_sq, &drive);
         match self.phase {
             FdiPhase::Learning => self.learn_on_ground(&obs),
             FdiPhase::Settling => self.settle(s.tick, &obs),
@@ -305,7 +326,13 @@ impl Fdi {
 
     /// Run both observers on the sample: the Thau observer driven by the wrench the commands
     /// produce (the declared losses included), the health observer while armed.
-    fn observe(&mut self, s: &SensorSample, omega_sq: &[f64; 4], armed: bool) -> Observation {
+    fn observe(
+        &mut self,
+        s: &SensorSample,
+        omega_sq: &[f64; 4],
+        drive: &MotorDrive,
+    ) -> Observation {
+        let armed = drive.armed;
         let alt = -s.pos_ned_m[2];
         let trim = self.trim.value;
         let gamma = *self.declared.gamma();
@@ -322,8 +349,14 @@ impl Fdi {
         );
         let rate = core::array::from_fn(|i| self.rate_lpf[i].update(r.rate_radps[i]));
         let est = if armed {
-            self.health
-                .update(&s.gyro_radps, s.accel_mps2[2], omega_sq, &gamma, trim)
+            self.health.update(
+                &s.gyro_radps,
+                s.accel_mps2[2],
+                omega_sq,
+                &drive.omega_sq,
+                &gamma,
+                trim,
+            )
         } else {
             HealthEstimate {
                 w: [1.0; 4],
@@ -384,12 +417,25 @@ impl Fdi {
             // A declared estimate catching up with a change leaves part of itself on the others.
             self.isolator.restart_slow();
         }
-        if let Some(m) = self
-            .isolator
-            .update(&votes, &w, delta_w, self.declared.mask())
-        {
-            let level = self.trim.value * obs.est.omega_sq_exp[m];
-            self.declared.declare(m, level);
+        let inputs = IsolationInputs {
+            votes,
+            w,
+            thrust_loss: core::array::from_fn(|m| {
+                self.health.single_motor_loss(&obs.est, m, self.trim.value)
+            }),
+            delta_w,
+            excluded: self.declared.mask(),
+        };
+        match self.isolator.update(&inputs) {
+            Some(Finding {
+                motor,
+                excess: false,
+            }) => self.declared.declare(motor),
+            Some(Finding {
+                motor,
+                excess: true,
+            }) => self.declared.declare_stuck(motor),
+            None => {}
         }
         let quiet = !self.isolator.suspicious() && self.declared.mask().is_empty();
         if quiet && self.carries_weight(&obs.est) {
@@ -407,11 +453,14 @@ impl Fdi {
 
     /// Residuals excused from voting: while a declared motor gives more than its estimate says
     /// (its loss shrank or went away; the allocation over-compensates and explains the residuals
-    /// by itself), for a while after a kind changed (the allocation changes its law), and for
+    /// by itself), for a while after a kind changed (the allocation changes its law) or a
+    /// declared motor's loss changed level (the slow yaw channel smears the change onto the
+    /// other motors until its filters catch up), and for
     /// good once a rotor is dead (two rotors leave nothing to reconfigure, and the residual
     /// models do not hold through the tumble and spin of relaxed hover).
     fn excused(&self, tick: u64, est: &HealthEstimate, delta_w: f64) -> bool {
         self.declared.reclassifying(tick)
+            || self.declared.changing(tick)
             || self.declared.dead().is_some()
             || self.declared.any_over_compensated(&est.w_new, delta_w)
     }

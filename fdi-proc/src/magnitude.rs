@@ -3,14 +3,17 @@
 //! After a declaration on motor j the per-tick loss estimate g_j feeds two windows:
 //! - **fast** (50 ms): its mean is γ̂ right after detection; when the window first fills the
 //!   value is held — the "rapid one-time approximation" that lets the allocation act at once;
-//! - **slow** (1 s): its mean μ is the steady-state estimate; the hand-over happens when the slow
-//!   window is full and μ has settled, `|dμ/dt| < th_γ` (eq. 4.25's condition), measured over
-//!   100 ms.
+//! - **slow** (1 s): the windowed estimate. The thesis takes its mean μ once it has settled,
+//!   `|dμ/dt| < th_γ` (eq. 4.25). A loss that keeps growing (wear, a loosening propeller) never
+//!   settles, and a mean lags it by half its window: at 3 %/s, 1.5 pp. So the slow stage takes
+//!   the value at the newest sample of the window's least-squares line instead — the mean for a
+//!   constant loss, the loss itself (no lag) for one that changes linearly — from the moment the
+//!   window holds [`TREND_MIN_TICKS`] samples; the phase is *slow* once the window is full.
 //!
 //! A change of the fault (a new stage, or an intermittent fault coming and going) shows as the
-//! fast mean leaving the current estimate — the slow mean, or the held fast value before the
-//! hand-over — by more than `JUMP` for 20 ticks: the estimator returns to the fast phase and
-//! starts again. The changes are counted ([`MagnitudeEstimator::vanished`],
+//! fast mean leaving the current estimate — the line at the fast window's centre, or the held
+//! fast value before it — by more than `JUMP` for 20 ticks: the estimator returns to the fast
+//! phase and starts again. The changes are counted ([`MagnitudeEstimator::vanished`],
 //! [`MagnitudeEstimator::reappeared`]) for the fault-kind classification.
 
 use crate::filters::Window;
@@ -20,10 +23,11 @@ use shared_types::samples::FdiPhase;
 pub const FAST_TICKS: usize = 50;
 /// Slow window, ticks.
 pub const SLOW_TICKS: usize = 1000;
-/// Settling threshold th_γ on the slow mean's slope, 1/s.
-pub const TH_GAMMA_PER_S: f64 = 0.05;
 /// Fast/slow disagreement that signals a new fault level.
 pub const JUMP: f64 = 0.04;
+/// Samples the slow window must hold before its line is used, ticks (a line through fewer is
+/// too noisy: its end moves by twice the spread of a mean over the same samples).
+pub const TREND_MIN_TICKS: usize = 250;
 
 /// Estimator for one declared motor.
 #[derive(Debug, Clone)]
@@ -32,9 +36,7 @@ pub struct MagnitudeEstimator {
     slow: Window,
     phase: FdiPhase,
     held_fast: Option<f64>,
-    slope_ref: f64,
-    slope_ticks: u32,
-    slope: f64,
+    since_resum: u32,
     jump_count: u32,
     gamma: f64,
     active: bool,
@@ -42,6 +44,8 @@ pub struct MagnitudeEstimator {
     vanished: u32,
     reappeared: u32,
     level_before: Option<f64>,
+    /// Restarts on a new level since the last start.
+    restarts: u32,
 }
 
 impl Default for MagnitudeEstimator {
@@ -58,9 +62,7 @@ impl MagnitudeEstimator {
             slow: Window::new(SLOW_TICKS),
             phase: FdiPhase::Monitoring,
             held_fast: None,
-            slope_ref: 0.0,
-            slope_ticks: 0,
-            slope: f64::INFINITY,
+            since_resum: 0,
             jump_count: 0,
             gamma: 0.0,
             active: false,
@@ -68,6 +70,7 @@ impl MagnitudeEstimator {
             vanished: 0,
             reappeared: 0,
             level_before: None,
+            restarts: 0,
         }
     }
 
@@ -79,6 +82,11 @@ impl MagnitudeEstimator {
     /// Times it came back after vanishing.
     pub fn reappeared(&self) -> u32 {
         self.reappeared
+    }
+
+    /// Restarts on a new level since the last start.
+    pub fn restarts(&self) -> u32 {
+        self.restarts
     }
 
     /// Largest settled estimate so far.
@@ -93,6 +101,7 @@ impl MagnitudeEstimator {
 
     /// Start estimating (at the declaration).
     pub fn start(&mut self) {
+        self.restarts = 0;
         self.peak = 0.0;
         self.vanished = 0;
         self.reappeared = 0;
@@ -105,8 +114,7 @@ impl MagnitudeEstimator {
         self.slow.clear();
         self.held_fast = None;
         self.phase = FdiPhase::FastEstimate;
-        self.slope = f64::INFINITY;
-        self.slope_ticks = 0;
+        self.since_resum = 0;
         self.jump_count = 0;
         self.active = true;
     }
@@ -133,15 +141,16 @@ impl MagnitudeEstimator {
         };
         self.fast.push(g);
         self.slow.push(g);
-        self.slope_ticks += 1;
-        if self.slope_ticks >= 100 {
-            self.slope = (self.slow.mean() - self.slope_ref) / 0.1;
-            self.slope_ref = self.slow.mean();
-            self.slope_ticks = 0;
+        self.since_resum += 1;
+        if self.since_resum >= 100 {
+            self.since_resum = 0;
             self.slow.resum();
         }
+        let trend = (self.slow.len() >= TREND_MIN_TICKS)
+            .then(|| self.slow.trend())
+            .flatten();
         let reference = match self.phase {
-            FdiPhase::FastEstimate => {
+            FdiPhase::FastEstimate if trend.is_none() => {
                 if self.held_fast.is_none() && self.fast.full() {
                     let held = self.fast.mean();
                     self.held_fast = Some(held);
@@ -157,14 +166,16 @@ impl MagnitudeEstimator {
                     }
                 }
                 self.gamma = self.held_fast.unwrap_or(self.fast.mean());
-                if self.slow.full() && self.slope.abs() < TH_GAMMA_PER_S {
-                    self.phase = FdiPhase::SlowEstimate;
-                }
                 self.held_fast
             }
             _ => {
-                self.gamma = self.slow.mean();
-                Some(self.gamma)
+                let (now, slope) = trend.unwrap_or((self.slow.mean(), 0.0));
+                self.gamma = now;
+                if self.slow.full() {
+                    self.phase = FdiPhase::SlowEstimate;
+                }
+                // The line at the fast window's centre, to compare the fast mean with.
+                Some(now - slope * (FAST_TICKS as f64 - 1.0) / 2.0)
             }
         };
         if let Some(r) = reference {
@@ -178,6 +189,7 @@ impl MagnitudeEstimator {
             if self.jump_count >= 20 {
                 // A new level: estimate afresh, and judge the change once the new level is held.
                 self.restart();
+                self.restarts += 1;
                 self.level_before = Some(r);
                 self.gamma = fast;
             }

@@ -3,7 +3,7 @@
 //! loss, stuck, intermittent — with the evidence each kind needs (docs/ARCHITECTURE.md §9).
 
 use crate::health::HealthEstimate;
-use crate::kind::CommandFollow;
+use crate::kind::{Follow, StuckTest};
 use crate::magnitude::MagnitudeEstimator;
 use shared_types::samples::FdiPhase;
 use shared_types::{FaultKind, FaultKinds, MOTORS, MotorSet};
@@ -11,8 +11,6 @@ use shared_types::{FaultKind, FaultKinds, MOTORS, MotorSet};
 /// Rules that give a declared motor its kind.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct KindConfig {
-    /// Held or settled γ̂ from which a loss counts as total.
-    pub total_loss: f64,
     /// Instantaneous loss that, held for [`KindConfig::fast_total_ticks`] by a declared motor
     /// that delivers at most [`KindConfig::fast_total_delivered`] of what it did when declared,
     /// counts as total before the estimate settles: a dead rotor must be flown differently at
@@ -26,19 +24,26 @@ pub struct KindConfig {
     /// No new declaration for this long after a motor's kind changed, ticks (the allocation
     /// changes its law and the vehicle settles into it).
     pub reclassify_quiet_ticks: u64,
+    /// No new declaration for this long after a declared motor's loss changed level, ticks (the
+    /// 2 Hz yaw filters of the health observer need about as long to catch up).
+    pub level_change_quiet_ticks: u64,
 }
 
 impl Default for KindConfig {
     fn default() -> Self {
         Self {
-            total_loss: 0.85,
             fast_total_loss: 0.7,
             fast_total_ticks: 3,
             fast_total_delivered: 0.5,
             reclassify_quiet_ticks: 300,
+            level_change_quiet_ticks: 500,
         }
     }
 }
+
+/// Time constant of each healthy motor's level, ticks (a fault's first milliseconds, while the
+/// controller already raises its command, barely move it).
+const HEALTHY_LEVEL_TICKS: f64 = 200.0;
 
 /// The declared motors and what is known of each.
 #[derive(Debug, Clone)]
@@ -50,13 +55,20 @@ pub struct DeclaredMotors {
     gamma: [f64; 4],
     kinds: FaultKinds,
     mag: [MagnitudeEstimator; 4],
-    follow: [CommandFollow; 4],
+    follow: [StuckTest; 4],
+    /// Each motor's commanded effective ω² while healthy, a slow running mean (RPM²): what it
+    /// delivered before a fault, for the total-loss rule.
+    healthy_level: [f64; 4],
     /// Consecutive ticks each declared motor met the fast total-loss rule.
     total_ticks: [u32; 4],
     /// Each declared motor's expected effective ω² at its declaration, RPM².
     declared_level: [f64; 4],
     /// No new declaration before this tick (a kind changed).
     quiet_until: u64,
+    /// No new declaration before this tick (a declared loss changed level).
+    changing_until: u64,
+    /// Each motor's magnitude-estimator restarts seen so far.
+    restarts: [u32; 4],
 }
 
 impl DeclaredMotors {
@@ -69,10 +81,13 @@ impl DeclaredMotors {
             gamma: [0.0; 4],
             kinds: FaultKinds::default(),
             mag: core::array::from_fn(|_| MagnitudeEstimator::new()),
-            follow: [CommandFollow::default(); 4],
+            follow: [StuckTest::default(); 4],
+            healthy_level: [0.0; 4],
             total_ticks: [0; 4],
             declared_level: [0.0; 4],
             quiet_until: 0,
+            changing_until: 0,
+            restarts: [0; 4],
         }
     }
 
@@ -96,14 +111,23 @@ impl DeclaredMotors {
         self.kinds
     }
 
-    /// Declare motor `m` (0-based) with expected effective ω² `level` (RPM²) at this tick.
-    pub fn declare(&mut self, m: usize, level: f64) {
+    /// Declare motor `m` (0-based).
+    pub fn declare(&mut self, m: usize) {
+        let level = self.healthy_level[m];
         self.mask.insert(m);
         self.isolated = Some(m);
         self.mag[m].start();
+        self.restarts[m] = self.mag[m].restarts();
         self.follow[m].reset();
         self.total_ticks[m] = 0;
         self.declared_level[m] = level;
+    }
+
+    /// Declare motor `m` stuck at once: it gives more than it is asked (an excess), which only
+    /// a motor that does not follow its command does.
+    pub fn declare_stuck(&mut self, m: usize) {
+        self.declare(m);
+        self.kinds.set(m, FaultKind::Stuck);
     }
 
     /// The first declared motor of kind `k` (0-based).
@@ -144,6 +168,11 @@ impl DeclaredMotors {
         tick < self.quiet_until
     }
 
+    /// True for a while after a declared motor's loss changed level.
+    pub fn changing(&self, tick: u64) -> bool {
+        tick < self.changing_until
+    }
+
     /// A declared motor now gives more than its estimate says (its loss shrank or went away, and
     /// the allocation over-compensates), by more than `delta_w`.
     pub fn any_over_compensated(&self, w_new: &[f64; 4], delta_w: f64) -> bool {
@@ -158,11 +187,27 @@ impl DeclaredMotors {
     /// Follow every declared motor one tick: `losses` per motor (the joint fit), the observer's
     /// estimate and the thrust trim.
     pub fn track(&mut self, tick: u64, losses: &[f64; 4], est: &HealthEstimate, trim: f64) {
+        for m in self.mask.complement().iter() {
+            let level = &mut self.healthy_level[m];
+            let commanded = trim * est.omega_sq_cmd[m];
+            *level = if *level > 0.0 {
+                *level + (commanded - *level) / HEALTHY_LEVEL_TICKS
+            } else {
+                commanded
+            };
+        }
         for m in self.mask.iter() {
             let g = losses[m];
             self.gamma[m] = self.mag[m].update(g);
-            let commanded = trim * est.omega_sq_exp[m];
-            let delivered = (1.0 - g) * commanded;
+            if self.mag[m].restarts() != self.restarts[m] {
+                self.restarts[m] = self.mag[m].restarts();
+                self.changing_until = tick + self.cfg.level_change_quiet_ticks;
+            }
+            // What the motor gave, from the measurements (relative to how it is modelled), and
+            // what its command asked of it.
+            let modelled = trim * est.omega_sq_exp[m];
+            let delivered = (1.0 - g) * modelled;
+            let commanded = trim * est.omega_sq_cmd[m];
             self.total_ticks[m] = if g >= self.cfg.fast_total_loss
                 && delivered <= self.cfg.fast_total_delivered * self.declared_level[m]
             {
@@ -174,6 +219,11 @@ impl DeclaredMotors {
             let k = self.classify(m);
             if k != self.kinds.get(m) {
                 self.quiet_until = tick + self.cfg.reclassify_quiet_ticks;
+                if k == FaultKind::Loss {
+                    // Revised: the γ̂ held while it was modelled stuck means nothing.
+                    self.mag[m].start();
+                    self.total_ticks[m] = 0;
+                }
             }
             self.kinds.set(m, k);
             if k == FaultKind::Total {
@@ -184,27 +234,32 @@ impl DeclaredMotors {
         }
     }
 
-    /// Kind of declared motor `m` from its history: stuck once its thrust stopped following its
-    /// command ([`crate::kind`]); intermittent once the loss went away and came back; total once
-    /// the held or settled estimate reaches [`KindConfig::total_loss`] or the fast rule holds;
-    /// else loss. The first kind other than loss is kept (a stuck motor's apparent loss changes
-    /// with its command and would otherwise read as intermittent).
+    /// Kind of declared motor `m`, each from positive evidence: *stuck* once the sequential
+    /// test says its thrust does not follow its command ([`crate::kind`]), and back to *loss*
+    /// once it says it does; *total* only by the fast rule ([`KindConfig::fast_total_loss`]),
+    /// and for good (the controller flies two rotors from then on); *intermittent* once the loss
+    /// went away and came back (a stuck motor's apparent loss also changes with its command, so
+    /// stuck wins over it).
     fn classify(&self, m: usize) -> FaultKind {
         let now = self.kinds.get(m);
-        let mag = &self.mag[m];
-        if now != FaultKind::Loss {
-            now
-        } else if self.follow[m].stuck() {
-            FaultKind::Stuck
-        } else if mag.reappeared() > 0 {
-            FaultKind::Intermittent
-        } else if mag.peak() >= self.cfg.total_loss
-            || self.total_ticks[m] >= self.cfg.fast_total_ticks
-        {
-            FaultKind::Total
-        } else {
-            FaultKind::Loss
+        let test = self.follow[m].verdict();
+        let total = self.total_ticks[m] >= self.cfg.fast_total_ticks;
+        match now {
+            FaultKind::Total => FaultKind::Total,
+            FaultKind::Stuck if test == Follow::Follows => FaultKind::Loss,
+            FaultKind::Stuck => FaultKind::Stuck,
+            _ if test == Follow::Stuck => FaultKind::Stuck,
+            _ if total => FaultKind::Total,
+            _ if now == FaultKind::Intermittent || self.mag[m].reappeared() > 0 => {
+                FaultKind::Intermittent
+            }
+            _ => FaultKind::Loss,
         }
+    }
+
+    /// The stuck test of declared motor `m` (for logging and studies).
+    pub fn stuck_test(&self, m: usize) -> &StuckTest {
+        &self.follow[m]
     }
 
     /// The FDI phase the declarations put it in: the estimation phase of the most recent one.

@@ -157,6 +157,27 @@ pub enum Command {
         #[arg(long)]
         n: u64,
     },
+    /// Random flights in-process on every core: each drawn across every scenario key's range
+    /// (missions, wind, gust, noise, model errors) with one fault of a random kind, size, motor
+    /// and onset (or none, with --nominal); prints the outcome table and writes DIR/summary.txt,
+    /// DIR/flights.json and a reproducing scenario file for every failing flight.
+    Montecarlo {
+        /// Number of flights.
+        #[arg(long, default_value_t = 2000)]
+        flights: u64,
+        /// Master seed: flight i of a study is drawn from (seed, i) alone.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Nominal flights only (no fault).
+        #[arg(long)]
+        nominal: bool,
+        /// Threads (default: every core).
+        #[arg(long)]
+        threads: Option<usize>,
+        /// Output folder.
+        #[arg(long, default_value = "runs/montecarlo")]
+        out: PathBuf,
+    },
     /// Fly many scenarios; write DIR/summary.json, DIR/summary.txt and DIR/<scenario>/report.json.
     Campaign {
         /// Folder of scenario files (*.toml).

@@ -12,6 +12,7 @@
 //! - [`campaign`]: many scenarios, a summary, and the thesis matrix;
 //! - [`artifacts`] and [`plots`]: timeseries.csv, report.html and summary.html (inline SVG);
 //! - [`live`]: the dashboard or status line while a multi-process run flies;
+//! - [`montecarlo`]: random flights drawn across every key's range, judged and tabled;
 //! - [`bench`]: the bench commands (pipeline, scaling, transport, payload).
 
 #![forbid(unsafe_code)]
@@ -21,6 +22,7 @@ pub mod bench;
 pub mod campaign;
 pub mod inprocess;
 pub mod live;
+pub mod montecarlo;
 pub mod pipeline;
 pub mod plots;
 pub mod report;

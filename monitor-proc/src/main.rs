@@ -110,6 +110,26 @@ fn dispatch(cli: Cli) -> Result<ExitCode> {
             dir,
             n,
         } => bench::transport::echo(kind, &domain, spin, &dir, n).map(|()| ExitCode::SUCCESS),
+        Command::Montecarlo {
+            flights,
+            seed,
+            nominal,
+            threads,
+            out,
+        } => {
+            let cfg = monitor_proc::montecarlo::DrawConfig {
+                classes: if nominal {
+                    vec![monitor_proc::montecarlo::FaultClass::None]
+                } else {
+                    monitor_proc::montecarlo::FaultClass::FAULTY.to_vec()
+                },
+                ..Default::default()
+            };
+            let threads = threads.unwrap_or_else(|| {
+                std::thread::available_parallelism().map_or(1, std::num::NonZero::get)
+            });
+            monitor_proc::montecarlo::run_study(seed, flights, &cfg, &out, threads).map(exit)
+        }
         Command::Campaign {
             scenarios,
             thesis,

@@ -34,6 +34,22 @@ pub struct FaultReport {
     pub classification_time_s: Option<f64>,
 }
 
+/// One declaration or change of kind by the FDI (report.json `declarations`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct DeclarationReport {
+    /// When, s.
+    pub t_s: f64,
+    /// Motor 1–4.
+    pub motor: u8,
+    /// `declared` (the motor was declared faulty) or `classified` (its kind changed).
+    pub event: String,
+    /// The kind the FDI gave it: loss | total | stuck | intermittent.
+    pub kind: String,
+    /// The motor was faulty at that moment (false: a false alarm, or a wrong kind on a
+    /// healthy motor).
+    pub faulty: bool,
+}
+
 /// Tracking block.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Tracking {
@@ -136,6 +152,9 @@ pub struct Report {
     pub duration_s: f64,
     /// One entry per injected fault.
     pub faults: Vec<FaultReport>,
+    /// Every declaration and change of kind, in order.
+    #[serde(default)]
+    pub declarations: Vec<DeclarationReport>,
     /// Flag episodes on healthy motors.
     pub false_alarms: u32,
     /// Tracking.

@@ -21,6 +21,30 @@ use shared_types::{
     TruthSample,
 };
 
+/// What an entry of [`Scorer::declarations`] records.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum DeclarationEvent {
+    /// The motor was declared faulty.
+    Declared,
+    /// A declared motor's kind changed.
+    Classified,
+}
+
+/// One declaration or classification of the FDI.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Declaration {
+    /// Tick.
+    pub tick: u64,
+    /// Motor, 0-based.
+    pub motor: usize,
+    /// Declared or classified.
+    pub event: DeclarationEvent,
+    /// The kind the FDI gave it then.
+    pub kind: shared_types::FaultKind,
+    /// The motor was faulty at that tick (truth).
+    pub faulty: bool,
+}
+
 /// `TickRecord::phase` of a tick without a health sample (FDI not running).
 pub const NO_HEALTH: u8 = 255;
 
@@ -45,6 +69,8 @@ pub struct TickRecord {
     pub phase: u8,
     /// Fault kinds of the health sample.
     pub kinds: FaultKinds,
+    /// Motor of the FDI's most recent declaration (HealthSample.isolated_motor, 1–4; 0 none).
+    pub isolated: u8,
     /// Thau attitude residuals, rad.
     pub residual: [f32; 3],
     /// Their adaptive thresholds, rad.
@@ -124,6 +150,7 @@ impl Scorer {
             mask: h.declared(),
             phase: h.phase,
             kinds: h.kinds(),
+            isolated: h.isolated_motor,
             residual: f(h.residual_rad),
             threshold: f(h.threshold_rad),
             residual_rate: f(h.residual_radps),
@@ -150,6 +177,21 @@ impl Scorer {
             seed: scenario.seed,
             duration_s: scenario.duration_s,
             faults: self.faults(scenario),
+            declarations: self
+                .declarations()
+                .iter()
+                .map(|d| crate::report::DeclarationReport {
+                    t_s: d.tick as f64 * TICK_S,
+                    motor: d.motor as u8 + 1,
+                    event: match d.event {
+                        DeclarationEvent::Declared => "declared",
+                        DeclarationEvent::Classified => "classified",
+                    }
+                    .into(),
+                    kind: d.kind.name().into(),
+                    faulty: d.faulty,
+                })
+                .collect(),
             false_alarms: self.false_alarms(),
             tracking: self.tracking(),
             latency_ns: facts.latency,
@@ -201,17 +243,51 @@ impl Scorer {
         }
     }
 
+    /// True when motor `m` is faulty at record `r` (injected W below 1, or stuck).
+    fn faulty(&self, r: &TickRecord, m: usize) -> bool {
+        r.w_true[m] < 1.0 || r.tick >= self.stuck_from[m]
+    }
+
+    /// Every declaration the FDI made (the rising edge of a mask bit, naming the motor its
+    /// `isolated_motor` says) and every change of a declared motor's kind, in order.
+    pub fn declarations(&self) -> Vec<Declaration> {
+        let mut out = Vec::new();
+        let (mut mask, mut kinds) = (MotorSet::EMPTY, FaultKinds::default());
+        for r in &self.records {
+            for m in r.mask.iter() {
+                let event = if !mask.contains(m) {
+                    Some(DeclarationEvent::Declared)
+                } else if r.kinds.get(m) != kinds.get(m) {
+                    Some(DeclarationEvent::Classified)
+                } else {
+                    None
+                };
+                if let Some(event) = event {
+                    out.push(Declaration {
+                        tick: r.tick,
+                        motor: m,
+                        event,
+                        kind: r.kinds.get(m),
+                        faulty: self.faulty(r, m),
+                    });
+                }
+            }
+            (mask, kinds) = (r.mask, r.kinds);
+        }
+        out
+    }
+
     /// Number of false-alarm episodes.
     pub fn false_alarms(&self) -> u32 {
         let mut n = 0;
         let mut prev = MotorSet::EMPTY;
         for r in &self.records {
-            for m in r.mask.minus(prev).iter() {
-                let faulty = r.w_true[m] < 1.0 || r.tick >= self.stuck_from[m];
-                if !faulty {
-                    n += 1;
-                }
-            }
+            n += r
+                .mask
+                .minus(prev)
+                .iter()
+                .filter(|&m| !self.faulty(r, m))
+                .count() as u32;
             prev = r.mask;
         }
         n
@@ -221,6 +297,7 @@ impl Scorer {
     pub fn faults(&self, scenario: &Scenario) -> Vec<FaultReport> {
         let mut out = Vec::with_capacity(scenario.faults.len());
         let tick_of = |t: f64| (t / TICK_S).round() as u64;
+        let declarations = self.declarations();
         for f in &scenario.faults {
             let m = f.motor_index();
             let onset_tick = tick_of(f.start_s);
@@ -235,7 +312,20 @@ impl Scorer {
                 .find(|r| r.tick >= onset_tick && r.mask.contains(m));
             // Flag raised before the onset and never lowered also "names the motor" from the onset.
             let detection_time_s = det.map(|r| (r.tick - onset_tick) as f64 * TICK_S);
-            let isolated_motor = det.map_or(0, |_| u8::try_from(m + 1).unwrap_or(0));
+            // Isolation, from what the FDI said: the motor of the first declaration at or after
+            // the onset that is not another faulty motor's (those belong to their own faults). A
+            // first declaration of a healthy motor is a misisolation even if this one follows.
+            let first = declarations.iter().find(|d| {
+                d.event == DeclarationEvent::Declared
+                    && d.tick >= onset_tick
+                    && (d.motor == m || !d.faulty)
+            });
+            let isolated_motor = match (first, det) {
+                (Some(d), _) => d.motor as u8 + 1,
+                // Declared before the onset and still declared: named from the onset.
+                (None, Some(_)) => f.motor,
+                (None, None) => 0,
+            };
             let gamma_true_end = 1.0 - f.effectiveness_at(scenario.duration_s);
             let (err_pp, gamma_est_end) = self.magnitude_error(scenario, f, m, det.map(|r| r.tick));
             let err_pp = err_pp.filter(|_| !f.is_stuck());
@@ -259,7 +349,7 @@ impl Scorer {
                 detected: det.is_some(),
                 detection_time_s,
                 isolated_motor,
-                isolation_correct: det.is_some(),
+                isolation_correct: det.is_some() && isolated_motor == f.motor,
                 magnitude_true: gamma_true_end,
                 magnitude_est: gamma_est_end,
                 magnitude_error_pp: err_pp,

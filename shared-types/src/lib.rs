@@ -67,3 +67,38 @@ pub fn wrap_pi(a: f64) -> f64 {
     }
     a
 }
+
+/// Numerics that never panic on the 1 kHz path (docs/ARCHITECTURE.md §10).
+pub mod num {
+    /// `x` limited to `[lo, hi]`, for bounds computed at run time. Unlike `f64::clamp` it never
+    /// panics: when rounding leaves `lo` above `hi` (by an ulp, as `a + (b − a)/2` and
+    /// `b − (b − a)/2` can), the result is `hi`; a NaN bound is ignored; a NaN `x` gives `lo`
+    /// (or `hi`), a finite number whenever the bounds are.
+    pub fn clamp(x: f64, lo: f64, hi: f64) -> f64 {
+        x.max(lo).min(hi)
+    }
+
+    /// `x` if finite, else `fallback`.
+    pub fn finite_or(x: f64, fallback: f64) -> f64 {
+        if x.is_finite() { x } else { fallback }
+    }
+
+    #[cfg(test)]
+    mod tests {
+        use super::*;
+
+        #[test]
+        fn clamp_is_total() {
+            assert_eq!(clamp(5.0, 0.0, 1.0), 1.0);
+            assert_eq!(clamp(-5.0, 0.0, 1.0), 0.0);
+            assert_eq!(clamp(0.5, 0.0, 1.0), 0.5);
+            // Bounds crossed by an ulp, as in the relaxed-hover law: no panic, the upper bound.
+            let (lo, hi) = (13.376877795324512, 13.37687779532451);
+            assert!(lo > hi);
+            assert_eq!(clamp(20.0, lo, hi), hi);
+            assert_eq!(clamp(f64::NAN, 0.0, 1.0), 0.0);
+            assert_eq!(clamp(0.5, f64::NAN, 1.0), 0.5);
+            assert_eq!(finite_or(f64::INFINITY, 2.0), 2.0);
+        }
+    }
+}
