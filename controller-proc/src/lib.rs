@@ -209,6 +209,10 @@ pub struct Controller {
     relaxed_laws: [RelaxedHover; 4],
     /// The law in use once a rotor was lost for good (latched: a dead rotor does not come back).
     relaxed: Option<usize>,
+    /// The last command that passed validation.
+    last_good: CommandSample,
+    /// Non-finite results caught.
+    guarded: u32,
 }
 
 /// What the outer loop asks of the inner one.
@@ -245,6 +249,8 @@ impl Controller {
             last_saturated: false,
             relaxed_laws: core::array::from_fn(|m| RelaxedHover::new(&model, m)),
             relaxed: None,
+            last_good: CommandSample::zeroed(),
+            guarded: 0,
         }
     }
 
@@ -270,8 +276,44 @@ impl Controller {
     }
 
     /// One control step: SensorSample k (validated by the caller) and the newest HealthSample
-    /// received for a tick before k, if any.
+    /// received for a tick before k, if any. A command that would not pass validation (a
+    /// non-finite value anywhere in the laws) is never sent: the last good command is held for
+    /// this tick, the loops start over from the measurements, and [`Controller::guarded`] counts
+    /// it.
     pub fn step(&mut self, s: &SensorSample, health: Option<&HealthSample>) -> CommandSample {
+        if let Some(cmd) = self.control(s, health).filter(|c| c.validate().is_ok()) {
+            self.last_good = cmd;
+            return cmd;
+        }
+        self.guarded = self.guarded.saturating_add(1);
+        self.restart_loops();
+        CommandSample {
+            tick: s.tick,
+            sensor_stamp_ns: s.stamp_ns,
+            ..self.last_good
+        }
+    }
+
+    /// Non-finite results caught so far (each held the last good command for one tick).
+    pub fn guarded(&self) -> u32 {
+        self.guarded
+    }
+
+    /// After a non-finite result: integrators to rest, estimates from the next measurement.
+    fn restart_loops(&mut self) {
+        self.vel_int = Vector3::zeros();
+        self.rate_int = Vector3::zeros();
+        self.att_init = false;
+        self.last_saturated = false;
+    }
+
+    /// The laws of one tick; `None` when a non-finite value arose in a demand (the allocators
+    /// would bound it to a finite but meaningless command).
+    fn control(
+        &mut self,
+        s: &SensorSample,
+        health: Option<&HealthSample>,
+    ) -> Option<CommandSample> {
         self.take_health(s.tick, health);
         let (pos, vel) = (Vector3::from(s.pos_ned_m), Vector3::from(s.vel_ned_mps));
         self.update_estimates(s, &Vector3::from(s.gyro_radps));
@@ -285,7 +327,7 @@ impl Controller {
         };
         if mode == FlightMode::Disarmed {
             self.wait_on_ground(pos, &mut cmd);
-            return cmd;
+            return Some(cmd);
         }
         let r = self.reference(s.tick, mode, pos);
         cmd.pos_ref_ned_m = r.pos.into();
@@ -301,16 +343,23 @@ impl Controller {
         let airborne = self.airborne(s.tick, &pos);
         let demand = self.position_loop(&r, pos, vel, yaw_ref, airborne);
         let [roll_d, pitch_d] = demand.roll_pitch;
+        let finite = |v: &[f64]| v.iter().all(|x| x.is_finite());
+        if !finite(demand.force_ned.as_slice()) || !finite(&demand.roll_pitch) {
+            return None;
+        }
         cmd.yaw_ref_rad = yaw_ref;
         cmd.att_ref_rad = [roll_d, pitch_d, yaw_ref];
         cmd.health_tick = view.tick;
         if let Some(j) = self.relaxed {
             self.fly_relaxed(j, &demand, &view, &mut cmd);
-            return cmd;
+            return Some(cmd);
         }
         let u_d = self.attitude_loop(&demand, yaw_ref, airborne);
+        if !finite(&u_d) {
+            return None;
+        }
         self.allocate(&u_d, &view, stuck, &mut cmd);
-        cmd
+        Some(cmd)
     }
 
     /// Keep the newest HealthSample of a tick before `tick` (never one computed in parallel, so

@@ -214,7 +214,10 @@ pub struct Fdi {
     ground_ticks: u64,
     rejoined: bool,
     rejected: u32,
+    guarded: u32,
+    resyncs: u32,
     last: HealthSample,
+    last_good: HealthSample,
 }
 
 impl Fdi {
@@ -249,7 +252,10 @@ impl Fdi {
             ground_ticks: 0,
             rejoined: false,
             rejected: 0,
+            guarded: 0,
+            resyncs: 0,
             last: HealthSample::zeroed(),
+            last_good: HealthSample::zeroed(),
         }
     }
 
@@ -295,7 +301,48 @@ impl Fdi {
             FdiPhase::Settling => self.settle(s.tick, &obs),
             _ => self.monitor(s.tick, &obs, drive.stopped),
         }
-        self.publish(s, cmd, &obs)
+        let h = self.publish(s, cmd, &obs);
+        if h.validate().is_ok() {
+            return h;
+        }
+        // A non-finite value in the observers: never published. Hold the last health for this
+        // tick and start the observers over from the measurements (declared faults stay).
+        self.guarded = self.guarded.saturating_add(1);
+        self.resync(s);
+        self.last = self.last_good;
+        self.last.tick = s.tick;
+        self.last.sensor_stamp_ns = s.stamp_ns;
+        self.last
+    }
+
+    /// Start the observers over from the measurement `s`, as when rejoining a flying vehicle:
+    /// the Thau state from this sample, the health filters and the rate low-pass from scratch,
+    /// the baseline learned again from the flight during a settling window. What was declared
+    /// stays declared. Used after a non-finite result and after a stall longer than the
+    /// persistence window (stale residuals must not be decided on).
+    pub fn resync(&mut self, s: &SensorSample) {
+        self.thau
+            .initialise(s.pos_ned_m, s.vel_ned_mps, s.euler_rad, s.gyro_radps);
+        self.health.reset();
+        self.rate_lpf = [Lpf1::new(self.cfg.residual_tau_s, TICK_S); 3];
+        self.isolator = Isolator::new(self.cfg.persist_ticks)
+            .with_cusum(self.cfg.cusum_ref_w, self.cfg.cusum_limit_w);
+        if self.phase != FdiPhase::Learning {
+            self.phase = FdiPhase::Settling;
+            self.armed_tick = s.tick;
+            self.rejoined = true;
+            self.resyncs = self.resyncs.saturating_add(1);
+        }
+    }
+
+    /// Non-finite results caught so far.
+    pub fn guarded(&self) -> u32 {
+        self.guarded
+    }
+
+    /// Times the observers were started over in flight.
+    pub fn resyncs(&self) -> u32 {
+        self.resyncs
     }
 
     /// A rejected sensor sample: count it and repeat the last health for this tick.
@@ -542,6 +589,9 @@ impl Fdi {
             stuck_rpm: self.declared.stuck_rpm() as f32,
         };
         self.last = h;
+        if h.validate().is_ok() {
+            self.last_good = h;
+        }
         h
     }
 }
