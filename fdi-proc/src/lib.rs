@@ -216,6 +216,8 @@ pub struct Fdi {
     rejected: u32,
     guarded: u32,
     resyncs: u32,
+    /// No decision and no learning before this tick (the observers were started over).
+    resync_until: u64,
     last: HealthSample,
     last_good: HealthSample,
 }
@@ -254,6 +256,7 @@ impl Fdi {
             rejected: 0,
             guarded: 0,
             resyncs: 0,
+            resync_until: 0,
             last: HealthSample::zeroed(),
             last_good: HealthSample::zeroed(),
         }
@@ -315,11 +318,13 @@ impl Fdi {
         self.last
     }
 
-    /// Start the observers over from the measurement `s`, as when rejoining a flying vehicle:
-    /// the Thau state from this sample, the health filters and the rate low-pass from scratch,
-    /// the baseline learned again from the flight during a settling window. What was declared
-    /// stays declared. Used after a non-finite result and after a stall longer than the
-    /// persistence window (stale residuals must not be decided on).
+    /// Start the observers over from the measurement `s`: the Thau state from this sample, the
+    /// health filters and the rate low-pass from scratch, the persistence counts cleared; no
+    /// decision and no learning until the health filters have settled again
+    /// ([`FdiConfig::filter_settle_ticks`]). What was learned (thresholds, trim) and what was
+    /// declared stays. Used after a non-finite result and after a stall longer than the
+    /// persistence window (stale residuals must not be decided on, and the observers cannot
+    /// integrate over the ticks they missed).
     pub fn resync(&mut self, s: &SensorSample) {
         self.thau
             .initialise(s.pos_ned_m, s.vel_ned_mps, s.euler_rad, s.gyro_radps);
@@ -327,10 +332,12 @@ impl Fdi {
         self.rate_lpf = [Lpf1::new(self.cfg.residual_tau_s, TICK_S); 3];
         self.isolator = Isolator::new(self.cfg.persist_ticks)
             .with_cusum(self.cfg.cusum_ref_w, self.cfg.cusum_limit_w);
+        match self.phase {
+            FdiPhase::Learning => {}
+            FdiPhase::Settling => self.armed_tick = s.tick,
+            _ => self.resync_until = s.tick + self.cfg.filter_settle_ticks,
+        }
         if self.phase != FdiPhase::Learning {
-            self.phase = FdiPhase::Settling;
-            self.armed_tick = s.tick;
-            self.rejoined = true;
             self.resyncs = self.resyncs.saturating_add(1);
         }
     }
@@ -484,17 +491,22 @@ impl Fdi {
             }) => self.declared.declare_stuck(motor),
             None => {}
         }
-        let quiet = !self.isolator.suspicious() && self.declared.mask().is_empty();
+        let quiet = !self.isolator.suspicious()
+            && self.declared.mask().is_empty()
+            && tick >= self.resync_until;
         if quiet && self.carries_weight(&obs.est) {
             self.trim.learn(&obs.est, self.cfg.trim_tau_s);
         }
         self.thresholds
             .learn_flight(&obs.rate, &obs.att, &obs.est.w_new, quiet);
-        let losses = self
-            .health
-            .losses(&obs.est, self.declared.mask(), self.trim.value);
-        self.declared
-            .track(tick, &losses, &obs.est, self.trim.value);
+        if tick >= self.resync_until {
+            // (Right after the observers started over, their transient is not a new level.)
+            let losses = self
+                .health
+                .losses(&obs.est, self.declared.mask(), self.trim.value);
+            self.declared
+                .track(tick, &losses, &obs.est, self.trim.value);
+        }
         self.phase = self.declared.phase();
     }
 
@@ -506,7 +518,8 @@ impl Fdi {
     /// good once a rotor is dead (two rotors leave nothing to reconfigure, and the residual
     /// models do not hold through the tumble and spin of relaxed hover).
     fn excused(&self, tick: u64, est: &HealthEstimate, delta_w: f64) -> bool {
-        self.declared.reclassifying(tick)
+        tick < self.resync_until
+            || self.declared.reclassifying(tick)
             || self.declared.changing(tick)
             || self.declared.dead().is_some()
             || self.declared.any_over_compensated(&est.w_new, delta_w)

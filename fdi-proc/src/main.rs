@@ -1,16 +1,18 @@
-//! `fdi-proc`: fault detection and isolation as a process. Answers every SensorSample with a
-//! HealthSample, driving the observers with the command the plant applied over the last tick
-//! (the one whose tick the sensor sample names), never with the truth.
+//! `fdi-proc`: fault detection and isolation as a process. Answers every sensor sample that
+//! belongs to the stream with a HealthSample, driving the observers with the command the plant
+//! applied over the last tick (the one whose tick the sensor sample names), never with the
+//! truth. A sample refused by its checks is not answered.
 
 use anyhow::Result;
 use clap::Parser;
 use fdi_proc::Fdi;
 use shared_types::cli::{PipelineMode, ProcessArgs};
+use shared_types::feed::{Feed, Intake, ProcessStats, SensorFeed};
 use shared_types::latency::LatencyRecorder;
 use shared_types::rt::now_ns;
 use shared_types::samples::NO_TICK;
 use shared_types::services::Stream;
-use shared_types::transport::{FLIGHT_BUFFER, SensorFeed, TickRing, Transport};
+use shared_types::transport::Transport;
 use shared_types::{CommandSample, HealthSample};
 use std::sync::atomic::AtomicBool;
 
@@ -44,41 +46,61 @@ fn run(args: &ProcessArgs, stop: &AtomicBool) -> Result<u64> {
     let scenario = args.load_scenario()?;
     // Real-time set-up before the ports exist, so peers never see us half-ready.
     args.apply_rt("fdi-proc", shared_types::rt::priority::FDI, Some(1));
-    let wake = args.wake;
     let t = Transport::new("fdi", &args.domain)?;
-    let mut sensor = SensorFeed::new(&t, wake, args.startup_timeout_s)?;
-    let command = t.inbox::<CommandSample>(Stream::Command, FLIGHT_BUFFER)?;
+    let realtime = args.mode == PipelineMode::Realtime;
+    let mut sensor = SensorFeed::new(&t, args.wake, args.startup_timeout_s, realtime)?;
+    let mut commands = Intake::<CommandSample>::new(&t, Stream::Command)?;
     let mut health = t.outbox::<HealthSample>(Stream::Health, args.mode.delivery())?;
 
     let mut fdi = Fdi::new(&scenario);
-    let lockstep = args.mode == PipelineMode::Lockstep;
-    let mut ring = TickRing::<CommandSample>::default();
-    let mut compute = LatencyRecorder::new(1, u64::MAX);
-    while let Some(s) = sensor.next(&t, stop)? {
-        while let Some(c) = command.try_recv()? {
-            ring.push(c);
+    let mut stats = ProcessStats::new("fdi");
+    let mut compute = LatencyRecorder::new();
+    while let Some(feed) = sensor.next(&t, stop)? {
+        let s = *feed.sample();
+        if let Feed::Resumed {
+            dropped,
+            stalled_ms,
+            ..
+        } = feed
+        {
+            // Stale samples are not decided on: drop them and start the observers over here.
+            eprintln!(
+                "fdi-proc: stalled {stalled_ms:.0} ms: {dropped} stale sensor samples dropped, observers started over at tick {}",
+                s.tick
+            );
+            stats.stalls += 1;
+            fdi.resync(&s);
         }
+        // A command can only answer a sensor sample already published: this one, or one of the
+        // newer ones still in our queue (realtime, when we fall behind).
+        let bound = Some(s.tick + shared_types::sequence::WINDOW);
+        commands.drain(bound)?;
         // Lockstep promises the in-process result bit for bit, so wait for the very command the
         // plant applied: the controller's send reaches the plant's queue before ours, and the
-        // plant can publish the next sensor sample in between (seen once under load).
-        // Realtime never waits: a late command is the held one, as on board.
-        if lockstep && s.cmd_tick != NO_TICK && ring.at(s.cmd_tick).is_none() {
-            // A peer gone or silent is the plant's to report; the held command is used.
-            command.await_peer(&t, stop, |c| {
-                ring.push(c);
-                c.tick == s.cmd_tick
-            })?;
+        // plant can publish the next sensor sample in between. Realtime never waits: a late
+        // command is the held one, as on board. (A peer gone or silent is the plant's to report.)
+        if args.mode == PipelineMode::Lockstep && s.cmd_tick != NO_TICK {
+            commands.await_tick(&t, stop, s.cmd_tick, bound)?;
         }
-        // The library validates both samples, counts rejections and holds its state on a bad one.
+        let ring = commands.ring();
         let applied = ring.at(s.cmd_tick).or_else(|| ring.newest_before(s.tick));
         let mut h = fdi.step(&s, applied);
+        let refused = sensor.rejected().total() + commands.rejected().total();
+        h.rejected = h
+            .rejected
+            .saturating_add(u32::try_from(refused).unwrap_or(u32::MAX));
         h.stamp_ns = now_ns();
         health.send(h)?;
-        compute.record(h.stamp_ns - s.stamp_ns);
+        compute.record(h.stamp_ns.saturating_sub(s.stamp_ns));
     }
+    stats.stream(Stream::Sensor, sensor.rejected(), sensor.lost());
+    stats.stream(Stream::Command, commands.rejected(), commands.lost());
+    stats.guarded = u64::from(fdi.guarded());
+    stats.resyncs = u64::from(fdi.resyncs());
     if let Some(dir) = &args.out {
         std::fs::create_dir_all(dir)?;
         compute.write_hgrm(std::fs::File::create(dir.join("fdi_publish.hgrm"))?)?;
+        stats.write(dir)?;
     }
     Ok(health.sent())
 }

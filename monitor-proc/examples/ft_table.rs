@@ -34,8 +34,7 @@ fn main() {
                     RunOptions {
                         fdi: FdiMode::Ideal,
                         fault_tolerant: true,
-                        keep_streams: false,
-                        fdi_config: None,
+                        ..RunOptions::default()
                     },
                 )
                 .report
@@ -45,8 +44,7 @@ fn main() {
                     RunOptions {
                         fdi: FdiMode::Ideal,
                         fault_tolerant: false,
-                        keep_streams: false,
-                        fdi_config: None,
+                        ..RunOptions::default()
                     },
                 )
                 .report

@@ -48,7 +48,7 @@ fn main() {
                     1.0 - loss
                 );
                 let s = Scenario::from_toml_str(&text, "smallest_loss").expect("valid scenario");
-                let r = run(&s, opts).report;
+                let r = run(&s, opts.clone()).report;
                 n += 1;
                 let f = &r.faults[0];
                 if f.detected {

@@ -1,5 +1,5 @@
-//! What a run leaves in its folder beside report.json: `timeseries.csv` (every tick) and a
-//! self-contained `report.html` (inline SVG, no scripts, no network) with the plots of thesis
+//! What a run leaves in its folder beside report.json and `timeseries.csv` (which the scorer
+//! writes as it goes): a self-contained `report.html` (inline SVG, no scripts, no network) with the plots of thesis
 //! Figures 5.2–5.18; and for a campaign, `summary.html` in the layout of Tables 5.3 / 5.4.
 //!
 //! Every link a page carries points at a file written before the page (the tests check it).
@@ -11,63 +11,10 @@ use crate::score::{NO_HEALTH, TickRecord};
 use anyhow::{Context, Result};
 use shared_types::{FlightMode, TICK_S};
 use std::fmt::Write as _;
-use std::io::Write as _;
 use std::path::Path;
 
 /// Latency histograms of a multi-process run, by name.
 pub type Curves<'a> = [(&'a str, &'a hdrhistogram::Histogram<u64>)];
-
-const CSV_HEADER: &str = "t_s,mode,x_m,y_m,z_m,x_ref_m,y_ref_m,z_ref_m,roll_rad,pitch_rad,yaw_rad,\
-roll_ref_rad,pitch_ref_rad,yaw_ref_rad,res_roll_rad,res_pitch_rad,res_yaw_rad,thr_roll_rad,\
-thr_pitch_rad,thr_yaw_rad,res_p_radps,res_q_radps,res_r_radps,thr_p_radps,thr_q_radps,\
-thr_r_radps,w_est1,w_est2,w_est3,w_est4,gamma_est1,gamma_est2,gamma_est3,gamma_est4,w_true1,\
-w_true2,w_true3,w_true4,rpm1,rpm2,rpm3,rpm4,throttle1,throttle2,throttle3,throttle4,fault_mask,\
-fdi_phase,fault_kind,crashed";
-
-/// Write `timeseries.csv`: one row per tick, the columns of [`CSV_HEADER`] (SI units as named;
-/// `fdi_phase` 255 for a tick without a health sample).
-pub fn write_timeseries(path: &Path, records: &[TickRecord]) -> Result<()> {
-    let file =
-        std::fs::File::create(path).with_context(|| format!("creating {}", path.display()))?;
-    let mut w = std::io::BufWriter::with_capacity(1 << 20, file);
-    let io = |e: std::io::Error| anyhow::anyhow!("writing {}: {e}", path.display());
-    writeln!(w, "{CSV_HEADER}").map_err(io)?;
-    let mut line = String::with_capacity(512);
-    for r in records {
-        line.clear();
-        let _ = write!(line, "{:.3},{}", r.tick as f64 * TICK_S, r.mode);
-        for v in r
-            .pos
-            .iter()
-            .chain(&r.pos_ref)
-            .chain(&r.att)
-            .chain(&r.att_ref)
-            .chain(&r.residual)
-            .chain(&r.threshold)
-            .chain(&r.residual_rate)
-            .chain(&r.threshold_rate)
-            .chain(&r.w_est)
-            .chain(&r.gamma_est)
-            .chain(&r.w_true)
-            .chain(&r.rpm)
-        {
-            let _ = write!(line, ",{v}");
-        }
-        for t in r.throttle {
-            let _ = write!(line, ",{t}");
-        }
-        let _ = writeln!(
-            line,
-            ",{},{},{},{}",
-            r.mask.bits(),
-            r.phase,
-            r.kinds.bits(),
-            u8::from(r.crashed)
-        );
-        w.write_all(line.as_bytes()).map_err(io)?;
-    }
-    w.flush().map_err(io)
-}
 
 /// Escape text for HTML.
 pub fn esc(s: &str) -> String {
@@ -483,18 +430,10 @@ pub fn write_json(path: &Path, value: &impl serde::Serialize) -> Result<()> {
     std::fs::write(path, text).with_context(|| format!("writing {}", path.display()))
 }
 
-/// Everything of one run: report.json, timeseries.csv (when `timeseries`) and report.html.
-pub fn write_run(
-    dir: &Path,
-    report: &Report,
-    recs: &[TickRecord],
-    curves: &Curves,
-    timeseries: bool,
-) -> Result<()> {
+/// Everything of one run beside timeseries.csv (which the scorer writes as the run goes):
+/// report.json and report.html.
+pub fn write_run(dir: &Path, report: &Report, recs: &[TickRecord], curves: &Curves) -> Result<()> {
     write_json(&dir.join("report.json"), report)?;
-    if timeseries {
-        write_timeseries(&dir.join("timeseries.csv"), recs)?;
-    }
     write_report_html(dir, report, recs, curves)
 }
 

@@ -11,7 +11,7 @@ use crate::artifacts;
 use crate::inprocess::{self, RunOptions};
 use crate::pipeline::{self, LaunchOptions};
 use crate::report::Report;
-use crate::run::RunMode;
+use crate::run::{RunMode, Verdict};
 use anyhow::{Context, Result, bail};
 use serde::Serialize;
 use shared_types::Scenario;
@@ -256,7 +256,7 @@ pub fn run_campaign(
     timeseries: bool,
     wake: Wake,
     stop: &AtomicBool,
-) -> Result<bool> {
+) -> Result<Verdict> {
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
     let n = list.len();
     let started = std::time::Instant::now();
@@ -268,6 +268,7 @@ pub fn run_campaign(
         .map_err(|e| anyhow::anyhow!("progress bar template: {e}"))?,
     );
     let mut reports = Vec::with_capacity(n);
+    let mut verdict = Verdict::Clean;
     for (i, s) in list.iter().enumerate() {
         bar.set_message(s.name.clone());
         let dir = out.join(&s.name);
@@ -278,17 +279,23 @@ pub fn run_campaign(
             .with_context(|| format!("writing {}", file.display()))?;
         let report = match mode.pipeline() {
             None => {
-                let o = inprocess::run(s, RunOptions::default());
-                artifacts::write_run(&dir, &o.report, o.scorer.records(), &[], timeseries)?;
+                let opts = RunOptions {
+                    timeseries: timeseries.then(|| dir.join("timeseries.csv")),
+                    ..RunOptions::default()
+                };
+                let o = inprocess::run(s, opts);
+                artifacts::write_run(&dir, &o.report, o.scorer.records(), &[])?;
                 o.report
             }
             Some(pm) => {
                 let opts = LaunchOptions {
                     wake,
+                    timeseries,
                     ..LaunchOptions::new(pm, format!("camp{}n{i}", std::process::id()), &dir)
                 };
                 let o = pipeline::run(s, &file, &opts, stop)?;
-                artifacts::write_run(&dir, &o.report, o.scorer.records(), &o.curves(), timeseries)?;
+                artifacts::write_run(&dir, &o.report, o.scorer.records(), &o.curves())?;
+                verdict = verdict.worst(Verdict::of(&o.report, o.processes_ok, o.interrupted));
                 o.report
             }
         };
@@ -336,7 +343,13 @@ pub fn run_campaign(
         mode.name()
     );
     println!("summary: {}", out.join("summary.html").display());
-    Ok(bad == 0 && reports.len() == n)
+    if bad > 0 {
+        verdict = verdict.worst(Verdict::FlightWrong);
+    }
+    if reports.len() < n {
+        verdict = verdict.worst(Verdict::Interrupted);
+    }
+    Ok(verdict)
 }
 
 #[cfg(test)]

@@ -6,7 +6,7 @@
 //! command applied over [t_{k−1}, t_k], i.e. Command_{k−1}) → the plant integrates [t_k, t_k+1]
 //! with Command_k.
 
-use crate::report::{Report, RunFacts, Samples};
+use crate::report::{Memory, Report, RunFacts, Samples};
 use crate::score::Scorer;
 use controller_proc::Controller;
 use fdi_proc::Fdi;
@@ -27,7 +27,7 @@ pub enum FdiMode {
 }
 
 /// Options of one run.
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone)]
 pub struct RunOptions {
     /// FDI stand-in.
     pub fdi: FdiMode,
@@ -37,6 +37,8 @@ pub struct RunOptions {
     pub keep_streams: bool,
     /// FDI tuning other than the default (for tuning studies).
     pub fdi_config: Option<fdi_proc::FdiConfig>,
+    /// Write timeseries.csv here as the run goes.
+    pub timeseries: Option<std::path::PathBuf>,
 }
 
 impl Default for RunOptions {
@@ -46,12 +48,13 @@ impl Default for RunOptions {
             fault_tolerant: true,
             keep_streams: false,
             fdi_config: None,
+            timeseries: None,
         }
     }
 }
 
 /// Everything a run produced.
-#[derive(Debug, Clone)]
+#[derive(Debug)]
 pub struct RunOutput {
     /// report.json content.
     pub report: Report,
@@ -95,6 +98,13 @@ pub fn run(scenario: &Scenario, opts: RunOptions) -> RunOutput {
         None => Fdi::new(scenario),
     };
     let mut scorer = Scorer::new(scenario);
+    let mut notes = Vec::new();
+    if let Some(p) = &opts.timeseries {
+        match Scorer::new(scenario).with_timeseries(p) {
+            Ok(s) => scorer = s,
+            Err(e) => notes.push(format!("creating {}: {e}", p.display())),
+        }
+    }
     let ticks = scenario.ticks();
     let cap = if opts.keep_streams { ticks as usize } else { 0 };
     let (mut commands, mut healths) = (Vec::with_capacity(cap), Vec::with_capacity(cap));
@@ -128,8 +138,11 @@ pub fn run(scenario: &Scenario, opts: RunOptions) -> RunOutput {
             health_received: if opts.fdi == FdiMode::Off { 0 } else { ticks },
             lost: 0,
             rejected: u64::from(fdi.rejected()),
+            ..Samples::default()
         },
+        memory: Memory::now(),
         complete: true,
+        notes,
         ..RunFacts::default()
     };
     let report = scorer.report(scenario, facts);

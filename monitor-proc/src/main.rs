@@ -57,9 +57,9 @@ fn dispatch(cli: Cli) -> Result<ExitCode> {
                 launch,
                 timeseries: !no_timeseries,
             };
-            let (report, ok) = run::run(&req, &stop)?;
+            let (report, verdict) = run::run(&req, &stop)?;
             run::print_summary(&report, &out);
-            Ok(exit(ok && report.complete))
+            Ok(ExitCode::from(verdict.code()))
         }
         Command::Bench {
             duration_s,
@@ -143,7 +143,8 @@ fn dispatch(cli: Cli) -> Result<ExitCode> {
             } else {
                 campaign::load_dir(scenarios.as_deref().unwrap_or(Path::new("scenarios")))?
             };
-            campaign::run_campaign(&list, mode, &out, timeseries, wake, &stop).map(exit)
+            campaign::run_campaign(&list, mode, &out, timeseries, wake, &stop)
+                .map(|v| ExitCode::from(v.code()))
         }
     }
 }

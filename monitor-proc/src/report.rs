@@ -13,8 +13,16 @@ pub struct FaultReport {
     pub onset_s: f64,
     /// Flagged on the right motor at or after onset.
     pub detected: bool,
-    /// Detection time, s.
+    /// Detection time, s (in ticks of the simulated clock).
     pub detection_time_s: Option<f64>,
+    /// Multi-process runs: from the publication of the onset's sensor sample to the publication
+    /// of the health sample that declared the fault, s of wall clock (a stalled FDI shows here).
+    #[serde(default)]
+    pub detection_wall_s: Option<f64>,
+    /// Multi-process runs: from the onset's sensor sample to the first command that used the
+    /// declaration, s of wall clock.
+    #[serde(default)]
+    pub reaction_wall_s: Option<f64>,
     /// Motor the flag named (0 none).
     pub isolated_motor: u8,
     /// The flag named the faulty motor.
@@ -118,8 +126,39 @@ pub struct Samples {
     pub health_received: u64,
     /// Samples missing from a stream (sequence gaps).
     pub lost: u64,
-    /// Samples refused by a validator.
+    /// Samples refused by a validator (the flight processes' running counts).
     pub rejected: u64,
+    /// Samples the monitor itself refused, by stream and reason.
+    #[serde(default)]
+    pub refused_by_monitor: std::collections::BTreeMap<String, shared_types::sequence::Rejections>,
+}
+
+/// The monitor's memory.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct Memory {
+    /// Peak resident set of the monitor (VmHWM), kB.
+    pub monitor_peak_rss_kb: u64,
+    /// Resident set at the end, kB.
+    pub monitor_rss_end_kb: u64,
+}
+
+impl Memory {
+    /// This process's, now.
+    pub fn now() -> Self {
+        let status = std::fs::read_to_string("/proc/self/status").unwrap_or_default();
+        let field = |name: &str| {
+            status
+                .lines()
+                .find(|l| l.starts_with(name))
+                .and_then(|l| l.split_whitespace().nth(1))
+                .and_then(|v| v.parse().ok())
+                .unwrap_or(0)
+        };
+        Self {
+            monitor_peak_rss_kb: field("VmHWM:"),
+            monitor_rss_end_kb: field("VmRSS:"),
+        }
+    }
 }
 
 /// One launched process.
@@ -137,6 +176,10 @@ pub struct ProcessReport {
     pub rss_start_kb: u64,
     /// Resident memory just before the end, kB.
     pub rss_end_kb: u64,
+    /// What the process counted about its inputs (refused samples by stream and reason, gaps,
+    /// stalls), if it wrote it.
+    #[serde(default)]
+    pub stats: Option<shared_types::feed::ProcessStats>,
 }
 
 /// The whole report.
@@ -165,6 +208,9 @@ pub struct Report {
     pub deadline_misses: u64,
     /// Sample accounting.
     pub samples: Samples,
+    /// The monitor's memory.
+    #[serde(default)]
+    pub memory: Memory,
     /// False when the run was stopped early (Ctrl-C, a process died).
     pub complete: bool,
     /// What went wrong, if anything.
@@ -185,6 +231,8 @@ pub struct RunFacts {
     pub deadline_misses: u64,
     /// Sample accounting.
     pub samples: Samples,
+    /// The monitor's memory.
+    pub memory: Memory,
     /// The flight ran to its end.
     pub complete: bool,
     /// What went wrong, if anything.

@@ -71,9 +71,62 @@ pub struct RunRequest {
     pub timeseries: bool,
 }
 
-/// Fly the request, write the run folder; returns the report and whether every process ended
-/// well.
-pub fn run(req: &RunRequest, stop: &AtomicBool) -> Result<(Report, bool)> {
+/// How a run ended, as the exit status of `monitor-proc run` says it (docs/ARCHITECTURE.md §5).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Verdict {
+    /// 0: complete, every process ended cleanly, every fault detected on its motor, no false
+    /// alarm, no crash.
+    Clean,
+    /// 1: stopped by the user (Ctrl-C, SIGTERM) before the end.
+    Interrupted,
+    /// 3: the flight went wrong: it crashed, a fault was missed or declared on another motor
+    /// first, or a false alarm was raised.
+    FlightWrong,
+    /// 4: a process failed (died, was killed, exited non-zero or did not stop).
+    ProcessFailed,
+}
+
+impl Verdict {
+    /// Judge a run from its report and how its processes ended.
+    pub fn of(r: &Report, processes_ok: bool, interrupted: bool) -> Self {
+        let flight_ok = !r.tracking.crashed
+            && r.false_alarms == 0
+            && r.faults.iter().all(|f| f.detected && f.isolation_correct);
+        if !processes_ok {
+            Self::ProcessFailed
+        } else if interrupted || !r.complete {
+            Self::Interrupted
+        } else if !flight_ok {
+            Self::FlightWrong
+        } else {
+            Self::Clean
+        }
+    }
+
+    /// The exit status (2 is left to errors before the run: bad input, a refused domain).
+    pub fn code(self) -> u8 {
+        match self {
+            Self::Clean => 0,
+            Self::Interrupted => 1,
+            Self::FlightWrong => 3,
+            Self::ProcessFailed => 4,
+        }
+    }
+
+    /// The worse of two (for a campaign).
+    pub fn worst(self, o: Self) -> Self {
+        let rank = |v: Self| match v {
+            Self::Clean => 0,
+            Self::FlightWrong => 1,
+            Self::Interrupted => 2,
+            Self::ProcessFailed => 3,
+        };
+        if rank(o) > rank(self) { o } else { self }
+    }
+}
+
+/// Fly the request, write the run folder; returns the report and the run's verdict.
+pub fn run(req: &RunRequest, stop: &AtomicBool) -> Result<(Report, Verdict)> {
     let (s, text) = load(req.scenario.as_deref())?;
     let out = &req.launch.out;
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
@@ -83,24 +136,25 @@ pub fn run(req: &RunRequest, stop: &AtomicBool) -> Result<(Report, bool)> {
         .with_context(|| format!("writing {}", scenario_file.display()))?;
     match req.mode.pipeline() {
         None => {
-            let o = inprocess::run(&s, RunOptions::default());
-            artifacts::write_run(out, &o.report, o.scorer.records(), &[], req.timeseries)?;
-            Ok((o.report, true))
+            let opts = RunOptions {
+                timeseries: req.timeseries.then(|| out.join("timeseries.csv")),
+                ..RunOptions::default()
+            };
+            let o = inprocess::run(&s, opts);
+            artifacts::write_run(out, &o.report, o.scorer.records(), &[])?;
+            let v = Verdict::of(&o.report, true, false);
+            Ok((o.report, v))
         }
         Some(mode) => {
             let opts = LaunchOptions {
                 mode,
+                timeseries: req.timeseries,
                 ..req.launch.clone()
             };
             let o = pipeline::run(&s, &scenario_file, &opts, stop)?;
-            artifacts::write_run(
-                out,
-                &o.report,
-                o.scorer.records(),
-                &o.curves(),
-                req.timeseries,
-            )?;
-            Ok((o.report, o.ok))
+            artifacts::write_run(out, &o.report, o.scorer.records(), &o.curves())?;
+            let v = Verdict::of(&o.report, o.processes_ok, o.interrupted);
+            Ok((o.report, v))
         }
     }
 }

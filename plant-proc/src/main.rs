@@ -28,6 +28,10 @@ struct Cli {
     /// Test aid: corrupt the sensor samples of these ticks (NaN gyro, impossible acceleration).
     #[arg(long, value_delimiter = ',')]
     glitch_ticks: Vec<u64>,
+    /// Test aid: after the regular sample of a tick, also publish a hostile one that every
+    /// receiver must refuse: KIND@TICK, KIND one of nan, inf, future, past, duplicate, layout.
+    #[arg(long, value_delimiter = ',')]
+    inject: Vec<node::Injection>,
 }
 
 #[derive(Subcommand, Debug)]
@@ -53,7 +57,11 @@ fn main() -> std::process::ExitCode {
         Some(Command::OpenLoop { rpm, out, scenario }) => open_loop_cmd(rpm, out, scenario),
         None => {
             let stop = shared_types::cli::stop_flag();
-            node::run(&cli.args, &cli.wait_for, &cli.glitch_ticks, &stop).map(|s| {
+            let aids = node::TestAids {
+                glitch_ticks: cli.glitch_ticks.clone(),
+                inject: cli.inject.clone(),
+            };
+            node::run(&cli.args, &cli.wait_for, &aids, &stop).map(|s| {
                 eprintln!(
                     "plant-proc: {} ticks, {} deadline misses, {} commands rejected{}",
                     s.ticks,

@@ -11,11 +11,12 @@
 use anyhow::{Context, Result, bail};
 use plant_proc::Plant;
 use shared_types::cli::{PipelineMode, ProcessArgs};
+use shared_types::feed::{Intake, ProcessStats};
 use shared_types::latency::LatencyRecorder;
 use shared_types::rt::{now_ns, sleep_until_ns};
-use shared_types::samples::{NO_TICK, SENSOR_FLAG_END, SENSOR_FLAG_GLITCH};
+use shared_types::samples::{SENSOR_FLAG_END, SENSOR_FLAG_GLITCH};
 use shared_types::services::Stream;
-use shared_types::transport::{FLIGHT_BUFFER, Inbox, Outbox, PeerWait, Transport, Wake};
+use shared_types::transport::{Outbox, PeerWait, Transport, Wake};
 use shared_types::{CommandSample, HealthSample, SensorSample, TICK_NS, TruthSample};
 use std::sync::atomic::{AtomicBool, Ordering::Relaxed};
 
@@ -49,8 +50,78 @@ const START_LEAD_TICKS: u64 = 100;
 struct Ports {
     sensor: Outbox<SensorSample>,
     truth: Outbox<TruthSample>,
-    command: Inbox<CommandSample>,
-    health: Inbox<HealthSample>,
+    command: Intake<CommandSample>,
+    health: Intake<HealthSample>,
+}
+
+/// A hostile sample the plant publishes after the regular one of a tick (test aid: every
+/// receiver must refuse it, count it, and fly on as if it had never been sent).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Hostile {
+    /// The next tick with a NaN gyro.
+    Nan,
+    /// The next tick with an infinite accelerometer.
+    Inf,
+    /// A tick 5,000 ahead, stamped now.
+    Future,
+    /// A tick 10 behind.
+    Past,
+    /// The same tick again.
+    Duplicate,
+    /// The next tick with another layout version.
+    Layout,
+}
+
+impl Hostile {
+    /// The hostile sample to send after `s`.
+    pub fn forge(self, s: &SensorSample) -> SensorSample {
+        let mut h = *s;
+        h.flags |= SENSOR_FLAG_GLITCH;
+        match self {
+            Self::Nan => {
+                h.tick += 1;
+                h.gyro_radps[1] = f64::NAN;
+            }
+            Self::Inf => {
+                h.tick += 1;
+                h.accel_mps2[0] = f64::INFINITY;
+            }
+            Self::Future => h.tick += 5_000,
+            Self::Past => h.tick = h.tick.saturating_sub(10),
+            Self::Duplicate => {}
+            Self::Layout => {
+                h.tick += 1;
+                h.layout_version = h.layout_version.wrapping_add(1);
+            }
+        }
+        h.stamp_ns = now_ns();
+        h
+    }
+}
+
+/// Hostile samples to send: kind and tick (`KIND@TICK`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Injection {
+    /// What to send.
+    pub kind: Hostile,
+    /// After the regular sample of this tick.
+    pub tick: u64,
+}
+
+impl core::str::FromStr for Injection {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        use clap::ValueEnum;
+        let (k, t) = s
+            .split_once('@')
+            .ok_or_else(|| format!("'{s}': expected KIND@TICK, e.g. future@5000"))?;
+        Ok(Self {
+            kind: Hostile::from_str(k, true).map_err(|e| format!("'{s}': {e}"))?,
+            tick: t
+                .parse()
+                .map_err(|_| format!("'{s}': '{t}' is not a tick"))?,
+        })
+    }
 }
 
 fn wait_for_peers(
@@ -92,14 +163,26 @@ struct Node<'a> {
     t: Transport,
     ports: Ports,
     plant: Plant,
-    glitch_ticks: &'a [u64],
+    aids: &'a TestAids,
     sum: Summary,
     /// The newest valid command and when it arrived.
     newest: Option<CommandSample>,
     received_ns: u64,
+    /// The last sensor sample published fails its own checks (a glitch injected as a test
+    /// aid): nobody answers it, so nobody is waited for and no miss is counted.
+    unanswerable: bool,
     /// Lockstep waits for the FDI's answer while it lives.
     wait_fdi: bool,
     step_hist: LatencyRecorder,
+}
+
+/// The plant's test aids: samples that every receiver must refuse.
+#[derive(Debug, Clone, Default)]
+pub struct TestAids {
+    /// Ticks whose regular sample is corrupted (NaN gyro, impossible acceleration).
+    pub glitch_ticks: Vec<u64>,
+    /// Hostile samples sent after the regular ones.
+    pub inject: Vec<Injection>,
 }
 
 impl Node<'_> {
@@ -107,10 +190,9 @@ impl Node<'_> {
     /// answering Sensor_{k−1} is a deadline miss.
     fn advance(&mut self, k: u64) -> Result<()> {
         // Take whatever else arrived (late answers), newest wins.
-        while let Some(c) = self.ports.command.try_recv()? {
-            self.accept(c);
-        }
-        if self.newest.is_none_or(|c| c.tick != k - 1) {
+        self.ports.command.drain(Some(k - 1))?;
+        self.note_newest();
+        if self.newest.is_none_or(|c| c.tick != k - 1) && !self.unanswerable {
             self.sum.deadline_misses += 1;
         }
         if let Some(c) = self.newest {
@@ -125,7 +207,7 @@ impl Node<'_> {
     /// Publish Sensor_k (with the end marker on the last tick) and Truth_k.
     fn publish(&mut self, k: u64, end: bool) -> Result<SensorSample> {
         let mut s = self.plant.sense();
-        if self.glitch_ticks.contains(&k) {
+        if self.aids.glitch_ticks.contains(&k) {
             // Test aid: a sensor glitch (NaN gyro, impossible acceleration) that every receiver
             // must reject and count.
             s.gyro_radps[0] = f64::NAN;
@@ -142,6 +224,10 @@ impl Node<'_> {
         }
         s.stamp_ns = now_ns();
         self.ports.sensor.send(s)?;
+        self.unanswerable = s.validate().is_err();
+        for i in self.aids.inject.iter().filter(|i| i.tick == k) {
+            self.ports.sensor.send(i.kind.forge(&s))?;
+        }
         let mut truth = self.plant.truth();
         truth.stamp_ns = s.stamp_ns;
         truth.cmd_deadline_misses = self.sum.deadline_misses;
@@ -151,15 +237,16 @@ impl Node<'_> {
         Ok(s)
     }
 
-    fn accept(&mut self, c: CommandSample) {
-        if c.validate().is_err() {
-            self.sum.rejected += 1;
-            return;
-        }
-        if self.newest.is_none_or(|n| c.tick > n.tick) {
-            self.newest = Some(c);
+    /// The newest command kept, noting when it arrived.
+    fn note_newest(&mut self) {
+        if let Some(c) = self.ports.command.ring().newest()
+            && self.newest.is_none_or(|n| c.tick > n.tick)
+        {
+            self.newest = Some(*c);
             self.received_ns = now_ns();
         }
+        self.sum.rejected =
+            u32::try_from(self.ports.command.rejected().total()).unwrap_or(u32::MAX);
     }
 
     fn answered(&self, k: u64) -> bool {
@@ -174,39 +261,33 @@ impl Node<'_> {
             match self
                 .ports
                 .command
-                .recv_until(Wake::Event, 0, deadline_ns, stop)?
+                .receive_until(Wake::Event, deadline_ns, stop, Some(k))?
             {
-                Some(c) => self.accept(c),
+                Some(_) => self.note_newest(),
                 None => break,
             }
         }
+        self.note_newest();
         Ok(())
     }
 
     /// Lockstep: wait for Command_k (the flight cannot go on without it) and Health_k (while the
     /// FDI lives: the flight never depends on it).
     fn await_peers(&mut self, k: u64, stop: &AtomicBool) -> Result<()> {
+        if self.unanswerable {
+            return Ok(());
+        }
         if !self.answered(k) {
-            let mut got = Vec::new();
-            let wait = self.ports.command.await_peer(&self.t, stop, |c| {
-                got.push(c);
-                c.validate().is_ok() && c.tick >= k
-            });
-            for c in got {
-                self.accept(c);
-            }
-            match wait? {
+            let wait = self.ports.command.await_tick(&self.t, stop, k, Some(k))?;
+            self.note_newest();
+            match wait {
                 PeerWait::Arrived | PeerWait::Stopped => {}
                 PeerWait::Gone => bail!("controller-proc is gone (its node died or left)"),
                 PeerWait::Silent => bail!("controller-proc did not answer tick {k} in time"),
             }
         }
         if self.wait_fdi {
-            match self
-                .ports
-                .health
-                .await_peer(&self.t, stop, |h| h.tick != NO_TICK && h.tick >= k)?
-            {
+            match self.ports.health.await_tick(&self.t, stop, k, Some(k))? {
                 PeerWait::Arrived | PeerWait::Stopped => {}
                 PeerWait::Gone => {
                     eprintln!(
@@ -225,7 +306,7 @@ impl Node<'_> {
 pub fn run(
     args: &ProcessArgs,
     peers: &[Peer],
-    glitch_ticks: &[u64],
+    aids: &TestAids,
     stop: &AtomicBool,
 ) -> Result<Summary> {
     let scenario = args.load_scenario()?;
@@ -237,8 +318,8 @@ pub fn run(
     let ports = Ports {
         sensor: t.outbox(Stream::Sensor, delivery)?,
         truth: t.outbox(Stream::Truth, delivery)?,
-        command: t.inbox(Stream::Command, FLIGHT_BUFFER)?,
-        health: t.inbox(Stream::Health, FLIGHT_BUFFER)?,
+        command: Intake::new(&t, Stream::Command)?,
+        health: Intake::new(&t, Stream::Health)?,
     };
     wait_for_peers(&t, &ports, peers, args.startup_timeout_s, stop)
         .context("starting the pipeline")?;
@@ -246,12 +327,13 @@ pub fn run(
         t,
         ports,
         plant: plant_proc::Plant::new(&scenario),
-        glitch_ticks,
+        aids,
         sum: Summary::default(),
         newest: None,
         received_ns: 0,
+        unanswerable: false,
         wait_fdi: peers.contains(&Peer::Fdi),
-        step_hist: LatencyRecorder::new(1, u64::MAX),
+        step_hist: LatencyRecorder::new(),
     };
     let ticks = scenario.ticks();
     let lockstep = args.mode == PipelineMode::Lockstep;
@@ -279,14 +361,20 @@ pub fn run(
         }
     }
     if node.sum.interrupted {
-        // Tell the others the run is over.
+        // Tell the others the run is over (as the next tick of the stream, so that it belongs).
         let mut s = node.plant.sense();
+        s.tick = node.plant.tick() + 1;
         s.flags |= SENSOR_FLAG_END;
         s.stamp_ns = now_ns();
         node.ports.sensor.send(s).ok();
     }
     if let Some(dir) = &args.out {
         write_hist(dir, "plant_step", &node.step_hist)?;
+        let mut stats = ProcessStats::new("plant");
+        let (c, h) = (&node.ports.command, &node.ports.health);
+        stats.stream(Stream::Command, c.rejected(), c.lost());
+        stats.stream(Stream::Health, h.rejected(), h.lost());
+        stats.write(dir)?;
     }
     Ok(node.sum)
 }

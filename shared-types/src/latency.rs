@@ -13,44 +13,141 @@ use std::io::Write;
 /// Highest recordable latency, ns (10 s).
 pub const MAX_NS: u64 = 10_000_000_000;
 
-/// A latency histogram with its per-interval history (one histogram per `interval_ticks`
-/// samples, preallocated for `intervals` intervals).
-#[derive(Debug, Clone)]
+/// A latency histogram of the whole run, and — when given a file — its V2 interval log (one
+/// histogram per `interval_len` samples), written as each interval completes: memory does not
+/// grow with the length of the run.
+#[derive(Debug)]
 pub struct LatencyRecorder {
     total: Histogram<u64>,
-    intervals: Vec<Histogram<u64>>,
-    current: usize,
+    current: Histogram<u64>,
     in_interval: u64,
     interval_len: u64,
+    log: Option<IntervalLog>,
 }
 
 fn new_hist() -> Histogram<u64> {
     Histogram::new_with_bounds(1, MAX_NS, 3).expect("static histogram bounds are valid")
 }
 
+/// A V2 (deflate) interval log being written.
+struct IntervalLog {
+    out: std::io::BufWriter<std::fs::File>,
+    tag: String,
+    interval_s: f64,
+    written: u64,
+    error: Option<std::io::Error>,
+}
+
+impl std::fmt::Debug for IntervalLog {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("IntervalLog")
+            .field("tag", &self.tag)
+            .finish()
+    }
+}
+
+impl IntervalLog {
+    /// Append `h` as the next interval (the log's header with the first).
+    fn write(&mut self, h: &Histogram<u64>) {
+        if self.error.is_some() {
+            return;
+        }
+        let mut scratch = Vec::with_capacity(4096);
+        let mut ser = V2DeflateSerializer::new();
+        let result = (|| -> std::io::Result<()> {
+            let mut log = IntervalLogWriterBuilder::new()
+                .add_comment(&format!("quadfdi latency: {}, ns", self.tag))
+                .with_max_value_divisor(1000.0)
+                .begin_log_with(&mut scratch, &mut ser)
+                .map_err(std::io::Error::other)?;
+            log.write_histogram(
+                h,
+                std::time::Duration::from_secs_f64(self.written as f64 * self.interval_s),
+                std::time::Duration::from_secs_f64(self.interval_s),
+                hdrhistogram::serialization::interval_log::Tag::new(&self.tag),
+            )
+            .map_err(std::io::Error::other)?;
+            drop(log);
+            // The header once; afterwards only the interval's own line.
+            let text = String::from_utf8_lossy(&scratch);
+            for line in text.lines() {
+                let header = line.starts_with('#') || line.starts_with('"');
+                if self.written == 0 || !header {
+                    writeln!(self.out, "{line}")?;
+                }
+            }
+            Ok(())
+        })();
+        self.written += 1;
+        if let Err(e) = result {
+            self.error = Some(e);
+        }
+    }
+}
+
 impl LatencyRecorder {
-    /// A recorder whose interval log holds `intervals` intervals of `interval_len` samples.
-    pub fn new(intervals: usize, interval_len: u64) -> Self {
+    /// A recorder of the whole-run histogram only.
+    pub fn new() -> Self {
         Self {
             total: new_hist(),
-            intervals: (0..intervals.max(1)).map(|_| new_hist()).collect(),
-            current: 0,
+            current: new_hist(),
             in_interval: 0,
-            interval_len: interval_len.max(1),
+            interval_len: u64::MAX,
+            log: None,
         }
     }
 
-    /// Record one latency, ns. Never allocates.
+    /// A recorder that also writes `path` as a V2 interval log tagged `tag`, one histogram per
+    /// `interval_len` samples, each spanning `interval_s` seconds.
+    pub fn with_interval_log(
+        path: &std::path::Path,
+        tag: &str,
+        interval_len: u64,
+        interval_s: f64,
+    ) -> std::io::Result<Self> {
+        Ok(Self {
+            interval_len: interval_len.max(1),
+            log: Some(IntervalLog {
+                out: std::io::BufWriter::new(std::fs::File::create(path)?),
+                tag: tag.to_string(),
+                interval_s,
+                written: 0,
+                error: None,
+            }),
+            ..Self::new()
+        })
+    }
+
+    /// Record one latency, ns. Never allocates (but once an interval: it writes the interval
+    /// log).
     pub fn record(&mut self, ns: u64) {
         self.total.saturating_record(ns.max(1));
-        if let Some(h) = self.intervals.get_mut(self.current) {
-            h.saturating_record(ns.max(1));
-        }
+        let Some(log) = self.log.as_mut() else {
+            return;
+        };
+        self.current.saturating_record(ns.max(1));
         self.in_interval += 1;
-        if self.in_interval >= self.interval_len && self.current + 1 < self.intervals.len() {
-            self.current += 1;
+        if self.in_interval >= self.interval_len {
+            log.write(&self.current);
+            self.current.reset();
             self.in_interval = 0;
         }
+    }
+
+    /// Write the last partial interval and flush the interval log; its first error, if any.
+    pub fn finish_log(&mut self) -> std::io::Result<()> {
+        let Some(log) = self.log.as_mut() else {
+            return Ok(());
+        };
+        if self.in_interval > 0 {
+            log.write(&self.current);
+            self.current.reset();
+            self.in_interval = 0;
+        }
+        if let Some(e) = log.error.take() {
+            return Err(e);
+        }
+        log.out.flush()
     }
 
     /// The whole-run histogram.
@@ -75,36 +172,11 @@ impl LatencyRecorder {
     pub fn write_hgrm(&self, mut w: impl Write) -> std::io::Result<()> {
         write_percentiles(&self.total, &mut w)
     }
+}
 
-    /// Write the V2 (deflate) interval log, one histogram per interval of `interval_s` seconds.
-    pub fn write_interval_log(
-        &self,
-        w: impl Write,
-        interval_s: f64,
-        tag: &str,
-    ) -> std::io::Result<()> {
-        let mut ser = V2DeflateSerializer::new();
-        let mut w = w;
-        let mut log = IntervalLogWriterBuilder::new()
-            .add_comment(&format!("quadfdi latency: {tag}, ns"))
-            .with_max_value_divisor(1000.0)
-            .begin_log_with(&mut w, &mut ser)
-            .map_err(std::io::Error::other)?;
-        let last = if self.in_interval == 0 {
-            self.current
-        } else {
-            self.current + 1
-        };
-        for (i, h) in self.intervals.iter().take(last).enumerate() {
-            log.write_histogram(
-                h,
-                std::time::Duration::from_secs_f64(i as f64 * interval_s),
-                std::time::Duration::from_secs_f64(interval_s),
-                hdrhistogram::serialization::interval_log::Tag::new(tag),
-            )
-            .map_err(std::io::Error::other)?;
-        }
-        Ok(())
+impl Default for LatencyRecorder {
+    fn default() -> Self {
+        Self::new()
     }
 }
 
@@ -158,10 +230,14 @@ mod tests {
 
     #[test]
     fn records_summarises_and_writes_both_formats() {
-        let mut r = LatencyRecorder::new(3, 100);
+        let dir = std::env::temp_dir().join(format!("quadfdi-latency-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("d.hlog");
+        let mut r = LatencyRecorder::with_interval_log(&path, "detection_loop", 100, 0.1).unwrap();
         for i in 0..250u64 {
             r.record(1000 + i * 10);
         }
+        r.finish_log().unwrap();
         let (p50, p99, _, max, n) = r.summary();
         assert_eq!(n, 250);
         assert!((2200..=2300).contains(&p50), "{p50}");
@@ -183,10 +259,12 @@ mod tests {
         let last = rows.last().unwrap();
         assert_eq!((last[1], last[2]), ("1.000000000000", "250"), "{text}");
         assert!((3.48..=3.5).contains(&last[0].parse::<f64>().unwrap()));
-        let mut log = Vec::new();
-        r.write_interval_log(&mut log, 0.1, "detection_loop")
-            .unwrap();
-        let log = String::from_utf8(log).unwrap();
+        let log = std::fs::read_to_string(&path).unwrap();
+        assert_eq!(
+            log.matches("#[MaxValueDivisor").count(),
+            1,
+            "one header: {log}"
+        );
         assert_eq!(
             log.lines()
                 .filter(|l| l.starts_with("Tag=detection_loop"))

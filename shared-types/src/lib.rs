@@ -22,12 +22,14 @@
 pub mod bits;
 pub mod cli;
 pub mod encode;
+pub mod feed;
 pub mod latency;
 pub mod layout;
 pub mod params;
 pub mod rt;
 pub mod samples;
 pub mod scenario;
+pub mod sequence;
 pub mod services;
 pub mod transport;
 

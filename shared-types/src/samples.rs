@@ -463,6 +463,27 @@ impl HealthSample {
     }
 }
 
+impl TruthSample {
+    /// Accept only truth of the current layout with finite values.
+    pub fn validate(&self) -> Result<(), SampleRejection> {
+        if self.layout_version != LAYOUT_VERSION {
+            return Err(SampleRejection::LayoutVersion);
+        }
+        if !all_finite(&[
+            &self.pos_ned_m,
+            &self.vel_ned_mps,
+            &self.quat,
+            &self.omega_radps,
+            &self.rpm,
+            &self.health_w,
+            &self.wind_ned_mps,
+        ]) {
+            return Err(SampleRejection::NonFinite);
+        }
+        Ok(())
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

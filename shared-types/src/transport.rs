@@ -14,8 +14,12 @@
 //!   reader before anything is dropped), 256 for the monitor (it may fall behind by a quarter of
 //!   a second while writing a status line);
 //! - *history 0*: a late joiner (a restarted FDI) starts from live data, never from stale samples;
-//! - at most 2 publishers per stream (the owner, plus a test publisher that injects bad samples),
-//!   8 subscribers, 16 nodes.
+//! - **one writer per stream**: each service is created with at most 1 publisher (and its event
+//!   with 1 notifier), 8 subscribers and 16 nodes, and checked for exactly these limits when
+//!   opened, so a second writer — a stray process, a second run — is refused by the transport
+//!   with an error naming the service; monitors and tools (the Python reader, `iox2`) can
+//!   subscribe. A second process of the same role in a live domain is refused before it opens
+//!   anything ([`Transport::new`]).
 //!
 //! **Wake-up strategies** ([`Wake`]): `event` blocks on the stream's event; `spin` polls the queue;
 //! `hybrid` sleeps on CLOCK_MONOTONIC until shortly before a sample is due, polls for a bounded
@@ -40,6 +44,12 @@ pub type Svc = ipc::Service;
 
 /// Buffer of a flight process's subscriber, samples.
 pub const FLIGHT_BUFFER: usize = 64;
+/// Writers per stream.
+pub const MAX_PUBLISHERS: usize = 1;
+/// Readers per stream (the flight processes, the monitor, and room for tools).
+pub const MAX_SUBSCRIBERS: usize = 8;
+/// Nodes per service.
+pub const MAX_NODES: usize = 16;
 /// Buffer of the monitor's subscribers, samples.
 pub const MONITOR_BUFFER: usize = 256;
 
@@ -198,6 +208,49 @@ fn err(ctx: impl core::fmt::Display, e: impl Debug) -> TransportError {
     TransportError(format!("{ctx}: {e:?}"))
 }
 
+/// A live iceoryx2 node of a quadfdi domain.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct LiveNode {
+    /// Node name (`quadfdi-<domain>-<role>`).
+    pub name: String,
+    /// Its process.
+    pub pid: i32,
+}
+
+/// The node name of `role` in `domain`.
+pub fn node_name(domain: &str, role: &str) -> String {
+    format!("quadfdi-{domain}-{role}")
+}
+
+/// The live nodes of `domain` (dead ones are not listed; [`Transport::new`] cleans them up).
+pub fn live_nodes(domain: &str) -> Vec<LiveNode> {
+    use iceoryx2::node::NodeView;
+    let prefix = node_name(domain, "");
+    let mut out = Vec::new();
+    let _ = Node::<Svc>::list(Config::global_config(), |state| {
+        if let NodeState::Alive(view) = state
+            && let Some(d) = view.details()
+            && d.name().as_str().starts_with(&prefix)
+        {
+            out.push(LiveNode {
+                name: d.name().as_str().to_string(),
+                pid: d.process_id().value(),
+            });
+        }
+        CallbackProgression::Continue
+    });
+    out
+}
+
+/// `name (pid N), …` for an error message.
+pub fn describe_nodes(nodes: &[LiveNode]) -> String {
+    nodes
+        .iter()
+        .map(|n| format!("{} (pid {})", n.name, n.pid))
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
 /// One process's iceoryx2 node in one domain.
 pub struct Transport {
     node: Node<Svc>,
@@ -207,15 +260,28 @@ pub struct Transport {
 impl Transport {
     /// Create the node `name` for `domain` and remove what dead processes of earlier runs left
     /// behind (iceoryx2's dead-node clean-up), so a run after a crash needs no manual clean-up.
+    /// Refused, before anything is created or opened, when a live process already holds the
+    /// node of this role in this domain.
     pub fn new(name: &str, domain: &str) -> Result<Self, TransportError> {
         crate::services::validate_domain(domain).map_err(TransportError)?;
         // iceoryx2 warns at every start that it runs on its built-in configuration, which is
         // intended here; keep its errors (IOX2_LOG_LEVEL overrides).
         set_log_level_from_env_or(LogLevel::Error);
+        let mine = node_name(domain, name);
+        let twins: Vec<LiveNode> = live_nodes(domain)
+            .into_iter()
+            .filter(|n| n.name == mine)
+            .collect();
+        if !twins.is_empty() {
+            return Err(TransportError(format!(
+                "domain '{domain}' already has a live {name}: {} — refusing to start a second one",
+                describe_nodes(&twins)
+            )));
+        }
         if let Some(w) = crate::rt::precise_timers() {
             eprintln!("{name}: warning: {w}");
         }
-        let node_name: NodeName = format!("quadfdi-{domain}-{name}")
+        let node_name: NodeName = mine
             .as_str()
             .try_into()
             .map_err(|e| err(format!("node name for {name}"), e))?;
@@ -251,10 +317,20 @@ impl Transport {
                 .history_size(0)
                 .subscriber_max_buffer_size(MONITOR_BUFFER)
                 .subscriber_max_borrowed_samples(4)
-                .max_publishers(2)
-                .max_subscribers(8)
-                .max_nodes(16)
+                .max_publishers(MAX_PUBLISHERS)
+                .max_subscribers(MAX_SUBSCRIBERS)
+                .max_nodes(MAX_NODES)
                 .open_or_create()
+        })
+        .and_then(|f| {
+            let c = f.static_config();
+            if c.max_publishers() != MAX_PUBLISHERS {
+                return Err(TransportError(format!(
+                    "service {name} exists with {} publishers allowed, not quadfdi's one writer: another program created it in this domain",
+                    c.max_publishers()
+                )));
+            }
+            Ok(f)
         })
     }
 
@@ -268,10 +344,19 @@ impl Transport {
             self.node
                 .service_builder(&sn)
                 .event()
-                .max_notifiers(4)
-                .max_listeners(8)
-                .max_nodes(16)
+                .max_notifiers(MAX_PUBLISHERS)
+                .max_listeners(MAX_SUBSCRIBERS)
+                .max_nodes(MAX_NODES)
                 .open_or_create()
+        })
+        .and_then(|f| {
+            if f.static_config().max_notifiers() != MAX_PUBLISHERS {
+                return Err(TransportError(format!(
+                    "service {name} exists with {} notifiers allowed, not quadfdi's one writer: another program created it in this domain",
+                    f.static_config().max_notifiers()
+                )));
+            }
+            Ok(f)
         })
     }
 
@@ -301,9 +386,18 @@ impl Transport {
                 })
             }
         };
-        let publisher = builder
-            .create()
-            .map_err(|e| err(format!("publisher on {}", stream.leaf()), e))?;
+        let publisher = builder.create().map_err(|e| {
+            let name = service_name(&self.domain, stream);
+            match e {
+                iceoryx2::port::publisher::PublisherCreateError::ExceedsMaxSupportedPublishers => {
+                    TransportError(format!(
+                        "{name} already has its one writer: refusing a second publisher (another process of this role runs in domain '{}')",
+                        self.domain
+                    ))
+                }
+                e => err(format!("publisher on {name}"), e),
+            }
+        })?;
         let event = self.event(stream)?;
         let notifier = event
             .notifier_builder()
@@ -521,143 +615,6 @@ impl<T: Debug + Copy + ZeroCopySend + 'static> Inbox<T> {
                 self.listener
                     .timed_wait(|_| {}, Duration::from_nanos(left))
                     .ok();
-            }
-        }
-    }
-}
-
-/// A sample that carries its tick.
-pub trait Ticked: Copy {
-    /// The tick.
-    fn tick(&self) -> u64;
-}
-
-impl Ticked for crate::CommandSample {
-    fn tick(&self) -> u64 {
-        self.tick
-    }
-}
-
-impl Ticked for crate::HealthSample {
-    fn tick(&self) -> u64 {
-        self.tick
-    }
-}
-
-/// The newest samples of a stream, as many as a flight queue holds, so that a process that lags
-/// behind can still pick the one of a given tick. Fixed size: nothing allocates.
-#[derive(Debug, Clone)]
-pub struct TickRing<T: Ticked> {
-    ring: [Option<T>; FLIGHT_BUFFER],
-}
-
-impl<T: Ticked> Default for TickRing<T> {
-    fn default() -> Self {
-        Self {
-            ring: [None; FLIGHT_BUFFER],
-        }
-    }
-}
-
-impl<T: Ticked> TickRing<T> {
-    /// Keep `v`, dropping the oldest.
-    pub fn push(&mut self, v: T) {
-        if let Some(slot) = self
-            .ring
-            .iter_mut()
-            .min_by_key(|s| s.map_or(0, |x| x.tick() + 1))
-        {
-            *slot = Some(v);
-        }
-    }
-
-    /// The sample of `tick`, if held.
-    pub fn at(&self, tick: u64) -> Option<&T> {
-        self.ring.iter().flatten().find(|x| x.tick() == tick)
-    }
-
-    /// The newest sample of a tick before `tick`.
-    pub fn newest_before(&self, tick: u64) -> Option<&T> {
-        self.ring
-            .iter()
-            .flatten()
-            .filter(|x| x.tick() < tick)
-            .max_by_key(|x| x.tick())
-    }
-}
-
-/// The plant's sensor stream as the controller and the FDI consume it: the next sample, woken
-/// by `wake` around the expected arrival, with the plant's liveness watched while it is quiet.
-pub struct SensorFeed {
-    inbox: Inbox<crate::SensorSample>,
-    wake: Wake,
-    startup_timeout_s: f64,
-    last_stamp: u64,
-    last_seen: u64,
-}
-
-impl SensorFeed {
-    /// Subscribe to the sensor stream of `t`'s domain.
-    pub fn new(t: &Transport, wake: Wake, startup_timeout_s: f64) -> Result<Self, TransportError> {
-        Ok(Self {
-            inbox: t.inbox(Stream::Sensor, FLIGHT_BUFFER)?,
-            wake,
-            startup_timeout_s,
-            last_stamp: 0,
-            last_seen: now_ns(),
-        })
-    }
-
-    /// The next sensor sample; `Ok(None)` at the end of the run (the plant's end marker) or when
-    /// `stop` is set; an error when the plant is gone (no sample for 1 s and its node dead) or
-    /// silent for 5 s.
-    pub fn next(
-        &mut self,
-        t: &Transport,
-        stop: &core::sync::atomic::AtomicBool,
-    ) -> Result<Option<crate::SensorSample>, TransportError> {
-        use core::sync::atomic::Ordering::Relaxed;
-        loop {
-            if stop.load(Relaxed) {
-                return Ok(None);
-            }
-            let expected = if self.last_stamp == 0 {
-                0
-            } else {
-                self.last_stamp + crate::TICK_NS
-            };
-            match self.inbox.recv_until(
-                self.wake,
-                expected,
-                now_ns() + timing::ns(timing::SENSOR_QUIET),
-                stop,
-            )? {
-                Some(s) => {
-                    self.last_seen = now_ns();
-                    if s.flags & crate::samples::SENSOR_FLAG_END != 0 {
-                        return Ok(None);
-                    }
-                    self.last_stamp = s.stamp_ns;
-                    return Ok(Some(s));
-                }
-                None if stop.load(Relaxed) => return Ok(None),
-                None => {
-                    t.cleanup_dead_nodes();
-                    let quiet_s = (now_ns() - self.last_seen) as f64 * 1e-9;
-                    if self.last_stamp == 0 && quiet_s < self.startup_timeout_s {
-                        continue; // the plant waits for every peer before its first tick
-                    }
-                    if self.inbox.publishers() == 0 {
-                        return Err(TransportError(format!(
-                            "plant-proc is gone: no sensor sample for {quiet_s:.1} s and no publisher"
-                        )));
-                    }
-                    if quiet_s > timing::SENSOR_SILENT_LIMIT.as_secs_f64() {
-                        return Err(TransportError(format!(
-                            "no sensor sample for {quiet_s:.1} s"
-                        )));
-                    }
-                }
             }
         }
     }

@@ -107,8 +107,15 @@ fn random_flights_flown_through_the_four_processes_in_lockstep_end_the_same() {
         for p in ls["processes"].as_array().unwrap() {
             assert_eq!(p["exit"], "exit code 0", "{}: {p}", d.scenario.name);
         }
+        // The same flight, to the bit; only the multi-process run has a wall clock.
+        let mut faults = ls["faults"].clone();
+        for f in faults.as_array_mut().unwrap() {
+            for k in ["detection_wall_s", "reaction_wall_s"] {
+                f[k] = serde_json::Value::Null;
+            }
+        }
         assert_eq!(
-            ls["faults"],
+            faults,
             serde_json::to_value(&rep.faults).unwrap(),
             "{}: faults differ from in-process",
             d.scenario.name

@@ -151,7 +151,7 @@ fn run_n<const N: usize>(n: u64, pad: usize, in_place: bool) -> Result<Row> {
         std::thread::sleep(std::time::Duration::from_millis(5));
     }
     let mut plant = Plant::new(&Scenario::builtin_default());
-    let mut rtt = LatencyRecorder::new(1, u64::MAX);
+    let mut rtt = LatencyRecorder::new();
     let mut out = Box::<Padded<N>>::default();
     let t0 = now_ns() + 10_000_000;
     for i in 0..total {

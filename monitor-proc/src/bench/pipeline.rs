@@ -96,7 +96,6 @@ pub fn run(
                 &outcome.report,
                 outcome.scorer.records(),
                 &outcome.curves(),
-                false,
             )?;
             let r = outcome.report;
             if !outcome.ok {

@@ -147,7 +147,7 @@ pub fn run(n: u64, dir: &Path) -> Result<Vec<Row>> {
                 std::thread::sleep(std::time::Duration::from_millis(5));
             }
             let wake = if spin { Wake::Spin } else { Wake::Event };
-            let mut rtt = LatencyRecorder::new(1, u64::MAX);
+            let mut rtt = LatencyRecorder::new();
             let t0 = now_ns() + 10_000_000;
             for i in 0..n + 100 {
                 pace(t0, i);
@@ -183,7 +183,7 @@ pub fn run(n: u64, dir: &Path) -> Result<Vec<Row>> {
             sock.set_nonblocking(spin)?;
             let mut out = Vec::with_capacity(256);
             let mut buf = [0u8; 512];
-            let mut rtt = LatencyRecorder::new(1, u64::MAX);
+            let mut rtt = LatencyRecorder::new();
             let t0 = now_ns() + 10_000_000;
             for i in 0..n + 100 {
                 pace(t0, i);
@@ -241,7 +241,7 @@ pub fn run(n: u64, dir: &Path) -> Result<Vec<Row>> {
                     }
                 }
             });
-            let mut rtt = LatencyRecorder::new(1, u64::MAX);
+            let mut rtt = LatencyRecorder::new();
             let t0 = now_ns() + 10_000_000;
             for i in 0..total {
                 pace(t0, i);

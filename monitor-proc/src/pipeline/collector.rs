@@ -6,13 +6,18 @@
 //! Sensor_{k+1}.cmd_received − Sensor_k.stamp; end to end = Health_k received here − Sensor_k.stamp.
 
 use crate::report::{Latency, LatencySummary, Samples};
-use crate::score::Scorer;
+use crate::score::{Scorer, Stamps};
+use shared_types::encode::Le;
+use shared_types::feed::Ticked;
 use shared_types::latency::LatencyRecorder;
 use shared_types::rt::now_ns;
 use shared_types::samples::{NO_TICK, SENSOR_FLAG_END};
+use shared_types::sequence::{Accept, Reject, Rejections, Sequence};
 use shared_types::services::{PerStream, Stream};
 use shared_types::transport::{Inbox, MONITOR_BUFFER, Transport, TransportError, Wake};
 use shared_types::{CommandSample, HealthSample, Scenario, SensorSample, TICK_NS, TruthSample};
+use std::io::Write;
+use std::path::Path;
 
 /// Ticks the join ring holds.
 const RING: usize = 1024;
@@ -63,7 +68,12 @@ pub struct Collector {
     ring: Vec<Slot>,
     next: u64,
     newest_sensor: u64,
-    last: PerStream<u64>,
+    seq: PerStream<Sequence>,
+    refused: PerStream<Rejections>,
+    /// Ticks of regular sensor samples refused for their content (no answer to them is lost).
+    refused_ticks: [u64; 64],
+    /// How many regular sensor ticks were refused for their content (never answered).
+    refused_regular: u64,
     received: PerStream<u64>,
     lost: u64,
     late_health: u64,
@@ -74,36 +84,104 @@ pub struct Collector {
     /// Samples rejected by plant, controller and FDI (their running counts).
     rejected_by: [u64; 3],
     end_seen: bool,
-    commands: Vec<CommandSample>,
-    healths: Vec<HealthSample>,
-    record_streams: bool,
+    streams: Option<Recording>,
     realtime: bool,
 }
 
+/// `commands.bin` and `health.bin`, written as the samples come (docs/LAYOUT.md's bytes).
+struct Recording {
+    commands: std::io::BufWriter<std::fs::File>,
+    health: std::io::BufWriter<std::fs::File>,
+    buf: Vec<u8>,
+    error: Option<std::io::Error>,
+}
+
+impl Recording {
+    fn create(dir: &Path) -> std::io::Result<Self> {
+        let open = |n: &str| std::fs::File::create(dir.join(n)).map(std::io::BufWriter::new);
+        Ok(Self {
+            commands: open("commands.bin")?,
+            health: open("health.bin")?,
+            buf: Vec::with_capacity(256),
+            error: None,
+        })
+    }
+
+    fn put<T: Le>(
+        buf: &mut Vec<u8>,
+        out: &mut impl Write,
+        v: &T,
+        error: &mut Option<std::io::Error>,
+    ) {
+        if error.is_some() {
+            return;
+        }
+        buf.clear();
+        v.put(buf);
+        if let Err(e) = out.write_all(buf) {
+            *error = Some(e);
+        }
+    }
+
+    fn command(&mut self, c: &CommandSample) {
+        Self::put(&mut self.buf, &mut self.commands, c, &mut self.error);
+    }
+
+    fn health(&mut self, h: &HealthSample) {
+        Self::put(&mut self.buf, &mut self.health, h, &mut self.error);
+    }
+
+    fn finish(&mut self) -> std::io::Result<()> {
+        if let Some(e) = self.error.take() {
+            return Err(e);
+        }
+        self.commands.flush()?;
+        self.health.flush()
+    }
+}
+
 impl Collector {
-    /// For `scenario`; `record` keeps every command and health sample, `realtime` counts late
-    /// health samples as deadline misses.
-    pub fn new(s: &Scenario, record: bool, realtime: bool) -> Self {
-        let secs = (s.duration_s.ceil() as usize) + 2;
-        let cap = if record { s.ticks() as usize + 1 } else { 0 };
-        Self {
+    /// For `scenario`, writing its interval logs (and with `record`, every command and health
+    /// sample) into `dir` as it goes; `realtime` counts late health samples as deadline misses.
+    pub fn new(s: &Scenario, dir: &Path, record: bool, realtime: bool) -> std::io::Result<Self> {
+        let _ = s;
+        let log = |name: &str| {
+            LatencyRecorder::with_interval_log(&dir.join(format!("{name}.hlog")), name, 1000, 1.0)
+        };
+        Ok(Self {
             ring: vec![EMPTY; RING],
             next: 0,
             newest_sensor: 0,
-            last: PerStream([NO_TICK; 4]),
+            seq: PerStream::default(),
+            refused: PerStream::default(),
+            refused_ticks: [NO_TICK; 64],
+            refused_regular: 0,
             received: PerStream::default(),
             lost: 0,
             late_health: 0,
-            detection: LatencyRecorder::new(secs, 1000),
-            control: LatencyRecorder::new(secs, 1000),
-            end_to_end: LatencyRecorder::new(secs, 1000),
+            detection: log("detection_loop")?,
+            control: log("control_loop")?,
+            end_to_end: log("end_to_end")?,
             plant_misses: 0,
             rejected_by: [0; 3],
             end_seen: false,
-            commands: Vec::with_capacity(cap),
-            healths: Vec::with_capacity(cap),
-            record_streams: record,
+            streams: if record {
+                Some(Recording::create(dir)?)
+            } else {
+                None
+            },
             realtime,
+        })
+    }
+
+    /// Flush the interval logs and recordings; the first error met.
+    pub fn finish(&mut self) -> std::io::Result<()> {
+        for h in [&mut self.detection, &mut self.control, &mut self.end_to_end] {
+            h.finish_log()?;
+        }
+        match self.streams.as_mut() {
+            Some(r) => r.finish(),
+            None => Ok(()),
         }
     }
 
@@ -151,16 +229,53 @@ impl Collector {
         self.end_seen
     }
 
-    fn seq(&mut self, stream: Stream, tick: u64) {
-        let last = self.last[stream];
-        if last != NO_TICK && tick > last + 1 {
-            self.lost += tick - last - 1;
+    /// Check a sample of `stream` (content, then place in the stream); count it, and its gap,
+    /// if it belongs. A gap over ticks whose sensor sample was refused for its content is not a
+    /// loss: nobody answers such a sample.
+    fn belongs<T: Ticked>(&mut self, stream: Stream, v: &T) -> bool {
+        let tick = v.tick();
+        let first = self.seq[stream].last_tick().is_none();
+        let before = self.seq[stream].last_tick().unwrap_or(0);
+        let checked = v
+            .check()
+            .map_err(Into::into)
+            .and_then(|()| self.seq[stream].check_answer(tick, v.tick_stamp(), v.stamp(), None));
+        match checked {
+            Ok(a) => {
+                let gap = match a {
+                    Accept::Next if first => tick,
+                    Accept::Next => 0,
+                    Accept::AfterGap { lost } => lost,
+                };
+                let refused = self
+                    .refused_ticks
+                    .iter()
+                    .filter(|&&t| t != NO_TICK && t < tick && (first || t > before))
+                    .count() as u64;
+                self.lost = self.lost.saturating_add(gap.saturating_sub(refused));
+                self.received[stream] += 1;
+                if stream == Stream::Sensor {
+                    // The regular sample of a tick refused before (the refused one was forged).
+                    let slot = &mut self.refused_ticks[(tick % 64) as usize];
+                    if *slot == tick {
+                        *slot = NO_TICK;
+                        self.refused_regular = self.refused_regular.saturating_sub(1);
+                    }
+                }
+                true
+            }
+            Err(r) => {
+                self.refused[stream].count(r);
+                if stream == Stream::Sensor
+                    && matches!(r, Reject::NonFinite | Reject::Impossible(_))
+                    && self.seq[stream].last_tick().is_none_or(|l| tick == l + 1)
+                {
+                    self.refused_ticks[(tick % 64) as usize] = tick;
+                    self.refused_regular += 1;
+                }
+                false
+            }
         }
-        if last == NO_TICK && tick > 0 {
-            self.lost += tick;
-        }
-        self.last[stream] = tick;
-        self.received[stream] += 1;
     }
 
     fn slot(&mut self, tick: u64) -> &mut Slot {
@@ -173,10 +288,17 @@ impl Collector {
 
     fn on_sensor(&mut self, s: &SensorSample) {
         if s.flags & SENSOR_FLAG_END != 0 {
-            self.end_seen = true;
+            if self.seq[Stream::Sensor]
+                .check(s.tick, s.stamp_ns, None)
+                .is_ok()
+            {
+                self.end_seen = true;
+            }
             return;
         }
-        self.seq(Stream::Sensor, s.tick);
+        if !self.belongs(Stream::Sensor, s) {
+            return;
+        }
         self.newest_sensor = self.newest_sensor.max(s.tick);
         self.slot(s.tick).sensor_stamp = s.stamp_ns;
         if s.cmd_tick != NO_TICK && s.cmd_received_ns != 0 {
@@ -189,23 +311,29 @@ impl Collector {
     }
 
     fn on_truth(&mut self, t: &TruthSample) {
-        self.seq(Stream::Truth, t.tick);
+        if !self.belongs(Stream::Truth, t) {
+            return;
+        }
         self.plant_misses = t.cmd_deadline_misses;
         self.rejected_by[0] = u64::from(t.cmd_rejected);
         self.slot(t.tick).truth = Some(*t);
     }
 
     fn on_command(&mut self, c: &CommandSample) {
-        self.seq(Stream::Command, c.tick);
+        if !self.belongs(Stream::Command, c) {
+            return;
+        }
         self.rejected_by[1] = u64::from(c.rejected);
-        if self.record_streams && self.commands.len() < self.commands.capacity() {
-            self.commands.push(*c);
+        if let Some(r) = self.streams.as_mut() {
+            r.command(c);
         }
         self.slot(c.tick).cmd = Some(*c);
     }
 
     fn on_health(&mut self, h: &HealthSample, rx_ns: u64) {
-        self.seq(Stream::Health, h.tick);
+        if !self.belongs(Stream::Health, h) {
+            return;
+        }
         self.rejected_by[2] = u64::from(h.rejected);
         let det = h.stamp_ns.saturating_sub(h.sensor_stamp_ns);
         self.detection.record(det);
@@ -214,8 +342,8 @@ impl Collector {
         if self.realtime && det > TICK_NS {
             self.late_health += 1;
         }
-        if self.record_streams && self.healths.len() < self.healths.capacity() {
-            self.healths.push(*h);
+        if let Some(r) = self.streams.as_mut() {
+            r.health(h);
         }
         self.slot(h.tick).health = Some(*h);
     }
@@ -243,7 +371,12 @@ impl Collector {
                 return;
             }
             if let (Some(t), Some(c)) = (s.truth, s.cmd) {
-                scorer.record(&t, &c, s.health.as_ref());
+                let stamps = Stamps {
+                    sensor: s.sensor_stamp,
+                    health: s.health.map_or(0, |h| h.stamp_ns),
+                    command: c.stamp_ns,
+                };
+                scorer.record_stamped(&t, &c, s.health.as_ref(), stamps);
             }
             self.next += 1;
         }
@@ -262,7 +395,15 @@ impl Collector {
 
     /// Samples the flight processes rejected so far.
     pub fn rejected(&self) -> u64 {
-        self.rejected_by.iter().sum()
+        self.rejected_by.iter().fold(0, |a, b| a.saturating_add(*b))
+    }
+
+    /// What the monitor itself refused, by stream and reason.
+    pub fn refused(&self) -> std::collections::BTreeMap<String, Rejections> {
+        Stream::ALL
+            .iter()
+            .map(|&s| (s.leaf().to_string(), self.refused[s]))
+            .collect()
     }
 
     /// Detection-loop p50, p99 and max so far, ns.
@@ -282,8 +423,8 @@ impl Collector {
             .iter()
             .filter(|&&s| s != Stream::Health || fdi_ran)
             .map(|&s| {
-                let n = self.received[s];
-                if complete && n < ticks { ticks - n } else { 0 }
+                let n = self.received[s].saturating_add(self.refused_regular);
+                if complete { ticks.saturating_sub(n) } else { 0 }
             })
             .sum();
         Samples {
@@ -291,6 +432,7 @@ impl Collector {
             health_received: self.received[Stream::Health],
             lost: self.lost.max(missing_at_end),
             rejected: self.rejected(),
+            refused_by_monitor: self.refused(),
         }
     }
 
@@ -310,11 +452,6 @@ impl Collector {
             ("control_loop", &self.control),
             ("end_to_end", &self.end_to_end),
         ]
-    }
-
-    /// Every command and health sample kept (with `record`).
-    pub fn recorded(&self) -> (&[CommandSample], &[HealthSample]) {
-        (&self.commands, &self.healths)
     }
 
     /// The histograms, given up for the run's outcome.

@@ -43,6 +43,8 @@ pub struct LaunchOptions {
     pub status: bool,
     /// Extra arguments for plant-proc (test aids such as `--glitch-ticks`).
     pub plant_args: Vec<String>,
+    /// Write `out/timeseries.csv` as the run goes.
+    pub timeseries: bool,
 }
 
 impl LaunchOptions {
@@ -58,6 +60,7 @@ impl LaunchOptions {
             record_streams: false,
             status: false,
             plant_args: Vec::new(),
+            timeseries: false,
         }
     }
 }
@@ -73,6 +76,10 @@ pub struct Outcome {
     pub report: Report,
     /// Every process ended well and the run was not interrupted.
     pub ok: bool,
+    /// Every process ended well (exit code 0, in time).
+    pub processes_ok: bool,
+    /// The user stopped the run.
+    pub interrupted: bool,
     /// Per-tick records (timeseries.csv, report.html).
     pub scorer: Scorer,
     /// Detection loop, control loop and end-to-end histograms.
@@ -120,13 +127,42 @@ pub fn run(
             eprintln!("monitor-proc: warning: {w}");
         }
     }
+    // A second run on a live domain would fight the first for its streams: refuse it before
+    // anything is created or opened. (Dead owners are cleaned up by Transport::new.)
+    // (Tools that only watch — a test's reader, the Python example — do not own the domain.)
+    let owners = ["plant", "controller", "fdi", "monitor"]
+        .map(|r| shared_types::transport::node_name(&o.domain, r));
+    let live: Vec<_> = shared_types::transport::live_nodes(&o.domain)
+        .into_iter()
+        .filter(|n| owners.contains(&n.name))
+        .collect();
+    if !live.is_empty() {
+        anyhow::bail!(
+            "domain '{}' is in use by a live run ({}): choose another --domain or stop that run",
+            o.domain,
+            shared_types::transport::describe_nodes(&live)
+        );
+    }
     let t = Transport::new("monitor", &o.domain)?;
     let inboxes = Inboxes::open(&t)?;
     let mut plant_extra = vec!["--wait-for", "controller,fdi,monitor"];
     plant_extra.extend(o.plant_args.iter().map(String::as_str));
     let mut procs = Supervisor::start(scenario_file, o, &plant_extra)?;
-    let mut col = Collector::new(scenario, o.record_streams, o.mode == PipelineMode::Realtime);
+    std::fs::create_dir_all(&o.out).with_context(|| format!("creating {}", o.out.display()))?;
+    let mut col = Collector::new(
+        scenario,
+        &o.out,
+        o.record_streams,
+        o.mode == PipelineMode::Realtime,
+    )
+    .with_context(|| format!("creating the logs in {}", o.out.display()))?;
     let mut scorer = Scorer::new(scenario);
+    if o.timeseries {
+        let p = o.out.join("timeseries.csv");
+        scorer = scorer
+            .with_timeseries(&p)
+            .with_context(|| format!("creating {}", p.display()))?;
+    }
     let mut state = RunState {
         ok: true,
         ..RunState::default()
@@ -154,7 +190,7 @@ pub fn run(
                 procs.terminate();
             }
         }
-        if let Some(r) = scorer.records().last() {
+        if let Some(r) = scorer.last() {
             events.follow(r);
         }
         if live.due(now) {
@@ -191,18 +227,18 @@ pub fn run(
         samples: col.samples(scenario.ticks(), complete, procs.succeeded(Role::Fdi)),
         complete,
         notes: state.notes,
-        processes: procs.report(),
+        processes: procs.report(&o.out),
+        memory: crate::report::Memory::now(),
     };
     let report = scorer.report(scenario, facts);
     write_histograms(&o.out, &col)?;
-    if o.record_streams {
-        let (commands, healths) = col.recorded();
-        write_stream(&o.out.join("commands.bin"), commands)?;
-        write_stream(&o.out.join("health.bin"), healths)?;
-    }
+    col.finish()
+        .with_context(|| format!("writing the logs in {}", o.out.display()))?;
     Ok(Outcome {
         report,
         ok: state.ok && !state.interrupted,
+        processes_ok: state.ok,
+        interrupted: state.interrupted && stop.load(Relaxed),
         scorer,
         latency: col.into_histograms(),
     })
@@ -284,7 +320,7 @@ fn snapshot(scenario: &Scenario, col: &Collector, scorer: &Scorer, events: &Even
         events: events.list.clone(),
         ..Default::default()
     };
-    if let Some(r) = scorer.records().last() {
+    if let Some(r) = scorer.last() {
         s.mode = FlightMode::from_u8(r.mode)
             .map_or("?", FlightMode::name)
             .into();
@@ -307,18 +343,6 @@ fn write_histograms(dir: &Path, c: &Collector) -> Result<()> {
         h.write_hgrm(
             std::fs::File::create(&p).with_context(|| format!("creating {}", p.display()))?,
         )?;
-        let p = dir.join(format!("{name}.hlog"));
-        h.write_interval_log(
-            std::fs::File::create(&p).with_context(|| format!("creating {}", p.display()))?,
-            1.0,
-            name,
-        )?;
     }
     Ok(())
-}
-
-/// Raw samples, back to back, in the layout of docs/LAYOUT.md.
-fn write_stream<T: shared_types::encode::Le>(path: &Path, v: &[T]) -> Result<()> {
-    std::fs::write(path, shared_types::encode::encode_all(v))
-        .with_context(|| format!("writing {}", path.display()))
 }

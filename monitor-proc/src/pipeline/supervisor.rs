@@ -32,6 +32,15 @@ impl Role {
         }
     }
 
+    /// The name its stats file carries (`<name>.stats.json`).
+    pub const fn stats_name(self) -> &'static str {
+        match self {
+            Self::Plant => "plant",
+            Self::Controller => "controller",
+            Self::Fdi => "fdi",
+        }
+    }
+
     /// Whether the flight can go on without this process (the vehicle never depends on the FDI:
     /// the controller falls back to nominal allocation).
     pub const fn flight_needs_it(self) -> bool {
@@ -221,8 +230,9 @@ impl Supervisor {
         killed
     }
 
-    /// The processes as report.json lists them.
-    pub fn report(&self) -> Vec<ProcessReport> {
+    /// The processes as report.json lists them, with what each counted about its inputs (the
+    /// stats it wrote to `dir` at exit).
+    pub fn report(&self, dir: &Path) -> Vec<ProcessReport> {
         self.procs
             .iter()
             .map(|p| ProcessReport {
@@ -232,6 +242,7 @@ impl Supervisor {
                 ended_at_s: p.ended_at_s,
                 rss_start_kb: p.rss_start_kb,
                 rss_end_kb: p.rss_end_kb,
+                stats: shared_types::feed::ProcessStats::read(dir, p.role.stats_name()),
             })
             .collect()
     }
