@@ -63,6 +63,10 @@ pub struct IsolationInputs {
     pub delta_w: f64,
     /// Motors already declared.
     pub excluded: MotorSet,
+    /// An excess may be declared (not in the first second of monitoring: the lift-off
+    /// transient of a weak motor makes its diagonal look like one, with the trim still
+    /// converging).
+    pub excess_allowed: bool,
 }
 
 impl IsolationInputs {
@@ -80,7 +84,8 @@ impl IsolationInputs {
     /// An excess on `m` (a motor giving more than it is asked: stuck above its command): the
     /// votes agree with its row negated, its W is above 1 + δ_w and the thrust is too high.
     fn excess_candidate(&self, m: usize, opposed: &[bool; 4]) -> bool {
-        !self.excluded.contains(m)
+        self.excess_allowed
+            && !self.excluded.contains(m)
             && opposed[m]
             && self.w[m] > 1.0 + self.delta_w
             && self.thrust_loss[m] < -0.5 * self.delta_w
@@ -256,6 +261,7 @@ mod tests {
             thrust_loss: w.map(|w| 1.0 - w),
             delta_w: 0.05,
             excluded,
+            excess_allowed: true,
         }
     }
 
@@ -287,6 +293,7 @@ mod tests {
             thrust_loss: [-0.4, -0.4, -0.4, -0.4],
             delta_w: 0.05,
             excluded: MotorSet::EMPTY,
+            excess_allowed: true,
         };
         let mut iso = Isolator::new(8);
         let found = (0..100).find_map(|_| iso.update(&inputs));

@@ -195,6 +195,28 @@ impl HealthObserver {
         }
     }
 
+    /// Motor `m`'s loss as the thrust channel sees it beyond the losses already `known` (γ̂ of
+    /// the declared motors, 0 for the others): the collective deficit that the declared motors'
+    /// estimates do not explain, put on `m`. Without the known part, every motor would carry the
+    /// declared motor's deficit; with it, a declared estimate a point too large (converging, or
+    /// through the recovery manoeuvre) reads as an excess, and only a new loss as a loss.
+    pub fn loss_beyond_known(
+        &self,
+        est: &HealthEstimate,
+        m: usize,
+        trim: f64,
+        known: &[f64; 4],
+    ) -> f64 {
+        let base = trim * self.kt * est.omega_sq_exp[m];
+        if base <= 1e-3 {
+            return 0.0;
+        }
+        let explained: f64 = (0..4)
+            .map(|j| known[j] * trim * self.kt * est.omega_sq_exp[j])
+            .sum();
+        (trim * est.thrust_exp - explained - est.thrust_est) / base
+    }
+
     /// Losses of every motor in `mask` (bit i: motor i+1), estimated together. One motor: the
     /// thrust channel alone, as [`Self::single_motor_loss`]. Several: least squares over the
     /// thrust, roll and pitch deficits (each row scaled to N of one rotor, so the channels weigh
@@ -244,6 +266,71 @@ impl HealthObserver {
             }
         }
         out
+    }
+}
+
+impl HealthObserver {
+    /// Losses of the motors in `mask` together with `c`, a scale common to all four motors
+    /// that the trim does not yet hold (a loss of all four by the fraction c): least squares over
+    /// the thrust, roll and pitch deficits. The torques say how much each declared motor lost
+    /// (a scale common to all four moves no torque in balanced flight), the thrust what remains
+    /// for all four — so a motor weak from take-off, declared before the trim converged, is
+    /// sized right, and the trim can go on learning the common part after a declaration. With
+    /// three declared motors, or two on one diagonal (whose torques cannot tell their sum from a
+    /// common scale), `c` is taken as 0 and this is [`Self::losses`].
+    pub fn losses_and_common(
+        &self,
+        est: &HealthEstimate,
+        mask: MotorSet,
+        trim: f64,
+    ) -> ([f64; 4], f64) {
+        let k = mask.len();
+        let diagonal = k == 2 && {
+            let mut it = mask.iter();
+            let (a, b) = (it.next().unwrap_or(0), it.next().unwrap_or(0));
+            (a + 2) % 4 == b
+        };
+        if k >= 3 || diagonal {
+            return (self.losses(est, mask, trim), 0.0);
+        }
+        let scale = |c: usize| self.a[c][0].abs();
+        let healthy = |c: usize| {
+            (0..4)
+                .map(|m| self.a[c][m] * est.omega_sq_exp[m])
+                .sum::<f64>()
+                * trim
+        };
+        // Columns: each declared motor's γ, then c.
+        let mut cols = [[0.0; 3]; 3];
+        let mut n = 0;
+        for m in mask.iter() {
+            cols[n] =
+                core::array::from_fn(|c| self.a[c][m] * trim * est.omega_sq_exp[m] / scale(c));
+            n += 1;
+        }
+        cols[n] = core::array::from_fn(|c| healthy(c) / scale(c));
+        n += 1;
+        let mut ata = [[0.0; 3]; 3];
+        let mut aty = [0.0; 3];
+        for c in 0..3 {
+            let y = est.deficit[c] / scale(c);
+            for i in 0..n {
+                aty[i] += cols[i][c] * y;
+                for j in 0..n {
+                    ata[i][j] += cols[i][c] * cols[j][c];
+                }
+            }
+        }
+        let mut out = [0.0; 4];
+        match solve(&mut ata, &mut aty, n) {
+            Some(g) => {
+                for (i, m) in mask.iter().enumerate() {
+                    out[m] = g[i];
+                }
+                (out, g[n - 1])
+            }
+            None => (self.losses(est, mask, trim), 0.0),
+        }
     }
 }
 

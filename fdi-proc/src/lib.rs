@@ -82,8 +82,17 @@ pub struct FdiConfig {
     pub residual_tau_s: f64,
     /// Persistence window, ticks.
     pub persist_ticks: u32,
-    /// Time after take-off before decisions start, s.
+    /// Time after lift-off before decisions start, s: the health filters and the Thau
+    /// observer pass the lift-off transient.
+    pub liftoff_settle_s: f64,
+    /// An FDI that rejoined a flying vehicle decides after learning its baseline for this long, s.
     pub settle_s: f64,
+    /// Climb speed (m/s up) or height (m), both low-passed (20 ms, well above the position and
+    /// velocity noise), that says the vehicle has lifted off.
+    pub liftoff_climb_mps: f64,
+    /// See [`FdiConfig::liftoff_climb_mps`].
+    pub liftoff_alt_m: f64,
+
     /// Altitude above which the vehicle counts as clear of the ground, m.
     pub clear_alt_m: f64,
     /// Altitude below which a vehicle whose commands do not carry its weight rests on the
@@ -91,10 +100,12 @@ pub struct FdiConfig {
     pub ground_alt_m: f64,
     /// Online threshold time constant, s.
     pub learn_tau_s: f64,
-    /// Thrust-trim time constant in nominal flight, s.
+    /// Thrust-trim time constant, s: it follows what all four motors share (the median of their
+    /// W), which one motor's loss, sudden or slow, does not move; so it may be fast, and a heavier
+    /// vehicle or a wrong k_t is learned within a second.
     pub trim_tau_s: f64,
-    /// Thrust-trim time constant while settling after take-off (converges before decisions), s.
-    pub trim_settle_tau_s: f64,
+    /// Thrust-trim time constant with motors declared (from the joint fit's common scale), s.
+    pub trim_declared_tau_s: f64,
     /// Fraction of the weight the commanded thrust must reach before the trim learns (below it
     /// the ground or the spin-up carries the rest).
     pub trim_min_thrust: f64,
@@ -125,12 +136,16 @@ impl Default for FdiConfig {
             floor_w: 0.05,
             residual_tau_s: 0.004,
             persist_ticks: 8,
+            liftoff_settle_s: 0.03,
             settle_s: 3.0,
+            liftoff_climb_mps: 0.2,
+            liftoff_alt_m: 0.1,
+
             clear_alt_m: 0.5,
             ground_alt_m: 0.1,
             learn_tau_s: 2.0,
-            trim_tau_s: 5.0,
-            trim_settle_tau_s: 0.3,
+            trim_tau_s: 0.3,
+            trim_declared_tau_s: 5.0,
             trim_min_thrust: 0.5,
             filter_settle_ticks: 200,
             min_ground_ticks: 500,
@@ -163,8 +178,7 @@ struct Observation {
 /// before it is declared), which then hides that motor's W and biases its γ̂ for the rest of the
 /// flight. So the trim follows the median of the four motors' effectiveness `W_new` (each from
 /// the thrust, roll, pitch and yaw channels together): one motor that deviates moves the median
-/// not at all, a scale common to all four moves it fully. The first value, before `W_new` can be
-/// trusted, is the thrust ratio.
+/// not at all, a scale common to all four moves it fully.
 #[derive(Debug, Clone, Copy)]
 struct Trim {
     value: f64,
@@ -172,16 +186,17 @@ struct Trim {
 }
 
 impl Trim {
-    /// Move towards the common scale with time constant `tau_s` (the first sample sets it from
-    /// the thrust ratio).
+    /// Move towards the common scale with time constant `tau_s` (the first sample takes it at
+    /// once).
     fn learn(&mut self, est: &HealthEstimate, tau_s: f64) {
+        let common = median4(est.w_new);
+        if !common.is_finite() || common <= 0.0 {
+            return;
+        }
         if self.primed {
-            let common = median4(est.w_new);
-            if common.is_finite() {
-                self.value *= 1.0 + (TICK_S / tau_s) * (common - 1.0);
-            }
+            self.value *= 1.0 + (TICK_S / tau_s) * (common - 1.0);
         } else {
-            self.value = est.thrust_est / est.thrust_exp;
+            self.value *= common;
             self.primed = true;
         }
     }
@@ -192,6 +207,12 @@ fn median4(mut v: [f64; 4]) -> f64 {
     v.sort_by(f64::total_cmp);
     0.5 * (v[1] + v[2])
 }
+
+/// Time constant of the climb-speed filter that sees the lift-off, s.
+const LIFTOFF_CLIMB_TAU_S: f64 = 0.02;
+
+/// No excess (a motor stuck high) is declared in the first second of monitoring, ticks.
+const EXCESS_AFTER_TICKS: u64 = 1000;
 
 /// The fault detection and isolation system.
 #[derive(Debug, Clone)]
@@ -211,6 +232,13 @@ pub struct Fdi {
     reported_w: Option<[f64; 4]>,
     phase: FdiPhase,
     armed_tick: u64,
+    /// Tick the vehicle lifted off (after the last arming).
+    liftoff: Option<u64>,
+    /// Climb speed and height, low-passed, m/s and m (up).
+    climb: Lpf1,
+    height: Lpf1,
+    /// Tick decisions started.
+    monitoring_since: u64,
     ground_ticks: u64,
     rejoined: bool,
     rejected: u32,
@@ -251,6 +279,10 @@ impl Fdi {
             reported_w: None,
             phase: FdiPhase::Learning,
             armed_tick: 0,
+            liftoff: None,
+            climb: Lpf1::new(LIFTOFF_CLIMB_TAU_S, h),
+            height: Lpf1::new(LIFTOFF_CLIMB_TAU_S, h),
+            monitoring_since: 0,
             ground_ticks: 0,
             rejoined: false,
             rejected: 0,
@@ -301,8 +333,8 @@ impl Fdi {
         let obs = self.observe(s, &omega_sq, &drive);
         match self.phase {
             FdiPhase::Learning => self.learn_on_ground(&obs),
-            FdiPhase::Settling => self.settle(s.tick, &obs),
-            _ => self.monitor(s.tick, &obs, drive.stopped),
+            FdiPhase::Settling => self.settle(s, &obs),
+            _ => self.monitor(s, &obs, drive.stopped),
         }
         let h = self.publish(s, cmd, &obs);
         if h.validate().is_ok() {
@@ -374,6 +406,9 @@ impl Fdi {
             self.health.reset();
             self.phase = FdiPhase::Settling;
             self.armed_tick = s.tick;
+            self.liftoff = None;
+            self.climb = Lpf1::new(LIFTOFF_CLIMB_TAU_S, TICK_S);
+            self.height = Lpf1::new(LIFTOFF_CLIMB_TAU_S, TICK_S);
             self.rejoined = self.ground_ticks < self.cfg.min_ground_ticks;
         }
     }
@@ -442,54 +477,69 @@ impl Fdi {
         self.thresholds.learn_baseline(&obs.rate, &obs.att);
     }
 
-    /// Settling after take-off: once clear of the ground and the health filters have settled,
-    /// converge the trim quickly and learn the flight's σ (an FDI that rejoined a flying
-    /// vehicle learns its whole baseline here); decide from [`FdiConfig::settle_s`] on.
-    fn settle(&mut self, tick: u64, obs: &Observation) {
+    /// Settling after take-off: wait for the lift-off (the vehicle climbing, or up), prime the
+    /// trim, and decide a moment later ([`FdiConfig::liftoff_settle_s`]) — no blind window
+    /// through the climb and its first seconds, since the decisions do not depend on the trim
+    /// having converged (they judge each motor against the others, `isolation_inputs`). An FDI
+    /// that rejoined a flying vehicle learns its whole baseline from the flight first
+    /// ([`FdiConfig::settle_s`]).
+    fn settle(&mut self, s: &SensorSample, obs: &Observation) {
+        let tick = s.tick;
         let since = tick.saturating_sub(self.armed_tick);
         let filters_settled = since >= self.cfg.filter_settle_ticks;
-        if obs.clear && filters_settled && self.carries_weight(&obs.est) {
-            self.trim.learn(&obs.est, self.cfg.trim_settle_tau_s);
+        let climb = self.climb.update(-s.vel_ned_mps[2]);
+        let height = self.height.update(-s.pos_ned_m[2]);
+        if self.liftoff.is_none()
+            && (climb > self.cfg.liftoff_climb_mps || height > self.cfg.liftoff_alt_m)
+        {
+            self.liftoff = Some(tick);
+        }
+        let Some(liftoff) = self.liftoff else {
+            return;
+        };
+        if filters_settled && self.carries_weight(&obs.est) {
+            self.trim.learn(&obs.est, self.cfg.trim_tau_s);
             if self.rejoined {
                 self.thresholds.learn_baseline(&obs.rate, &obs.att);
             }
             self.thresholds
                 .learn_flight(&obs.rate, &obs.att, &obs.est.w_new, true);
         }
-        let settled = since as f64 * TICK_S >= self.cfg.settle_s;
-        if settled && obs.clear && self.trim.primed {
+        let settled = if self.rejoined {
+            since as f64 * TICK_S >= self.cfg.settle_s && obs.clear
+        } else {
+            (tick - liftoff) as f64 * TICK_S >= self.cfg.liftoff_settle_s && filters_settled
+        };
+        if settled && self.trim.primed {
             self.phase = FdiPhase::Monitoring;
+            self.monitoring_since = tick;
         }
     }
 
     /// Monitoring: decide on new faults, keep learning while nothing is suspected, and follow
     /// the motors already declared.
-    fn monitor(&mut self, tick: u64, obs: &Observation, stopped: MotorSet) {
+    fn monitor(&mut self, s: &SensorSample, obs: &Observation, stopped: MotorSet) {
+        let tick = s.tick;
         let delta_w = self.thresholds.w_delta();
         let (votes, w) = self.isolation_inputs(tick, obs, stopped, delta_w);
         if self.declared.any_unsettled() {
             // A declared estimate catching up with a change leaves part of itself on the others.
             self.isolator.restart_slow();
         }
+        let known = self.declared.known_losses();
         let inputs = IsolationInputs {
             votes,
             w,
             thrust_loss: core::array::from_fn(|m| {
-                self.health.single_motor_loss(&obs.est, m, self.trim.value)
+                self.health
+                    .loss_beyond_known(&obs.est, m, self.trim.value, &known)
             }),
             delta_w,
             excluded: self.declared.mask(),
+            excess_allowed: tick >= self.monitoring_since + EXCESS_AFTER_TICKS,
         };
-        match self.isolator.update(&inputs) {
-            Some(Finding {
-                motor,
-                excess: false,
-            }) => self.declared.declare(motor),
-            Some(Finding {
-                motor,
-                excess: true,
-            }) => self.declared.declare_stuck(motor),
-            None => {}
+        if let Some(finding) = self.isolator.update(&inputs) {
+            self.declare(finding);
         }
         let quiet = !self.isolator.suspicious()
             && self.declared.mask().is_empty()
@@ -501,13 +551,36 @@ impl Fdi {
             .learn_flight(&obs.rate, &obs.att, &obs.est.w_new, quiet);
         if tick >= self.resync_until {
             // (Right after the observers started over, their transient is not a new level.)
-            let losses = self
+            let mask = self.declared.mask();
+            let (sized, common) = self
                 .health
-                .losses(&obs.est, self.declared.mask(), self.trim.value);
+                .losses_and_common(&obs.est, mask, self.trim.value);
+            let instant = self.health.losses(&obs.est, mask, self.trim.value);
             self.declared
-                .track(tick, &losses, &obs.est, self.trim.value);
+                .track(tick, &sized, &instant, &obs.est, self.trim.value);
+            // With motors declared the trim goes on learning what all four share, from the
+            // joint fit, while nothing changes.
+            let settled = !self.declared.mask().is_empty()
+                && !self.declared.any_unsettled()
+                && !self.isolator.suspicious()
+                && !self.declared.changing(tick)
+                && self.declared.stuck().is_none()
+                && self.declared.dead().is_none();
+            if settled && common.is_finite() && self.carries_weight(&obs.est) {
+                let tau = self.cfg.trim_declared_tau_s;
+                self.trim.value *= 1.0 - (TICK_S / tau) * common.clamp(-0.5, 0.5);
+            }
         }
         self.phase = self.declared.phase();
+    }
+
+    /// Put a finding on the record.
+    fn declare(&mut self, finding: Finding) {
+        if finding.excess {
+            self.declared.declare_stuck(finding.motor);
+        } else {
+            self.declared.declare(finding.motor);
+        }
     }
 
     /// Residuals excused from voting: while a declared motor gives more than its estimate says

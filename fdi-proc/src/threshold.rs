@@ -1,17 +1,58 @@
 //! Adaptive thresholds δ = k_σ·σ (thesis eq. 4.24).
 //!
 //! σ is learned on the ground while disarmed (Welford mean/variance of the residual, §5.1.1) and
-//! then updated online in flight as an exponentially weighted variance *about an exponentially
-//! weighted mean*, while δ is compared with the raw residual. Four rules keep a developing fault
-//! from teaching the threshold to accept it:
-//! 0. a slowly growing bias moves the running mean, not σ — so it does not widen δ, and the raw
-//!    residual eventually crosses δ;
+//! then updated online in flight from the residual's **fast fluctuations**: the exponentially
+//! weighted mean of `(x_k − x_{k−D})²/2` ([`DIFF_TICKS`] apart), which is σ² for noise and is
+//! blind to anything that drifts slowly, while δ is compared with the raw residual. Four rules
+//! keep a developing fault from teaching the threshold to accept it:
+//! 0. a drifting residual — a motor wearing from healthy, a loosening propeller — does not move
+//!    σ at all (a variance about a running mean would take in the mean's lag behind the drift:
+//!    a 1 %/s loss ramp grew the roll-rate threshold 2.3× and δ_w 3× before it was declared),
+//!    and the raw residual eventually crosses δ;
 //! 1. a sample updates σ only while it is inside `gate·δ` and no fault is suspected or declared;
 //! 2. σ may grow at most to `cap` times the ground value (or the floor), so slow drift cannot
 //!    inflate it without bound;
 //! 3. the update is slow (time constant seconds) against detection (milliseconds).
 //!
 //! A floor keeps δ meaningful in the noise-free "normal" condition.
+
+/// Ticks between the two samples whose difference measures the noise (the residual filters'
+/// correlation is a few ticks; a drift moves by next to nothing in 20 ms).
+pub const DIFF_TICKS: usize = 20;
+
+/// A residual's last [`DIFF_TICKS`] samples.
+#[derive(Debug, Clone, Copy)]
+pub struct Delay {
+    v: [f64; DIFF_TICKS],
+    head: usize,
+    n: usize,
+}
+
+impl Default for Delay {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl Delay {
+    /// Empty.
+    pub const fn new() -> Self {
+        Self {
+            v: [0.0; DIFF_TICKS],
+            head: 0,
+            n: 0,
+        }
+    }
+
+    /// Push `x`; the sample it displaces ([`DIFF_TICKS`] old), once there is one.
+    pub fn push(&mut self, x: f64) -> Option<f64> {
+        let old = (self.n == DIFF_TICKS).then_some(self.v[self.head]);
+        self.v[self.head] = x;
+        self.head = (self.head + 1) % DIFF_TICKS;
+        self.n = (self.n + 1).min(DIFF_TICKS);
+        old
+    }
+}
 
 /// One residual channel's threshold.
 #[derive(Debug, Clone, Copy)]
@@ -24,8 +65,8 @@ pub struct AdaptiveThreshold {
     n: u64,
     mean: f64,
     m2: f64,
-    flight_mean: f64,
     flight_var: f64,
+    delay: Delay,
 }
 
 impl AdaptiveThreshold {
@@ -40,8 +81,8 @@ impl AdaptiveThreshold {
             n: 0,
             mean: 0.0,
             m2: 0.0,
-            flight_mean: 0.0,
             flight_var: 0.0,
+            delay: Delay::new(),
         }
     }
 
@@ -63,18 +104,27 @@ impl AdaptiveThreshold {
         let d = x - self.mean;
         self.mean += d / self.n as f64;
         self.m2 += d * (x - self.mean);
-        self.flight_mean = self.mean;
         self.flight_var = self.ground_sigma().powi(2);
     }
 
     /// Learn from a flight sample when `allowed` (no suspicion, no declared fault).
     pub fn learn_flight(&mut self, x: f64, allowed: bool) {
-        if !allowed || !x.is_finite() || (x - self.flight_mean).abs() > self.gate * self.delta() {
+        let Some(old) = self.delay.push(x) else {
+            return;
+        };
+        self.learn_difference(x - old, allowed);
+    }
+
+    /// Learn from a difference `d = x_k − x_{k−D}` of one of this threshold's residuals (for a
+    /// threshold shared by several residuals, each with its own delay line).
+    pub fn learn_difference(&mut self, d: f64, allowed: bool) {
+        if !allowed
+            || !d.is_finite()
+            || d.abs() > self.gate * self.delta() * core::f64::consts::SQRT_2
+        {
             return;
         }
-        self.flight_mean += self.alpha * (x - self.flight_mean);
-        let d = x - self.flight_mean;
-        self.flight_var += self.alpha * (d * d - self.flight_var);
+        self.flight_var += self.alpha * (0.5 * d * d - self.flight_var);
         let ceiling = self.cap * self.ground_sigma().max(self.floor / self.k_sigma);
         self.flight_var = self.flight_var.min(ceiling * ceiling);
     }
@@ -98,6 +148,8 @@ pub struct Thresholds {
     rate: [AdaptiveThreshold; 3],
     att: [AdaptiveThreshold; 3],
     w: AdaptiveThreshold,
+    /// Each motor's `1 − W_new`, for the health threshold's differences.
+    w_delay: [Delay; 4],
 }
 
 impl Thresholds {
@@ -110,6 +162,7 @@ impl Thresholds {
             rate: [rate; 3],
             att: [att; 3],
             w: AdaptiveThreshold::new(cfg.k_sigma_w, cfg.floor_w, cfg.learn_tau_s, h_s),
+            w_delay: [Delay::new(); 4],
         }
     }
 
@@ -134,8 +187,11 @@ impl Thresholds {
             self.rate[i].learn_flight(rate[i], allowed);
             self.att[i].learn_flight(att[i], allowed);
         }
-        for w in w_new {
-            self.w.learn_flight(1.0 - w, allowed);
+        for (m, w) in w_new.iter().enumerate() {
+            let x = 1.0 - w;
+            if let Some(old) = self.w_delay[m].push(x) {
+                self.w.learn_difference(x - old, allowed);
+            }
         }
     }
 

@@ -106,6 +106,16 @@ impl DeclaredMotors {
         &self.gamma
     }
 
+    /// The losses the observers' model does not already take out, per motor: γ̂ of the motors
+    /// declared as a loss (plain or intermittent); 0 for the others, a stuck or dead motor
+    /// included (it is modelled at its own speed, [`Self::modelled`]).
+    pub fn known_losses(&self) -> [f64; 4] {
+        core::array::from_fn(|m| match self.kinds.get(m) {
+            FaultKind::Loss | FaultKind::Intermittent if self.mask.contains(m) => self.gamma[m],
+            _ => 0.0,
+        })
+    }
+
     /// The kinds, packed as on the wire.
     pub fn kinds(&self) -> FaultKinds {
         self.kinds
@@ -184,9 +194,17 @@ impl DeclaredMotors {
         self.mask.iter().any(|j| self.mag[j].unsettled())
     }
 
-    /// Follow every declared motor one tick: `losses` per motor (the joint fit), the observer's
-    /// estimate and the thrust trim.
-    pub fn track(&mut self, tick: u64, losses: &[f64; 4], est: &HealthEstimate, trim: f64) {
+    /// Follow every declared motor one tick: the losses `sized` for the magnitude (the joint fit
+    /// that also takes out what all four share) and `instant` for the kinds (the thrust
+    /// channel's, which sees a dead rotor within a tick), the observer's estimate and the trim.
+    pub fn track(
+        &mut self,
+        tick: u64,
+        sized: &[f64; 4],
+        instant: &[f64; 4],
+        est: &HealthEstimate,
+        trim: f64,
+    ) {
         for m in self.mask.complement().iter() {
             let level = &mut self.healthy_level[m];
             let commanded = trim * est.omega_sq_cmd[m];
@@ -197,8 +215,8 @@ impl DeclaredMotors {
             };
         }
         for m in self.mask.iter() {
-            let g = losses[m];
-            self.gamma[m] = self.mag[m].update(g);
+            self.gamma[m] = self.mag[m].update(sized[m]);
+            let g = instant[m];
             if self.mag[m].restarts() != self.restarts[m] {
                 self.restarts[m] = self.mag[m].restarts();
                 self.changing_until = tick + self.cfg.level_change_quiet_ticks;

@@ -34,7 +34,8 @@ fn main() {
             continue;
         }
         println!(
-            "t {t:7.3} Wt [{}] W [{}] g [{}] r [{}] d [{}] dw {:.3} mask {} k {:08b} thr {:?} ph {}",
+            "t {t:7.3} z {:+.3} Wt [{}] W [{}] g [{}] r [{}] d [{}] dw {:.3} mask {} k {:08b} thr {:?} ph {}",
+            -r.pos[2],
             f3(&r.w_true.map(f64::from)),
             f3(&h.health_w),
             f3(&h.gamma),

@@ -31,9 +31,9 @@ pub const MAGNITUDE_PP: f64 = 2.0;
 pub enum FaultClass {
     /// No fault.
     None,
-    /// A step loss of 10–60 %.
+    /// A step loss of 10–60 % at any moment (10–40 % if it begins on the ground).
     Step,
-    /// A ramp from a healthy motor to a 20–50 % loss over 10–40 s.
+    /// Wear: a ramp from a healthy motor to a 20–50 % loss over 10–40 s, at any moment.
     Ramp,
     /// Two or three stages of growing loss.
     Staged,
@@ -154,15 +154,20 @@ fn draw_disturbance(rng: &mut ChaCha8Rng, duration_s: f64) -> Disturbance {
 }
 
 /// A fault profile of `class` and its size for the table; `None` for [`FaultClass::None`].
+///
+/// A step that begins `on_ground` (before or during the take-off) is a weak motor the vehicle
+/// must still lift off with: 10–40 % (larger ones leave too little thrust to climb).
 fn draw_fault(
     rng: &mut ChaCha8Rng,
     class: FaultClass,
     hover_rpm: f64,
+    on_ground: bool,
 ) -> Option<(FaultProfile, f64)> {
     Some(match class {
         FaultClass::None => return None,
         FaultClass::Step => {
-            let loss = round(uniform(rng, 0.10, 0.60), 3);
+            let largest = if on_ground { 0.40 } else { 0.60 };
+            let loss = round(uniform(rng, 0.10, largest), 3);
             (
                 FaultProfile::Step {
                     effectiveness: round(1.0 - loss, 3),
@@ -244,17 +249,26 @@ pub fn draw(master_seed: u64, index: u64, cfg: &DrawConfig) -> Drawn {
     };
     let mut size = 0.0;
     let hover = scenario.vehicle_params().hover_rpm();
-    if let Some((profile, s)) = draw_fault(&mut rng, class, hover) {
-        // Onset at least 12 s after take-off, and 30 s before the end (long holds after it).
+    if class != FaultClass::None {
+        // Onset at least 30 s before the end (long holds after it). Steps and wear from a
+        // healthy motor may begin at any moment, on the ground before take-off included; the
+        // other kinds at least 12 s after take-off (a stuck or dead motor on the ground is a
+        // vehicle that must not take off, not a case for in-flight diagnosis).
         let motor = rng.random_range(1..=4u8);
-        let t0 = scenario.mission.takeoff_at_s + 12.0;
+        let t0 = match class {
+            FaultClass::Step | FaultClass::Ramp => 0.0,
+            _ => scenario.mission.takeoff_at_s + 12.0,
+        };
         let start_s = round(uniform(&mut rng, t0, duration_s - 30.0), 3);
-        size = s;
-        scenario.faults.push(FaultSpec {
-            motor,
-            start_s,
-            profile,
-        });
+        let on_ground = start_s < scenario.mission.takeoff_at_s + 1.0;
+        if let Some((profile, s)) = draw_fault(&mut rng, class, hover, on_ground) {
+            size = s;
+            scenario.faults.push(FaultSpec {
+                motor,
+                start_s,
+                profile,
+            });
+        }
     }
     Drawn {
         index,
@@ -283,7 +297,7 @@ pub struct Verdict {
     pub detected: bool,
     /// The FDI's first declaration after the onset named the faulty motor.
     pub isolated: bool,
-    /// Detection time, s.
+    /// Detection time, s, from the later of the onset and the lift-off (`detection_airborne_s`).
     pub detection_s: Option<f64>,
     /// The kind the FDI gave the motor equals the injected kind.
     pub kind_right: bool,
@@ -317,7 +331,7 @@ impl Verdict {
             panicked: None,
             detected: f.is_some_and(|f| f.detected),
             isolated: f.is_some_and(|f| f.isolation_correct),
-            detection_s: f.and_then(|f| f.detection_time_s),
+            detection_s: f.and_then(|f| f.detection_airborne_s),
             kind_right: f.is_some_and(|f| f.kind_classified.as_deref() == Some(&f.kind_expected)),
             kind: f.and_then(|f| f.kind_classified.clone()),
             false_alarms: report.false_alarms,

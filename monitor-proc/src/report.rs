@@ -15,6 +15,12 @@ pub struct FaultReport {
     pub detected: bool,
     /// Detection time, s (in ticks of the simulated clock).
     pub detection_time_s: Option<f64>,
+    /// Detection time from the later of the onset and the lift-off (true altitude above 5 cm),
+    /// s: the same as `detection_time_s` for a fault in flight; for a motor already weak on the
+    /// ground, how long after the vehicle left it (nothing of one motor shows while the ground
+    /// carries the vehicle). Negative if declared before lift-off.
+    #[serde(default)]
+    pub detection_airborne_s: Option<f64>,
     /// Multi-process runs: from the publication of the onset's sensor sample to the publication
     /// of the health sample that declared the fault, s of wall clock (a stalled FDI shows here).
     #[serde(default)]
@@ -71,6 +77,9 @@ pub struct Tracking {
     pub return_error_m: f64,
     /// Hit the ground hard or turned over.
     pub crashed: bool,
+    /// When the vehicle left the ground (first tick its true altitude exceeded 5 cm), s.
+    #[serde(default)]
+    pub liftoff_s: Option<f64>,
     /// Took off and ended on the ground in one piece (an emergency landing after a rotor was
     /// lost, or a mission flown to the ground).
     pub landed: bool,

@@ -9,6 +9,9 @@ use shared_types::{FaultKind, FaultProfile, FaultSpec, TICK_S};
 
 /// The magnitude is judged over this many ticks before each change of the fault (2 s).
 pub const JUDGED_TICKS: u64 = 2000;
+/// The vehicle is airborne from the first tick its true altitude exceeds this, m: a fault that
+/// begins on the ground is timed from there too ([`FaultReport::detection_airborne_s`]).
+pub const AIRBORNE_ALTITUDE_M: f64 = 0.05;
 /// A ramp is judged from this many ticks after its detection (1 s).
 pub const RAMP_GRACE_TICKS: u64 = 1000;
 
@@ -64,6 +67,8 @@ pub struct FaultScore {
     m: usize,
     start_tick: u64,
     onset: Option<(u64, u64)>,
+    /// First tick the vehicle was airborne ([`AIRBORNE_ALTITUDE_M`]).
+    airborne: Option<u64>,
     det: Option<(u64, u64)>,
     first_declaration: Option<usize>,
     reacted_stamp: Option<u64>,
@@ -94,6 +99,7 @@ impl FaultScore {
             m: spec.motor_index(),
             start_tick: tick_of(spec.start_s),
             onset: None,
+            airborne: None,
             det: None,
             first_declaration: None,
             reacted_stamp: None,
@@ -111,6 +117,9 @@ impl FaultScore {
     pub fn record(&mut self, r: &TickRecord, declared: &[Declaration]) {
         let m = self.m;
         self.estimates.push(r.tick, f64::from(r.gamma_est[m]));
+        if self.airborne.is_none() && -f64::from(r.pos[2]) > AIRBORNE_ALTITUDE_M {
+            self.airborne = Some(r.tick);
+        }
         if r.mask.contains(m) {
             self.last_kind = Some(r.kinds.get(m));
         }
@@ -193,6 +202,10 @@ impl FaultScore {
             onset_s: onset as f64 * TICK_S,
             detected: det.is_some(),
             detection_time_s: det.map(|d| (d - onset) as f64 * TICK_S),
+            detection_airborne_s: det.map(|d| {
+                let from = onset.max(self.airborne.unwrap_or(onset));
+                (d as f64 - from as f64) * TICK_S
+            }),
             detection_wall_s: wall(self.det.map(|d| d.1)),
             reaction_wall_s: wall(self.reacted_stamp),
             isolated_motor,

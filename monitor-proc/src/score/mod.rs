@@ -130,12 +130,16 @@ struct TrackingSums {
     crashed: bool,
     start_point: Option<[f64; 3]>,
     last_pos: Option<[f32; 3]>,
+    liftoff_tick: Option<u64>,
 }
 
 impl TrackingSums {
     fn record(&mut self, r: &TickRecord) {
         self.crashed |= r.crashed;
         self.last_pos = Some(r.pos);
+        if self.liftoff_tick.is_none() && -f64::from(r.pos[2]) > fault::AIRBORNE_ALTITUDE_M {
+            self.liftoff_tick = Some(r.tick);
+        }
         if r.mode == FlightMode::Disarmed as u8 {
             return;
         }
@@ -166,6 +170,7 @@ impl TrackingSums {
                 -1.0
             },
             crashed: self.crashed,
+            liftoff_s: self.liftoff_tick.map(|t| t as f64 * TICK_S),
             landed: !self.crashed
                 && self.start_point.is_some()
                 && self.last_pos.is_some_and(|p| p[2] > -0.1),
