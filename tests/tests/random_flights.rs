@@ -141,3 +141,46 @@ fn random_flights_flown_through_the_four_processes_in_lockstep_end_the_same() {
         );
     }
 }
+
+#[test]
+fn the_loss_that_once_cascaded_into_a_crash_stays_a_loss_through_the_four_processes() {
+    // scenarios/regressions/kind-cascade-m3.toml: a 28 % loss, then a long hold. It was once
+    // classified stuck in the hold, two healthy motors were declared, one classified total, and
+    // the controller died in relaxed hover (signal 6).
+    let file = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../scenarios/regressions/kind-cascade-m3.toml");
+    let dir = out_dir("kind-cascade");
+    let out = quadfdi_tests::procs::run_with_timeout(
+        {
+            let mut c = Command::new(bin("monitor-proc"));
+            c.args(["run", "--mode", "lockstep", "--quiet", "--no-timeseries"])
+                .args(["--domain", &domain("cascade")])
+                .arg("--scenario")
+                .arg(&file)
+                .arg("--out")
+                .arg(&dir);
+            c
+        },
+        std::time::Duration::from_secs(180),
+    );
+    assert!(
+        out.status.success(),
+        "lockstep run failed ({}):\n{}",
+        out.status,
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let r = report(&dir);
+    for p in r["processes"].as_array().unwrap() {
+        assert_eq!(p["exit"], "exit code 0", "{p}");
+    }
+    let declarations = r["declarations"].as_array().unwrap();
+    assert_eq!(declarations.len(), 1, "{declarations:?}");
+    assert_eq!(declarations[0]["motor"], 3);
+    assert_eq!(declarations[0]["kind"], "loss");
+    let f = &r["faults"][0];
+    assert_eq!(f["kind_classified"], "loss");
+    assert!(f["detection_time_s"].as_f64().unwrap() <= 0.05, "{f}");
+    assert!(f["magnitude_error_pp"].as_f64().unwrap() <= 2.0, "{f}");
+    assert_eq!(r["false_alarms"], 0);
+    assert_eq!(r["tracking"]["mission_completed"], true);
+}
