@@ -219,6 +219,33 @@ pub fn thesis_table(reports: &[Report]) -> String {
     s
 }
 
+/// One line per run, whatever its scenarios (the thesis blocks above only cover the matrix).
+pub fn run_table(rows: &[SummaryRow]) -> String {
+    let mut s = format!(
+        "\n{:<36} {:>8} {:>14} {:>6} {:>10} {:>10}  {}\n",
+        "scenario", "detected", "worst det [s]", "FA", "mag [pp]", "RMS [m]", "flight"
+    );
+    for r in rows {
+        let opt = |x: Option<f64>, p: usize| x.map_or("-".into(), |v| format!("{v:.p$}"));
+        s.push_str(&format!(
+            "{:<36} {:>8} {:>14} {:>6} {:>10} {:>10.3}  {}{}\n",
+            r.scenario,
+            r.all_detected,
+            opt(r.detection_time_s, 3),
+            r.false_alarms,
+            opt(r.magnitude_error_pp, 2),
+            r.pos_rms_m,
+            r.outcome,
+            if r.flight_ok {
+                ""
+            } else {
+                " (NOT as it should)"
+            }
+        ));
+    }
+    s
+}
+
 /// Every `*.toml` of `dir`, validated before any is flown, names unique.
 pub fn load_dir(dir: &Path) -> Result<Vec<Scenario>> {
     let mut files: Vec<PathBuf> = std::fs::read_dir(dir)
@@ -328,7 +355,7 @@ pub fn run_campaign(
     let wall = started.elapsed().as_secs_f64();
     let rows: Vec<SummaryRow> = reports.iter().map(SummaryRow::from_report).collect();
     artifacts::write_json(&out.join("summary.json"), &rows)?;
-    let table = thesis_table(&reports);
+    let table = format!("{}{}", thesis_table(&reports), run_table(&rows));
     std::fs::write(out.join("summary.txt"), &table)
         .with_context(|| format!("writing {}", out.display()))?;
     artifacts::write_summary_html(out, &reports, wall, mode.name())?;

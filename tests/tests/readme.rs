@@ -1,0 +1,229 @@
+//! Every command line the README shows runs as it says: each is flown here with short durations,
+//! must exit 0, and must write what the README says it writes. The README's command blocks are
+//! read first, and a command they show that this file does not run fails the test, so the two
+//! cannot drift apart. (The Python reader and `iox2` lines are run by tests/tests/python.rs; the
+//! by-hand process lines by tests/tests/pipeline.rs.)
+
+use quadfdi_tests::procs::{bin, domain, out_dir, run_with_timeout};
+use std::collections::BTreeSet;
+use std::path::Path;
+use std::process::Command;
+use std::time::Duration;
+
+/// The commands this file runs, as (binary, subcommand).
+const RUN_HERE: &[(&str, &str)] = &[
+    ("monitor-proc", "run"),
+    ("monitor-proc", "campaign"),
+    ("monitor-proc", "montecarlo"),
+    ("monitor-proc", "bench"),
+    ("monitor-proc", "bench-transport"),
+    ("monitor-proc", "bench-payload"),
+    ("monitor-proc", "bench-scaling"),
+    ("plant-proc", "open-loop"),
+];
+
+/// Run by other test files (see the module doc).
+const RUN_ELSEWHERE: &[&str] = &["python3", ".venv/bin/python", "iox2", "cargo"];
+
+fn readme() -> String {
+    std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("../README.md"))
+        .expect("README.md")
+}
+
+/// (binary, subcommand) of every command line in the README's `sh` blocks.
+fn readme_commands() -> BTreeSet<(String, String)> {
+    let mut out = BTreeSet::new();
+    let mut in_sh = false;
+    for line in readme().lines() {
+        if line.starts_with("```") {
+            in_sh = line.trim() == "```sh" && !in_sh;
+            continue;
+        }
+        if !in_sh {
+            continue;
+        }
+        for part in line.split("&&") {
+            let words: Vec<&str> = part.split_whitespace().collect();
+            let Some(first) = words.first() else {
+                continue;
+            };
+            if first.starts_with('#') || RUN_ELSEWHERE.contains(first) {
+                continue;
+            }
+            let binary = first.rsplit('/').next().unwrap_or(first);
+            if !binary.ends_with("-proc") {
+                continue;
+            }
+            // `plant-proc | controller-proc | fdi-proc --scenario …`: the by-hand line.
+            match words.get(1) {
+                Some(sub) if !sub.starts_with('-') && *sub != "|" => {
+                    out.insert((binary.to_string(), sub.to_string()));
+                }
+                _ => {}
+            }
+        }
+    }
+    out
+}
+
+#[test]
+fn every_command_the_readme_shows_is_run_by_this_file() {
+    let shown = readme_commands();
+    assert!(
+        shown.len() >= 8,
+        "the README's commands were found: {shown:?}"
+    );
+    let here: BTreeSet<(String, String)> = RUN_HERE
+        .iter()
+        .map(|(b, s)| (b.to_string(), s.to_string()))
+        .collect();
+    let missing: Vec<_> = shown.difference(&here).collect();
+    assert!(
+        missing.is_empty(),
+        "README commands no test runs: {missing:?}"
+    );
+}
+
+fn exits_0(mut c: Command, what: &str, limit_s: u64) -> String {
+    let out = run_with_timeout(
+        {
+            c.stdin(std::process::Stdio::null());
+            c
+        },
+        Duration::from_secs(limit_s),
+    );
+    assert!(
+        out.status.success(),
+        "{what}: {}\nstdout:\n{}\nstderr:\n{}",
+        out.status,
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8_lossy(&out.stdout).into_owned()
+}
+
+fn wrote(dir: &Path, files: &[&str]) {
+    for f in files {
+        let p = dir.join(f);
+        let len = std::fs::metadata(&p).map(|m| m.len()).unwrap_or(0);
+        assert!(len > 0, "{} was not written", p.display());
+    }
+}
+
+/// The default scenario shortened: hover, the 20 % loss on motor 1 soon after take-off.
+fn short_scenario(dir: &Path) -> std::path::PathBuf {
+    let file = dir.join("short.toml");
+    std::fs::write(
+        &file,
+        "name = \"readme-short\"\nduration_s = 8.0\nseed = 7\n[mission]\nkind = \"hover\"\n\
+         [[fault]]\nmotor = 1\nkind = \"step\"\nstart_s = 5.0\neffectiveness = 0.8\n",
+    )
+    .unwrap();
+    file
+}
+
+fn monitor(args: &[&str]) -> Command {
+    let mut c = Command::new(bin("monitor-proc"));
+    c.args(args);
+    c
+}
+
+#[test]
+fn run_flies_four_processes_and_writes_the_run_folder() {
+    let dir = out_dir("readme-run");
+    let file = short_scenario(&dir);
+    let mut c = monitor(&["run", "--quiet", "--domain", &domain("readme-run")]);
+    c.arg("--scenario").arg(&file).arg("--out").arg(&dir);
+    exits_0(c, "monitor-proc run", 60);
+    wrote(
+        &dir,
+        &[
+            "report.json",
+            "scenario.toml",
+            "report.html",
+            "timeseries.csv",
+            "detection_loop.hgrm",
+            "control_loop.hgrm",
+            "end_to_end.hgrm",
+        ],
+    );
+    let r: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("report.json")).unwrap()).unwrap();
+    assert_eq!(r["mode"], "realtime");
+    assert_eq!(r["faults"][0]["isolated_motor"], 1);
+}
+
+#[test]
+fn campaign_and_montecarlo_write_their_summaries() {
+    let dir = out_dir("readme-campaign");
+    let scen = dir.join("scenarios");
+    std::fs::create_dir_all(&scen).unwrap();
+    std::fs::copy(short_scenario(&dir), scen.join("short.toml")).unwrap();
+    let mut c = monitor(&["campaign", "--scenarios"]);
+    c.arg(&scen).arg("--out").arg(dir.join("out"));
+    exits_0(c, "monitor-proc campaign", 60);
+    wrote(
+        &dir.join("out"),
+        &["summary.json", "summary.txt", "summary.html"],
+    );
+    let mc = out_dir("readme-montecarlo");
+    let mut c = monitor(&["montecarlo", "--flights", "2", "--seed", "3", "--out"]);
+    c.arg(&mc);
+    let table = exits_0(c, "monitor-proc montecarlo", 120);
+    assert!(table.contains("| **all** |"), "{table}");
+    wrote(&mc, &["summary.txt", "flights.json"]);
+}
+
+#[test]
+fn the_benches_print_their_tables() {
+    let dir = out_dir("readme-bench");
+    let mut c = monitor(&[
+        "bench",
+        "--duration-s",
+        "2",
+        "--wake",
+        "event",
+        "--rt",
+        "off",
+    ]);
+    c.arg("--out").arg(dir.join("bench"));
+    let t = exits_0(c, "monitor-proc bench", 120);
+    assert!(t.contains("event"), "{t}");
+    let mut c = monitor(&["bench-transport", "--round-trips", "200", "--out"]);
+    c.arg(dir.join("transport"));
+    assert!(!exits_0(c, "monitor-proc bench-transport", 120).is_empty());
+    let c = monitor(&["bench-payload", "--round-trips", "200"]);
+    assert!(!exits_0(c, "monitor-proc bench-payload", 120).is_empty());
+    let mut c = monitor(&[
+        "bench-scaling",
+        "--max-n",
+        "1",
+        "--duration-s",
+        "2",
+        "--out",
+    ]);
+    c.arg(dir.join("scaling"));
+    assert!(!exits_0(c, "monitor-proc bench-scaling", 120).is_empty());
+}
+
+#[test]
+fn plant_open_loop_runs_as_the_readme_writes_it() {
+    // `plant-proc open-loop --rpm speeds.csv --out states.csv`, without --scenario.
+    let dir = out_dir("readme-open-loop");
+    let rpm = dir.join("speeds.csv");
+    let mut csv = String::from("t_s,rpm1,rpm2,rpm3,rpm4\n");
+    for k in 0..200 {
+        let t = k as f64 * 0.005;
+        csv.push_str(&format!("{t:.3},9000,9000,9000,9000\n"));
+    }
+    std::fs::write(&rpm, csv).unwrap();
+    let mut c = Command::new(bin("plant-proc"));
+    c.arg("open-loop")
+        .arg("--rpm")
+        .arg(&rpm)
+        .arg("--out")
+        .arg(dir.join("states.csv"));
+    exits_0(c, "plant-proc open-loop", 60);
+    let states = std::fs::read_to_string(dir.join("states.csv")).unwrap();
+    assert!(states.lines().count() > 10, "{states}");
+}
