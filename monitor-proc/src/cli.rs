@@ -171,6 +171,11 @@ pub enum Command {
         /// Nominal flights only (no fault).
         #[arg(long)]
         nominal: bool,
+        /// Every plant effect of `[effects]` drawn within its realistic range too (battery sag,
+        /// payload and centre of mass, IMU bias and vibration, ground effect, actuator model
+        /// errors).
+        #[arg(long)]
+        effects: bool,
         /// Threads (default: every core).
         #[arg(long)]
         threads: Option<usize>,

@@ -114,6 +114,7 @@ fn dispatch(cli: Cli) -> Result<ExitCode> {
             flights,
             seed,
             nominal,
+            effects,
             threads,
             out,
         } => {
@@ -123,6 +124,7 @@ fn dispatch(cli: Cli) -> Result<ExitCode> {
                 } else {
                     monitor_proc::montecarlo::FaultClass::FAULTY.to_vec()
                 },
+                effects,
                 ..Default::default()
             };
             let threads = threads.unwrap_or_else(|| {

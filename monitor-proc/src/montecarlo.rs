@@ -18,6 +18,7 @@ use nalgebra::Vector3;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
+use shared_types::effects::Effects;
 use shared_types::scenario::{Disturbance, MissionConfig, MissionKind};
 use shared_types::{FaultProfile, FaultSpec, Scenario};
 use std::path::Path;
@@ -77,6 +78,9 @@ pub struct DrawConfig {
     pub classes: Vec<FaultClass>,
     /// Shortest flight, s (a flight is longer when its mission needs it).
     pub min_duration_s: f64,
+    /// Draw every plant effect of `[effects]` within its realistic range as well (drawn after
+    /// everything else, so the rest of a flight is the same with and without).
+    pub effects: bool,
 }
 
 impl Default for DrawConfig {
@@ -84,6 +88,7 @@ impl Default for DrawConfig {
         Self {
             classes: FaultClass::FAULTY.to_vec(),
             min_duration_s: 90.0,
+            effects: false,
         }
     }
 }
@@ -150,6 +155,40 @@ fn draw_disturbance(rng: &mut ChaCha8Rng, duration_s: f64) -> Disturbance {
         velocity_noise_mps: round(uniform(rng, 0.0, 0.05), 4),
         inertia_error: round(uniform(rng, -0.15, 0.15), 4),
         motor_model_error: round(uniform(rng, -0.05, 0.05), 4),
+    }
+}
+
+/// Every plant effect within its realistic range (shared_types::effects): a 4S pack sagging
+/// from 15.0–16.8 V by up to 2 V over the flight with 10–40 mΩ and 15–30 A at hover; half the
+/// flights pick up or drop up to 20 % of the mass mid-flight; the centre of mass up to 5 mm off
+/// on each axis; gyro bias up to 1 °/s with a walk up to 0.01 °/s/√s; accelerometer bias up to
+/// 0.2 m/s² and vibration up to 1 m/s²; ground effect; the motor lag 0.6–1.5× and the throttle
+/// map ±5 % off what the autopilot assumes.
+fn draw_effects(rng: &mut ChaCha8Rng, s: &Scenario) -> Effects {
+    let start = round(uniform(rng, 15.0, 16.8), 3);
+    let payload = rng.random_bool(0.5);
+    let t0 = s.mission.takeoff_at_s + 10.0;
+    let sym = |r: &mut ChaCha8Rng, a: f64, digits: i32| round(uniform(r, -a, a), digits);
+    Effects {
+        battery_start_v: start,
+        battery_end_v: round(start - uniform(rng, 0.0, 2.0), 3),
+        battery_internal_ohm: round(uniform(rng, 0.01, 0.04), 4),
+        battery_hover_a: round(uniform(rng, 15.0, 30.0), 2),
+        payload_step_at_s: if payload {
+            round(uniform(rng, t0, (s.duration_s - 20.0).max(t0)), 2)
+        } else {
+            0.0
+        },
+        payload_step_fraction: if payload { sym(rng, 0.2, 3) } else { 0.0 },
+        com_offset_m: [sym(rng, 0.005, 4), sym(rng, 0.005, 4), sym(rng, 0.005, 4)],
+        gyro_bias_dps: [sym(rng, 1.0, 3), sym(rng, 1.0, 3), sym(rng, 1.0, 3)],
+        gyro_bias_walk_dps_per_sqrt_s: round(uniform(rng, 0.0, 0.01), 5),
+        accel_bias_mps2: [sym(rng, 0.2, 3), sym(rng, 0.2, 3), sym(rng, 0.2, 3)],
+        accel_vibration_mps2: round(uniform(rng, 0.0, 1.0), 3),
+        ground_effect: true,
+        rotor_radius_m: 0.127,
+        motor_tau_scale: round(uniform(rng, 0.6, 1.5), 3),
+        throttle_map_error: sym(rng, 0.05, 4),
     }
 }
 
@@ -245,6 +284,7 @@ pub fn draw(master_seed: u64, index: u64, cfg: &DrawConfig) -> Drawn {
         vehicle: Default::default(),
         mission,
         disturbance,
+        effects: Default::default(),
         faults: Vec::new(),
     };
     let mut size = 0.0;
@@ -269,6 +309,9 @@ pub fn draw(master_seed: u64, index: u64, cfg: &DrawConfig) -> Drawn {
                 profile,
             });
         }
+    }
+    if cfg.effects {
+        scenario.effects = draw_effects(&mut rng, &scenario);
     }
     Drawn {
         index,
@@ -658,10 +701,13 @@ pub fn run_study(
     let simulated: f64 = (0..n)
         .map(|i| draw(master_seed, i, cfg).scenario.duration_s)
         .sum();
+    let hours = simulated / 3600.0;
+    let false_alarms: u64 = verdicts.iter().map(|v| u64::from(v.false_alarms)).sum();
     let head = format!(
-        "{n} random flights, master seed {master_seed}, {:.1} flight hours, {:.0} s wall time on {threads} thread(s)\n\n",
-        simulated / 3600.0,
-        t0.elapsed().as_secs_f64()
+        "{n} random flights, master seed {master_seed}, {hours:.1} flight hours, {:.0} s wall time on {threads} thread(s)\n\
+         false alarms: {false_alarms} in {hours:.1} flight hours ({:.2} per flight hour)\n\n",
+        t0.elapsed().as_secs_f64(),
+        false_alarms as f64 / hours.max(1e-9)
     );
     std::fs::write(out.join("summary.txt"), format!("{head}{table}"))?;
     crate::artifacts::write_json(&out.join("flights.json"), &verdicts)?;

@@ -122,12 +122,18 @@ pub struct Model<'a> {
     pub wind: &'a Wind,
     /// Integrate the motor lag (false: speeds are set directly, open-loop mode).
     pub motor_lag: bool,
+    /// Ground effect and centre of mass offset.
+    pub effects: &'a crate::effects::PlantEffects,
 }
 
 impl Model<'_> {
     fn deriv(&self, s: &BodyState, rpm: &[f64; 4], u: &Inputs, t: f64) -> Deriv {
         let p = self.params;
-        let wrench = Motors::wrench(p, rpm, &u.health_w);
+        let mut wrench = Motors::wrench(p, rpm, &u.health_w);
+        let gain = self.effects.ground_gain(-s.pos.z);
+        if gain != 1.0 {
+            wrench *= gain;
+        }
         let r = s.body_to_ned();
         let thrust_ned = r * Vector3::new(0.0, 0.0, -wrench[0]);
         let drag = self.wind.drag_force_ned(p, &s.vel, t);
@@ -135,7 +141,13 @@ impl Model<'_> {
 
         let i = Vector3::from(p.inertia_kgm2);
         let w = s.omega;
-        let tau = Vector3::new(wrench[1], wrench[2], wrench[3]);
+        let mut tau = Vector3::new(wrench[1], wrench[2], wrench[3]);
+        let c = self.effects.com_offset();
+        if c != Vector3::zeros() {
+            // The thrust acts at the rotors, which sit off the centre of mass by −c: the torque
+            // about it gains −c × F, F = (0, 0, −T) in the body frame.
+            tau += -c.cross(&Vector3::new(0.0, 0.0, -wrench[0]));
+        }
         // eq. 2.12–2.14
         let omega_dot = Vector3::new(
             (tau.x - (i.z - i.y) * w.y * w.z) / i.x,

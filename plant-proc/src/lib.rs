@@ -18,12 +18,14 @@
 #![forbid(unsafe_code)]
 
 pub mod dynamics;
+pub mod effects;
 pub mod motors;
 pub mod open_loop;
 pub mod sensors;
 pub mod wind;
 
 use dynamics::{BodyState, Inputs};
+use effects::PlantEffects;
 use motors::Motors;
 use nalgebra::Vector3;
 use sensors::SensorNoise;
@@ -44,6 +46,7 @@ pub struct Plant {
     faults: Vec<FaultSpec>,
     wind: Wind,
     noise: SensorNoise,
+    effects: PlantEffects,
     state: BodyState,
     motors: Motors,
     tick: u64,
@@ -59,12 +62,18 @@ pub struct Plant {
 impl Plant {
     /// The vehicle at rest on the ground at the origin, level, motors stopped (thesis §5.1.1).
     pub fn new(scenario: &Scenario) -> Self {
-        let params = scenario.vehicle_params();
+        let params = PlantEffects::plant_params(&scenario.effects, scenario.vehicle_params());
         Self {
             params,
             faults: scenario.faults.clone(),
             wind: Wind::from_scenario(&scenario.disturbance),
             noise: SensorNoise::new(&scenario.disturbance, scenario.seed),
+            effects: PlantEffects::new(
+                &scenario.effects,
+                scenario.duration_s,
+                &params,
+                scenario.seed,
+            ),
             state: BodyState::at_rest(),
             motors: Motors::new(params),
             tick: 0,
@@ -136,13 +145,16 @@ impl Plant {
     /// Integrate [t_k, t_k+1] with the latched command and advance to tick k+1.
     pub fn step(&mut self) {
         let t = self.time_s();
+        self.params.mass_kg = self.effects.mass_at(t);
+        let sag = self.effects.speed_scale(t);
         let rpm_cmd = if self.armed {
             // A stopped motor (the ESC's disarmed output) spins down to 0, not to idle.
             core::array::from_fn(|m| {
                 if self.motor_stop.contains(m) {
                     0.0
                 } else {
-                    self.params.rpm_from_throttle(self.throttle[m])
+                    let u = self.throttle[m];
+                    self.params.rpm_from_throttle(u) * self.effects.throttle_shape(u) * sag
                 }
             })
         } else {
@@ -174,12 +186,15 @@ impl Plant {
             params: &self.params,
             wind: &self.wind,
             motor_lag: lag,
+            effects: &self.effects,
         };
         let mut next = model.rk4(&self.state, &mut self.motors, inputs, t, TICK_S);
+        let thrust =
+            self.motors.thrust_n(&inputs.health_w) * self.effects.ground_gain(-self.state.pos.z);
+        self.effects.record_thrust(thrust);
         if self.on_ground {
             // Resting: the ground carries what thrust does not. Lift off only when the net
             // vertical force points up; until then only the motors evolve.
-            let thrust = self.motors.thrust_n(&inputs.health_w);
             let weight = self.params.mass_kg * shared_types::GRAVITY_MPS2;
             let up = thrust * self.state.body_to_ned().m33 - weight;
             if up <= 0.0 {
@@ -216,7 +231,8 @@ impl Plant {
             return r.transpose() * Vector3::new(0.0, 0.0, -shared_types::GRAVITY_MPS2);
         }
         let t = self.time_s();
-        let thrust = self.motors.thrust_n(&self.health_at(t));
+        let thrust =
+            self.motors.thrust_n(&self.health_at(t)) * self.effects.ground_gain(-self.state.pos.z);
         let drag_ned = self.wind.drag_force_ned(&self.params, &self.state.vel, t);
         (Vector3::new(0.0, 0.0, -thrust) + r.transpose() * drag_ned) / self.params.mass_kg
     }
@@ -239,6 +255,8 @@ impl Plant {
             vel_ned_mps: s.vel.into(),
         };
         self.noise.corrupt(&mut out);
+        let mean_rpm = self.motors.rpm.iter().sum::<f64>() / 4.0;
+        self.effects.corrupt(&mut out, self.time_s(), mean_rpm);
         out
     }
 

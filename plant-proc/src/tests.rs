@@ -432,3 +432,205 @@ fn open_loop_csv_is_parsed_with_line_numbers_and_run() {
     let e = open_loop::parse_rpm_csv("1.0,1,2,3,4\n0.5,1,2,3,4\n", "in.csv").unwrap_err();
     assert!(e.contains("increasing"), "{e}");
 }
+
+// --- [effects]: each effect's physics -------------------------------------------------------
+
+/// Armed at a steady throttle for `ticks` (on the ground is fine: the motors evolve).
+fn spin(p: &mut Plant, throttle: u8, ticks: u64) {
+    p.apply(&command([throttle; 4], FlightMode::Hold));
+    for _ in 0..ticks {
+        p.step();
+    }
+}
+
+#[test]
+fn battery_sag_lowers_the_speed_per_throttle_by_the_voltage_ratio() {
+    // 16.8 V → 14.0 V over the 200 s run, no internal resistance: at 100 s the pack gives
+    // 15.4 V, so every motor turns 15.4/16.8 of what the same throttle gave at take-off.
+    let fresh = {
+        let mut p = Plant::new(&scenario(""));
+        spin(&mut p, 50, 500);
+        p.motor_rpm()[0]
+    };
+    let mut p = Plant::new(&scenario(
+        "[effects]\nbattery_start_v = 16.8\nbattery_end_v = 14.0\n",
+    ));
+    p.apply(&command([50; 4], FlightMode::Hold));
+    for _ in 0..100_000 {
+        p.step();
+    }
+    let want = fresh * 15.4 / 16.8;
+    let got = p.motor_rpm()[0];
+    assert!((got / want - 1.0).abs() < 1e-3, "{got} RPM, want {want}");
+    // Under load: 30 mΩ × 20 A at hover thrust takes 0.6 V more.
+    let e = shared_types::effects::Effects {
+        battery_start_v: 16.8,
+        battery_end_v: 16.8,
+        battery_internal_ohm: 0.03,
+        battery_hover_a: 20.0,
+        ..Default::default()
+    };
+    let params = VehicleParams::default();
+    let mut fx = effects::PlantEffects::new(&e, 100.0, &params, 1);
+    fx.record_thrust(params.mass_kg * GRAVITY_MPS2);
+    assert!((fx.speed_scale(10.0) - 16.2 / 16.8).abs() < 1e-12);
+    fx.record_thrust(0.0);
+    assert_eq!(fx.speed_scale(10.0), 1.0, "no load, no drop");
+}
+
+#[test]
+fn ground_effect_gain_at_half_and_two_rotor_diameters() {
+    let e = shared_types::effects::Effects {
+        ground_effect: true,
+        rotor_radius_m: 0.127,
+        ..Default::default()
+    };
+    let fx = effects::PlantEffects::new(&e, 100.0, &VehicleParams::default(), 1);
+    // z = D/2 = R: 1/(1 − 1/16); z = 2D = 4R: 1/(1 − 1/256); far away: 1.
+    assert!((fx.ground_gain(0.127) - 16.0 / 15.0).abs() < 1e-12);
+    assert!((fx.ground_gain(0.508) - 256.0 / 255.0).abs() < 1e-12);
+    assert!((fx.ground_gain(50.0) - 1.0).abs() < 1e-5);
+    assert!(
+        (fx.ground_gain(0.0) - 4.0 / 3.0).abs() < 1e-12,
+        "bounded on the ground"
+    );
+    // In the plant: hover speeds at 0.2 m lift the vehicle, at 5 m they hold it.
+    let h = VehicleParams::default().hover_rpm();
+    let at = |z: f64| BodyState {
+        pos: Vector3::new(0.0, 0.0, -z),
+        ..BodyState::at_rest()
+    };
+    let mut low = free_plant(
+        "[effects]\nground_effect = true\n[vehicle]\ndrag_area_m2 = 0.0\n",
+        at(0.2),
+        [h; 4],
+    );
+    let mut high = free_plant(
+        "[effects]\nground_effect = true\n[vehicle]\ndrag_area_m2 = 0.0\n",
+        at(5.0),
+        [h; 4],
+    );
+    for _ in 0..100 {
+        low.step_with_rpm([h; 4]);
+        high.step_with_rpm([h; 4]);
+    }
+    assert!(
+        low.state().vel.z < -0.01,
+        "lifted near the ground: {}",
+        low.state().vel.z
+    );
+    assert!(
+        high.state().vel.z.abs() < 1e-3,
+        "held far from it: {}",
+        high.state().vel.z
+    );
+}
+
+#[test]
+fn imu_bias_and_vibration_appear_in_the_sensor_and_nowhere_else() {
+    let clean = Plant::new(&scenario("")).sense();
+    let mut p = Plant::new(&scenario(
+        "[effects]\ngyro_bias_dps = [0.5, -1.0, 0.25]\naccel_bias_mps2 = [0.1, 0.0, -0.2]\n",
+    ));
+    let s = p.sense();
+    for i in 0..3 {
+        let g = [0.5f64, -1.0, 0.25][i].to_radians();
+        assert!((s.gyro_radps[i] - clean.gyro_radps[i] - g).abs() < 1e-12);
+        let a = [0.1, 0.0, -0.2][i];
+        assert!((s.accel_mps2[i] - clean.accel_mps2[i] - a).abs() < 1e-12);
+    }
+    assert_eq!(s.euler_rad, clean.euler_rad, "attitude is not touched");
+    assert_eq!(p.truth().omega_radps, [0.0; 3], "the truth is not biased");
+    // A random walk grows as √t: after 100 s at 0.01 °/s/√s, about 0.1 °/s on each axis.
+    let mut w = Plant::new(&scenario(
+        "[effects]\ngyro_bias_walk_dps_per_sqrt_s = 0.01\n",
+    ));
+    let mut sum2 = 0.0;
+    for _ in 0..100_000 {
+        let s = w.sense();
+        w.step();
+        sum2 = s.gyro_radps.iter().map(|x| x * x).sum::<f64>();
+    }
+    let rms_dps = (sum2 / 3.0).sqrt().to_degrees();
+    assert!(
+        (0.01..0.4).contains(&rms_dps),
+        "walk after 100 s: {rms_dps} °/s"
+    );
+}
+
+#[test]
+fn a_payload_step_and_an_offset_centre_of_mass_act_as_physics_says() {
+    let mut p = Plant::new(&scenario(
+        "[effects]\npayload_step_at_s = 1.0\npayload_step_fraction = 0.2\n",
+    ));
+    let m0 = p.params().mass_kg;
+    spin(&mut p, 0, 999);
+    assert_eq!(p.params().mass_kg, m0);
+    spin(&mut p, 0, 2);
+    assert!((p.params().mass_kg - 1.2 * m0).abs() < 1e-12);
+    // Centre of mass 5 mm forward: level hover speeds pitch the nose down at c·T/I_y.
+    let h = VehicleParams::default().hover_rpm();
+    let mut c = free_plant(
+        "[effects]\ncom_offset_m = [0.005, 0.0, 0.0]\n[vehicle]\ndrag_area_m2 = 0.0\n",
+        BodyState::at_rest(),
+        [h; 4],
+    );
+    c.step_with_rpm([h; 4]);
+    let p0 = VehicleParams::default();
+    let want = -0.005 * p0.mass_kg * GRAVITY_MPS2 / p0.inertia_kgm2[1] * TICK_S;
+    let q = c.state().omega.y;
+    assert!((q / want - 1.0).abs() < 1e-3, "pitch rate {q}, want {want}");
+    assert!(c.state().omega.x.abs() < 1e-12);
+}
+
+#[test]
+fn actuator_model_errors_change_the_plant_and_not_the_vehicle_file() {
+    let base = Plant::new(&scenario(""));
+    let p = Plant::new(&scenario("[effects]\nmotor_tau_scale = 1.5\n"));
+    assert!((p.params().motor_tau_s / base.params().motor_tau_s - 1.5).abs() < 1e-12);
+    let s = scenario("[effects]\nmotor_tau_scale = 1.5\n");
+    assert_eq!(
+        s.vehicle_params().motor_tau_s,
+        base.params().motor_tau_s,
+        "what the autopilot assumes"
+    );
+    let fresh = {
+        let mut p = Plant::new(&scenario(""));
+        spin(&mut p, 50, 500);
+        p.motor_rpm()[0]
+    };
+    let mut m = Plant::new(&scenario("[effects]\nthrottle_map_error = 0.04\n"));
+    spin(&mut m, 50, 500);
+    assert!(
+        (m.motor_rpm()[0] / fresh - 1.04).abs() < 1e-6,
+        "mid-range: the whole error"
+    );
+}
+
+#[test]
+fn effects_are_range_checked_with_their_key() {
+    let e = Scenario::from_toml_str(
+        "name = \"t\"\nduration_s = 10.0\n[effects]\ncom_offset_m = [0.2, 0.0, 0.0]\n",
+        "f.toml",
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(
+        e.contains("f.toml") && e.contains("effects.com_offset_m[0]"),
+        "{e}"
+    );
+    let e = Scenario::from_toml_str(
+        "name = \"t\"\nduration_s = 10.0\n[effects]\nbattery_start_v = 14.0\nbattery_end_v = 16.8\n",
+        "f.toml",
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(e.contains("effects.battery_end_v"), "{e}");
+    let e = Scenario::from_toml_str(
+        "name = \"t\"\nduration_s = 10.0\n[effects]\nsag = 1.0\n",
+        "f.toml",
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(e.contains("sag"), "unknown keys are refused: {e}");
+}

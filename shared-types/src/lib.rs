@@ -21,6 +21,7 @@
 
 pub mod bits;
 pub mod cli;
+pub mod effects;
 pub mod encode;
 pub mod feed;
 pub mod latency;

@@ -45,6 +45,9 @@ pub struct Scenario {
     /// Wind, noise and model errors; all zero is the thesis's "normal" condition.
     #[serde(default)]
     pub disturbance: Disturbance,
+    /// Plant effects the FDI is not told about (all off by default).
+    #[serde(default)]
+    pub effects: crate::effects::Effects,
     /// Injected motor faults, zero or more.
     #[serde(default, rename = "fault")]
     pub faults: Vec<FaultSpec>,
@@ -528,6 +531,13 @@ impl Scenario {
             -0.5,
             0.5,
         )?;
+
+        for (key, v, lo, hi) in self.effects.ranges() {
+            check(&format!("effects.{key}"), v, lo, hi)?;
+        }
+        if let Some((key, reason)) = self.effects.inconsistency() {
+            return Err(bad(&format!("effects.{key}"), reason));
+        }
 
         for (i, f) in self.faults.iter().enumerate() {
             self.validate_fault(i, f, file, &p)?;
