@@ -96,6 +96,121 @@ fn percentile(v: &mut [f64], q: f64) -> f64 {
         .unwrap_or(f64::NAN)
 }
 
+/// What one class's flights add up to.
+#[derive(Default)]
+struct Row {
+    runs: u32,
+    declared: u32,
+    isolated: u32,
+    false_alarms: u32,
+    after_lift: Vec<f64>,
+    detection: Vec<f64>,
+    magnitude: Vec<f64>,
+    follow: Vec<f64>,
+}
+
+/// The scenario of class `c` on motor `m`, seed index `i`.
+fn scenario(c: &Class, m: u8, i: u64) -> Scenario {
+    let text = format!(
+        "name = \"any-moment\"\nduration_s = 75.0\nseed = {}\n[mission]\nkind = \"square\"\ntakeoff_at_s = {TAKEOFF_S}\n{DISTURBED}\n{}",
+        300 + i,
+        (c.fault)(m, i)
+    );
+    Scenario::from_toml_str(&text, "any_moment").expect("valid scenario")
+}
+
+/// The worst |γ̂ − γ| of motor `m`, pp, from 1 s after the declaration at `at` to the ramp's end.
+fn off_the_ramp(out: &monitor_proc::inprocess::RunOutput, s: &Scenario, m: u8, at: f64) -> f64 {
+    let end = s.faults[0]
+        .change_times(s.duration_s)
+        .get(1)
+        .copied()
+        .unwrap_or(s.duration_s);
+    let k = usize::from(m - 1);
+    out.scorer
+        .records()
+        .iter()
+        .filter(|x| {
+            let t = x.tick as f64 * 1e-3;
+            t >= at + 1.0 && t <= end
+        })
+        .map(|x| (f64::from(x.gamma_est[k]) - (1.0 - f64::from(x.w_true[k]))).abs() * 100.0)
+        .fold(0.0, f64::max)
+}
+
+impl Row {
+    /// Fly class `c` on motor `m`, seed index `i`, and add it up.
+    fn fly(&mut self, c: &Class, m: u8, i: u64) {
+        let s = scenario(c, m, i);
+        let out = run(&s, RunOptions::default());
+        let r = &out.report;
+        self.runs += 1;
+        self.false_alarms += r.false_alarms;
+        let f = &r.faults[0];
+        if !f.detected {
+            return;
+        }
+        self.declared += 1;
+        self.isolated += u32::from(f.isolation_correct);
+        let at = f.onset_s + f.detection_time_s.unwrap_or(0.0);
+        let airborne = f.detection_airborne_s.unwrap_or(0.0);
+        let lift = r.tracking.liftoff_s.unwrap_or(0.0);
+        self.after_lift.push(s.faults[0].start_s - lift);
+        if !f.isolation_correct
+            || r.false_alarms > 0
+            || (c.from == From::Airborne && airborne > 0.05)
+        {
+            eprintln!(
+                "  {}: seed {} motor {m}: onset {:.3} s, lift-off {lift:.3} s, first declaration {:?}, {} false alarms",
+                c.name,
+                300 + i,
+                f.onset_s,
+                r.declarations.first(),
+                r.false_alarms
+            );
+        }
+        let rate = (c.rate)(i);
+        self.detection.push(match c.from {
+            From::Airborne => airborne,
+            From::FivePercent => at - (s.faults[0].start_s + 0.05 / rate),
+        });
+        self.magnitude.extend(f.magnitude_error_pp);
+        if rate > 0.0 {
+            self.follow.push(off_the_ramp(&out, &s, m, at));
+        }
+    }
+
+    fn print(&mut self, name: &str) {
+        let fmt = |v: &mut Vec<f64>, unit: &str| {
+            if v.is_empty() {
+                "-".to_string()
+            } else {
+                format!(
+                    "{:.2} / {:.2} {unit}",
+                    percentile(v, 0.5),
+                    percentile(v, 1.0)
+                )
+            }
+        };
+        let follow = if self.follow.is_empty() {
+            "-".into()
+        } else {
+            format!("{:.2} pp", percentile(&mut self.follow, 1.0))
+        };
+        println!(
+            "| {name} | {:+.2} … {:+.2} s | {} | {} | {} | {} | {} | {follow} | {} |",
+            percentile(&mut self.after_lift, 0.0),
+            percentile(&mut self.after_lift, 1.0),
+            self.runs,
+            self.declared,
+            self.isolated,
+            fmt(&mut self.detection, "s"),
+            fmt(&mut self.magnitude, "pp"),
+            self.false_alarms
+        );
+    }
+}
+
 fn main() {
     let seeds: u64 = std::env::args()
         .nth(1)
@@ -107,97 +222,12 @@ fn main() {
     );
     println!("|---|---|---|---|---|---|---|---|---|");
     for c in classes() {
-        let (mut det, mut mag, mut follow) = (Vec::new(), Vec::new(), Vec::new());
-        let mut after_lift = Vec::new();
-        let (mut n, mut declared, mut isolated, mut fa) = (0, 0, 0, 0);
+        let mut row = Row::default();
         for i in 0..seeds {
             for m in 1..=4u8 {
-                let text = format!(
-                    "name = \"any-moment\"\nduration_s = 75.0\nseed = {}\n[mission]\nkind = \"square\"\ntakeoff_at_s = {TAKEOFF_S}\n{DISTURBED}\n{}",
-                    300 + i,
-                    (c.fault)(m, i)
-                );
-                let s = Scenario::from_toml_str(&text, "any_moment").expect("valid scenario");
-                let out = run(&s, RunOptions::default());
-                let r = &out.report;
-                n += 1;
-                fa += r.false_alarms;
-                let f = &r.faults[0];
-                if !f.detected {
-                    continue;
-                }
-                declared += 1;
-                isolated += u32::from(f.isolation_correct);
-                let at = f.onset_s + f.detection_time_s.unwrap_or(0.0);
-                let rate = (c.rate)(i);
-                // Lift-off as the report counts it (detection_airborne_s).
-                let airborne = f.detection_airborne_s.unwrap_or(0.0);
-                let lift = r.tracking.liftoff_s.unwrap_or(0.0);
-                after_lift.push(s.faults[0].start_s - lift);
-                let late = c.from != From::FivePercent && airborne > 0.05;
-                if !f.isolation_correct || r.false_alarms > 0 || late {
-                    eprintln!(
-                        "  {}: seed {} motor {m}: onset {:.3} s, lift-off {lift:.3} s, first declaration {:?}, {} false alarms",
-                        c.name,
-                        300 + i,
-                        f.onset_s,
-                        r.declarations.first(),
-                        r.false_alarms
-                    );
-                }
-                det.push(match c.from {
-                    From::Airborne => airborne,
-                    From::FivePercent => at - (s.faults[0].start_s + 0.05 / rate),
-                });
-                mag.extend(f.magnitude_error_pp);
-                if rate > 0.0 {
-                    // The ramp's end: 30 % lost for the wear class, the file's end_effectiveness
-                    // for the others.
-                    let end = s.faults[0]
-                        .change_times(s.duration_s)
-                        .get(1)
-                        .copied()
-                        .unwrap_or(s.duration_s);
-                    let worst = out
-                        .scorer
-                        .records()
-                        .iter()
-                        .filter(|x| {
-                            let t = x.tick as f64 * 1e-3;
-                            t >= at + 1.0 && t <= end
-                        })
-                        .map(|x| {
-                            (f64::from(x.gamma_est[usize::from(m - 1)])
-                                - (1.0 - f64::from(x.w_true[usize::from(m - 1)])))
-                            .abs()
-                                * 100.0
-                        })
-                        .fold(0.0, f64::max);
-                    follow.push(worst);
-                }
+                row.fly(&c, m, i);
             }
         }
-        let fmt = |v: &mut Vec<f64>, unit: &str, k: f64| {
-            if v.is_empty() {
-                "-".to_string()
-            } else {
-                let med = percentile(v, 0.5) * k;
-                let worst = percentile(v, 1.0) * k;
-                format!("{med:.2} / {worst:.2} {unit}")
-            }
-        };
-        println!(
-            "| {} | {:+.2} … {:+.2} s | {n} | {declared} | {isolated} | {} | {} | {} | {fa} |",
-            c.name,
-            percentile(&mut after_lift, 0.0),
-            percentile(&mut after_lift, 1.0),
-            fmt(&mut det, "s", 1.0),
-            fmt(&mut mag, "pp", 1.0),
-            if follow.is_empty() {
-                "-".into()
-            } else {
-                format!("{:.2} pp", percentile(&mut follow, 1.0))
-            }
-        );
+        row.print(c.name);
     }
 }

@@ -532,17 +532,26 @@ impl Scenario {
             0.5,
         )?;
 
-        for (key, v, lo, hi) in self.effects.ranges() {
-            check(&format!("effects.{key}"), v, lo, hi)?;
-        }
-        if let Some((key, reason)) = self.effects.inconsistency() {
-            return Err(bad(&format!("effects.{key}"), reason));
-        }
-
+        self.validate_effects(file)?;
         for (i, f) in self.faults.iter().enumerate() {
             self.validate_fault(i, f, file, &p)?;
         }
         Ok(())
+    }
+
+    /// Range-check `[effects]` and its rules across keys.
+    fn validate_effects(&self, file: &str) -> Result<(), ScenarioError> {
+        for (key, v, lo, hi) in self.effects.ranges() {
+            range(file, &format!("effects.{key}"), v, lo, hi)?;
+        }
+        match self.effects.inconsistency() {
+            Some((key, reason)) => Err(ScenarioError::Invalid {
+                file: file.to_string(),
+                key: format!("effects.{key}"),
+                reason,
+            }),
+            None => Ok(()),
+        }
     }
 
     /// Range-check one `[[fault]]` (its shape was checked at parse).
