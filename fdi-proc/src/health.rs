@@ -187,12 +187,7 @@ impl HealthObserver {
     /// magnitude because it is free of the inertia error and of the yaw channel's noise; isolation
     /// has already said which motor it is.
     pub fn single_motor_loss(&self, est: &HealthEstimate, m: usize, trim: f64) -> f64 {
-        let base = trim * self.kt * est.omega_sq_exp[m];
-        if base > 1e-3 {
-            (trim * est.thrust_exp - est.thrust_est) / base
-        } else {
-            0.0
-        }
+        self.loss_beyond_known(est, m, trim, &[0.0; 4])
     }
 
     /// Motor `m`'s loss as the thrust channel sees it beyond the losses already `known` (γ̂ of
@@ -245,27 +240,44 @@ impl HealthObserver {
             }
             return out;
         }
-        // Normal equations (JᵀJ)γ = Jᵀy, k ≤ 3 unknowns.
-        let scale = |c: usize| self.a[c][0].abs();
-        let mut ata = [[0.0; 3]; 3];
-        let mut aty = [0.0; 3];
-        for c in 0..3 {
-            let y = est.deficit[c] / scale(c);
-            for i in 0..k {
-                let ji = self.a[c][motors[i]] * trim * est.omega_sq_exp[motors[i]] / scale(c);
-                aty[i] += ji * y;
-                for j in 0..k {
-                    let jj = self.a[c][motors[j]] * trim * est.omega_sq_exp[motors[j]] / scale(c);
-                    ata[i][j] += ji * jj;
-                }
-            }
+        let mut cols = [[0.0; 3]; 3];
+        for (col, &m) in cols.iter_mut().zip(&motors[..k]) {
+            *col = self.loss_column(est, m, trim);
         }
-        if let Some(g) = solve(&mut ata, &mut aty, k) {
+        if let Some(g) = self.fit(est, &cols, k) {
             for i in 0..k {
                 out[motors[i]] = g[i];
             }
         }
         out
+    }
+
+    /// Row scale of channel `c` (thrust, roll, pitch): N of one rotor, so the channels weigh
+    /// alike.
+    fn channel_scale(&self, c: usize) -> f64 {
+        self.a[c][0].abs()
+    }
+
+    /// What a loss γ = 1 of motor `m` takes from the thrust, roll and pitch channels, scaled.
+    fn loss_column(&self, est: &HealthEstimate, m: usize, trim: f64) -> [f64; 3] {
+        core::array::from_fn(|c| self.a[c][m] * trim * est.omega_sq_exp[m] / self.channel_scale(c))
+    }
+
+    /// Least squares of the thrust, roll and pitch deficits on the first `n` columns (normal
+    /// equations (JᵀJ)x = Jᵀy, n ≤ 3 unknowns); `None` if singular.
+    fn fit(&self, est: &HealthEstimate, cols: &[[f64; 3]; 3], n: usize) -> Option<[f64; 3]> {
+        let mut ata = [[0.0; 3]; 3];
+        let mut aty = [0.0; 3];
+        for c in 0..3 {
+            let y = est.deficit[c] / self.channel_scale(c);
+            for i in 0..n {
+                aty[i] += cols[i][c] * y;
+                for j in 0..n {
+                    ata[i][j] += cols[i][c] * cols[j][c];
+                }
+            }
+        }
+        solve(&mut ata, &mut aty, n)
     }
 }
 
@@ -285,6 +297,9 @@ impl HealthObserver {
         trim: f64,
     ) -> ([f64; 4], f64) {
         let k = mask.len();
+        if k == 0 {
+            return ([0.0; 4], 0.0);
+        }
         let diagonal = k == 2 && {
             let mut it = mask.iter();
             let (a, b) = (it.next().unwrap_or(0), it.next().unwrap_or(0));
@@ -293,41 +308,25 @@ impl HealthObserver {
         if k >= 3 || diagonal {
             return (self.losses(est, mask, trim), 0.0);
         }
-        let scale = |c: usize| self.a[c][0].abs();
-        let healthy = |c: usize| {
+        // Columns: each declared motor's γ, then c (what all four give, scaled).
+        let mut cols = [[0.0; 3]; 3];
+        for (col, m) in cols.iter_mut().zip(mask.iter()) {
+            *col = self.loss_column(est, m, trim);
+        }
+        cols[k] = core::array::from_fn(|c| {
             (0..4)
                 .map(|m| self.a[c][m] * est.omega_sq_exp[m])
                 .sum::<f64>()
                 * trim
-        };
-        // Columns: each declared motor's γ, then c.
-        let mut cols = [[0.0; 3]; 3];
-        let mut n = 0;
-        for m in mask.iter() {
-            cols[n] =
-                core::array::from_fn(|c| self.a[c][m] * trim * est.omega_sq_exp[m] / scale(c));
-            n += 1;
-        }
-        cols[n] = core::array::from_fn(|c| healthy(c) / scale(c));
-        n += 1;
-        let mut ata = [[0.0; 3]; 3];
-        let mut aty = [0.0; 3];
-        for c in 0..3 {
-            let y = est.deficit[c] / scale(c);
-            for i in 0..n {
-                aty[i] += cols[i][c] * y;
-                for j in 0..n {
-                    ata[i][j] += cols[i][c] * cols[j][c];
-                }
-            }
-        }
+                / self.channel_scale(c)
+        });
         let mut out = [0.0; 4];
-        match solve(&mut ata, &mut aty, n) {
+        match self.fit(est, &cols, k + 1) {
             Some(g) => {
                 for (i, m) in mask.iter().enumerate() {
                     out[m] = g[i];
                 }
-                (out, g[n - 1])
+                (out, g[k])
             }
             None => (self.losses(est, mask, trim), 0.0),
         }

@@ -274,6 +274,64 @@ pub fn load_dir(dir: &Path) -> Result<Vec<Scenario>> {
     Ok(scenarios)
 }
 
+/// Fly scenario `s` (number `i` of the campaign) in `mode` into `dir`, whose scenario.toml
+/// holds it; its report, and for a multi-process run the verdict on how it went.
+fn fly_one(
+    s: &Scenario,
+    i: usize,
+    mode: RunMode,
+    dir: &Path,
+    timeseries: bool,
+    wake: Wake,
+    stop: &AtomicBool,
+) -> Result<(Report, Verdict)> {
+    match mode.pipeline() {
+        None => {
+            let opts = RunOptions {
+                timeseries: timeseries.then(|| dir.join("timeseries.csv")),
+                ..RunOptions::default()
+            };
+            let o = inprocess::run(s, opts);
+            artifacts::write_run(dir, &o.report, o.scorer.records(), &[])?;
+            Ok((o.report, Verdict::Clean))
+        }
+        Some(pm) => {
+            let opts = LaunchOptions {
+                wake,
+                timeseries,
+                ..LaunchOptions::new(pm, format!("camp{}n{i}", std::process::id()), dir)
+            };
+            let o = pipeline::run(s, &dir.join("scenario.toml"), &opts, stop)?;
+            artifacts::write_run(dir, &o.report, o.scorer.records(), &o.curves())?;
+            let v = Verdict::of(&o.report, o.processes_ok, o.interrupted);
+            Ok((o.report, v))
+        }
+    }
+}
+
+/// Write summary.json, summary.txt and summary.html of `reports` and print the table; the
+/// number of runs not as they should be.
+fn write_summary(out: &Path, reports: &[Report], wall: f64, mode: RunMode) -> Result<usize> {
+    let rows: Vec<SummaryRow> = reports.iter().map(SummaryRow::from_report).collect();
+    artifacts::write_json(&out.join("summary.json"), &rows)?;
+    let table = format!("{}{}", thesis_table(reports), run_table(&rows));
+    std::fs::write(out.join("summary.txt"), &table)
+        .with_context(|| format!("writing {}", out.display()))?;
+    artifacts::write_summary_html(out, reports, wall, mode.name())?;
+    println!("{table}");
+    let bad = rows
+        .iter()
+        .filter(|r| !r.all_detected || r.false_alarms > 0 || !r.flight_ok)
+        .count();
+    println!(
+        "{} scenarios in {wall:.1} s wall time ({} mode); {bad} with a missed fault, a false alarm or a flight that did not end as it should (mission completed; landed after a rotor loss)",
+        reports.len(),
+        mode.name()
+    );
+    println!("summary: {}", out.join("summary.html").display());
+    Ok(bad)
+}
+
 /// Fly every scenario in `mode`; one folder per scenario (report.json, report.html, and
 /// timeseries.csv when asked), then summary.json, summary.txt and summary.html.
 pub fn run_campaign(
@@ -304,28 +362,8 @@ pub fn run_campaign(
         let file = dir.join("scenario.toml");
         std::fs::write(&file, s.to_toml())
             .with_context(|| format!("writing {}", file.display()))?;
-        let report = match mode.pipeline() {
-            None => {
-                let opts = RunOptions {
-                    timeseries: timeseries.then(|| dir.join("timeseries.csv")),
-                    ..RunOptions::default()
-                };
-                let o = inprocess::run(s, opts);
-                artifacts::write_run(&dir, &o.report, o.scorer.records(), &[])?;
-                o.report
-            }
-            Some(pm) => {
-                let opts = LaunchOptions {
-                    wake,
-                    timeseries,
-                    ..LaunchOptions::new(pm, format!("camp{}n{i}", std::process::id()), &dir)
-                };
-                let o = pipeline::run(s, &file, &opts, stop)?;
-                artifacts::write_run(&dir, &o.report, o.scorer.records(), &o.curves())?;
-                verdict = verdict.worst(Verdict::of(&o.report, o.processes_ok, o.interrupted));
-                o.report
-            }
-        };
+        let (report, v) = fly_one(s, i, mode, &dir, timeseries, wake, stop)?;
+        verdict = verdict.worst(v);
         let row = SummaryRow::from_report(&report);
         bar.suspend(|| {
             eprintln!(
@@ -352,24 +390,7 @@ pub fn run_campaign(
         }
     }
     bar.finish_and_clear();
-    let wall = started.elapsed().as_secs_f64();
-    let rows: Vec<SummaryRow> = reports.iter().map(SummaryRow::from_report).collect();
-    artifacts::write_json(&out.join("summary.json"), &rows)?;
-    let table = format!("{}{}", thesis_table(&reports), run_table(&rows));
-    std::fs::write(out.join("summary.txt"), &table)
-        .with_context(|| format!("writing {}", out.display()))?;
-    artifacts::write_summary_html(out, &reports, wall, mode.name())?;
-    println!("{table}");
-    let bad = rows
-        .iter()
-        .filter(|r| !r.all_detected || r.false_alarms > 0 || !r.flight_ok)
-        .count();
-    println!(
-        "{} scenarios in {wall:.1} s wall time ({} mode); {bad} with a missed fault, a false alarm or a flight that did not end as it should (mission completed; landed after a rotor loss)",
-        reports.len(),
-        mode.name()
-    );
-    println!("summary: {}", out.join("summary.html").display());
+    let bad = write_summary(out, &reports, started.elapsed().as_secs_f64(), mode)?;
     if bad > 0 {
         verdict = verdict.worst(Verdict::FlightWrong);
     }

@@ -70,25 +70,8 @@ fn dispatch(cli: Cli) -> Result<ExitCode> {
         } => {
             bench::pipeline::run(duration_s, &wake, rt, scenario.as_deref(), &out, &stop).map(exit)
         }
-        Command::BenchTransport { round_trips, out } => {
-            println!("machine: {}", machine());
-            println!(
-                "1 kHz ping-pong, {round_trips} round trips per configuration, {}-byte SensorSample",
-                std::mem::size_of::<shared_types::SensorSample>()
-            );
-            let rows = bench::transport::run(round_trips, &out)?;
-            bench::transport::print(&rows);
-            Ok(ExitCode::SUCCESS)
-        }
-        Command::BenchPayload { round_trips } => {
-            println!("machine: {}", machine());
-            println!(
-                "detection loop in miniature over iceoryx2 (event wake-up, 1 kHz): sensor out, FDI step, health back; {round_trips} round trips per size"
-            );
-            let rows = bench::payload::run(round_trips)?;
-            bench::payload::print(&rows);
-            Ok(ExitCode::SUCCESS)
-        }
+        Command::BenchTransport { round_trips, out } => bench_transport(round_trips, &out),
+        Command::BenchPayload { round_trips } => bench_payload(round_trips),
         Command::PayloadEcho {
             domain,
             pad,
@@ -117,21 +100,7 @@ fn dispatch(cli: Cli) -> Result<ExitCode> {
             effects,
             threads,
             out,
-        } => {
-            let cfg = monitor_proc::montecarlo::DrawConfig {
-                classes: if nominal {
-                    vec![monitor_proc::montecarlo::FaultClass::None]
-                } else {
-                    monitor_proc::montecarlo::FaultClass::FAULTY.to_vec()
-                },
-                effects,
-                ..Default::default()
-            };
-            let threads = threads.unwrap_or_else(|| {
-                std::thread::available_parallelism().map_or(1, std::num::NonZero::get)
-            });
-            monitor_proc::montecarlo::run_study(seed, flights, &cfg, &out, threads).map(exit)
-        }
+        } => montecarlo(flights, seed, nominal, effects, threads, &out),
         Command::Campaign {
             scenarios,
             thesis,
@@ -149,4 +118,51 @@ fn dispatch(cli: Cli) -> Result<ExitCode> {
                 .map(|v| ExitCode::from(v.code()))
         }
     }
+}
+
+/// `bench-transport`: the table of the transport round trips.
+fn bench_transport(round_trips: u64, out: &Path) -> Result<ExitCode> {
+    println!("machine: {}", machine());
+    println!(
+        "1 kHz ping-pong, {round_trips} round trips per configuration, {}-byte SensorSample",
+        std::mem::size_of::<shared_types::SensorSample>()
+    );
+    let rows = bench::transport::run(round_trips, out)?;
+    bench::transport::print(&rows);
+    Ok(ExitCode::SUCCESS)
+}
+
+/// `bench-payload`: the detection loop in miniature per payload size.
+fn bench_payload(round_trips: u64) -> Result<ExitCode> {
+    println!("machine: {}", machine());
+    println!(
+        "detection loop in miniature over iceoryx2 (event wake-up, 1 kHz): sensor out, FDI step, health back; {round_trips} round trips per size"
+    );
+    let rows = bench::payload::run(round_trips)?;
+    bench::payload::print(&rows);
+    Ok(ExitCode::SUCCESS)
+}
+
+/// `montecarlo`: random flights on every core (or `threads`).
+fn montecarlo(
+    flights: u64,
+    seed: u64,
+    nominal: bool,
+    effects: bool,
+    threads: Option<usize>,
+    out: &Path,
+) -> Result<ExitCode> {
+    use monitor_proc::montecarlo::{DrawConfig, FaultClass, run_study};
+    let cfg = DrawConfig {
+        classes: if nominal {
+            vec![FaultClass::None]
+        } else {
+            FaultClass::FAULTY.to_vec()
+        },
+        effects,
+        ..Default::default()
+    };
+    let threads = threads
+        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, std::num::NonZero::get));
+    run_study(seed, flights, &cfg, out, threads).map(exit)
 }

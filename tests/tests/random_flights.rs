@@ -13,6 +13,25 @@ use std::process::Command;
 
 const SEED: u64 = 14;
 
+/// `monitor-proc run --mode lockstep` of `file` into `dir` on a fresh domain `tag`; it must
+/// exit 0 (the flight as it should be, every process clean).
+fn fly_lockstep(file: &std::path::Path, dir: &std::path::Path, tag: &str, name: &str) {
+    let mut c = Command::new(bin("monitor-proc"));
+    c.args(["run", "--mode", "lockstep", "--quiet", "--no-timeseries"])
+        .args(["--domain", &domain(tag)])
+        .arg("--scenario")
+        .arg(file)
+        .arg("--out")
+        .arg(dir);
+    let out = quadfdi_tests::procs::run_with_timeout(c, std::time::Duration::from_secs(180));
+    assert!(
+        out.status.success(),
+        "{name}: lockstep run failed ({}):\n{}",
+        out.status,
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
+
 fn failures(verdicts: &[Verdict], dir: &std::path::Path) -> String {
     verdicts
         .iter()
@@ -83,26 +102,7 @@ fn random_flights_flown_through_the_four_processes_in_lockstep_end_the_same() {
         let dir = out_dir(&format!("random-ls-{}", d.index));
         let file = dir.join("input.toml");
         std::fs::write(&file, d.scenario.to_toml()).unwrap();
-        let out = quadfdi_tests::procs::run_with_timeout(
-            {
-                let mut c = Command::new(bin("monitor-proc"));
-                c.args(["run", "--mode", "lockstep", "--quiet", "--no-timeseries"])
-                    .args(["--domain", &domain(&format!("rl{}", d.index))])
-                    .arg("--scenario")
-                    .arg(&file)
-                    .arg("--out")
-                    .arg(&dir);
-                c
-            },
-            std::time::Duration::from_secs(180),
-        );
-        assert!(
-            out.status.success(),
-            "{}: lockstep run failed ({}):\n{}",
-            d.scenario.name,
-            out.status,
-            String::from_utf8_lossy(&out.stderr)
-        );
+        fly_lockstep(&file, &dir, &format!("rl{}", d.index), &d.scenario.name);
         let ls = report(&dir);
         for p in ls["processes"].as_array().unwrap() {
             assert_eq!(p["exit"], "exit code 0", "{}: {p}", d.scenario.name);
@@ -150,25 +150,7 @@ fn the_loss_that_once_cascaded_into_a_crash_stays_a_loss_through_the_four_proces
     let file = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
         .join("../scenarios/regressions/kind-cascade-m3.toml");
     let dir = out_dir("kind-cascade");
-    let out = quadfdi_tests::procs::run_with_timeout(
-        {
-            let mut c = Command::new(bin("monitor-proc"));
-            c.args(["run", "--mode", "lockstep", "--quiet", "--no-timeseries"])
-                .args(["--domain", &domain("cascade")])
-                .arg("--scenario")
-                .arg(&file)
-                .arg("--out")
-                .arg(&dir);
-            c
-        },
-        std::time::Duration::from_secs(180),
-    );
-    assert!(
-        out.status.success(),
-        "lockstep run failed ({}):\n{}",
-        out.status,
-        String::from_utf8_lossy(&out.stderr)
-    );
+    fly_lockstep(&file, &dir, "cascade", "kind-cascade-m3");
     let r = report(&dir);
     for p in r["processes"].as_array().unwrap() {
         assert_eq!(p["exit"], "exit code 0", "{p}");

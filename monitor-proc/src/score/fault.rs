@@ -67,8 +67,6 @@ pub struct FaultScore {
     m: usize,
     start_tick: u64,
     onset: Option<(u64, u64)>,
-    /// First tick the vehicle was airborne ([`AIRBORNE_ALTITUDE_M`]).
-    airborne: Option<u64>,
     det: Option<(u64, u64)>,
     first_declaration: Option<usize>,
     reacted_stamp: Option<u64>,
@@ -99,7 +97,6 @@ impl FaultScore {
             m: spec.motor_index(),
             start_tick: tick_of(spec.start_s),
             onset: None,
-            airborne: None,
             det: None,
             first_declaration: None,
             reacted_stamp: None,
@@ -117,9 +114,6 @@ impl FaultScore {
     pub fn record(&mut self, r: &TickRecord, declared: &[Declaration]) {
         let m = self.m;
         self.estimates.push(r.tick, f64::from(r.gamma_est[m]));
-        if self.airborne.is_none() && -f64::from(r.pos[2]) > AIRBORNE_ALTITUDE_M {
-            self.airborne = Some(r.tick);
-        }
         if r.mask.contains(m) {
             self.last_kind = Some(r.kinds.get(m));
         }
@@ -177,8 +171,9 @@ impl FaultScore {
         self.errors.push(r.tick, err);
     }
 
-    /// The report at the end of a run whose last record was `end_tick`.
-    pub fn report(&self, end_tick: u64) -> FaultReport {
+    /// The report at the end of a run whose last record was `end_tick`, the vehicle airborne
+    /// from `liftoff_tick` ([`AIRBORNE_ALTITUDE_M`]).
+    pub fn report(&self, end_tick: u64, liftoff_tick: Option<u64>) -> FaultReport {
         let onset = self.onset.map_or(self.start_tick, |o| o.0);
         let det = self.det.map(|d| d.0);
         let f = &self.spec;
@@ -203,7 +198,7 @@ impl FaultScore {
             detected: det.is_some(),
             detection_time_s: det.map(|d| (d - onset) as f64 * TICK_S),
             detection_airborne_s: det.map(|d| {
-                let from = onset.max(self.airborne.unwrap_or(onset));
+                let from = onset.max(liftoff_tick.unwrap_or(onset));
                 (d as f64 - from as f64) * TICK_S
             }),
             detection_wall_s: wall(self.det.map(|d| d.1)),

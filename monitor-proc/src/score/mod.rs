@@ -396,7 +396,10 @@ impl Scorer {
     /// Per-fault scores, one per `[[fault]]` of the scenario (in file order).
     pub fn faults(&self) -> Vec<crate::report::FaultReport> {
         let end = self.prev.map_or(0, |r| r.tick);
-        self.faults.iter().map(|f| f.report(end)).collect()
+        self.faults
+            .iter()
+            .map(|f| f.report(end, self.tracking.liftoff_tick))
+            .collect()
     }
 
     /// Flush timeseries.csv; the write error met, if any.
