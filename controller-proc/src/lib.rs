@@ -34,11 +34,13 @@
 #![forbid(unsafe_code)]
 
 pub mod allocation;
+pub mod hover;
 pub mod mission;
 pub mod modes;
 pub mod relaxed;
 
 use allocation::{Allocation, Allocator};
+use hover::ThrustScale;
 use mission::{Mission, Reference};
 use modes::ModeManager;
 use nalgebra::{Matrix3, Vector3};
@@ -213,6 +215,8 @@ pub struct Controller {
     last_good: CommandSample,
     /// Non-finite results caught.
     guarded: u32,
+    /// Thrust delivered per unit of modelled thrust ([`hover`]).
+    thrust_scale: ThrustScale,
 }
 
 /// What the outer loop asks of the inner one.
@@ -251,7 +255,13 @@ impl Controller {
             relaxed: None,
             last_good: CommandSample::zeroed(),
             guarded: 0,
+            thrust_scale: ThrustScale::default(),
         }
+    }
+
+    /// Thrust the rotors give per unit the model says, as learned in flight ([`hover`]).
+    pub fn thrust_scale(&self) -> f64 {
+        self.thrust_scale.scale()
     }
 
     /// Switch the fault-tolerant allocation of eq. 4.27 off (nominal allocation whatever the FDI says).
@@ -318,6 +328,7 @@ impl Controller {
         let (pos, vel) = (Vector3::from(s.pos_ned_m), Vector3::from(s.vel_ned_mps));
         self.update_estimates(s, &Vector3::from(s.gyro_radps));
         let view = self.health_view(s.tick);
+        self.learn_thrust_scale(s, &view);
         let mode = self.update_mode(s.tick, pos, vel, &view);
         let mut cmd = CommandSample {
             tick: s.tick,
@@ -360,6 +371,24 @@ impl Controller {
         }
         self.allocate(&u_d, &view, stuck, &mut cmd);
         Some(cmd)
+    }
+
+    /// Compare the thrust measured over the last tick with what the last command should have
+    /// given ([`hover`]); learned in free flight clear of the ground, with no motor stuck and
+    /// no rotor lost.
+    fn learn_thrust_scale(&mut self, s: &SensorSample, view: &HealthView) {
+        let last = &self.last_good;
+        let modelled: f64 = (0..4)
+            .map(|i| self.model.kt_n_per_rpm2 * view.effectiveness[i] * last.rpm_cmd[i].powi(2))
+            .sum();
+        let measured = -self.model.mass_kg * s.accel_mps2[2];
+        let learn = last.mode != FlightMode::Disarmed as u8
+            && self.airborne(s.tick, &Vector3::from(s.pos_ned_m))
+            && -s.pos_ned_m[2] > hover::CLEAR_ALT_M
+            && Self::stuck(view).is_none()
+            && self.relaxed.is_none();
+        let weight = self.model.mass_kg * GRAVITY_MPS2;
+        self.thrust_scale.update(measured, modelled, weight, learn);
     }
 
     /// Keep the newest HealthSample of a tick before `tick` (never one computed in parallel, so
@@ -566,14 +595,18 @@ impl Controller {
         cmd: &mut CommandSample,
     ) {
         let eff = &view.effectiveness;
+        // The model's wrench is the vehicle's divided by the learned thrust scale.
+        let scale = self.thrust_scale.scale();
+        let u_model = u_d.map(|u| u / scale);
         let Allocation {
             omega_sq,
             achieved,
             saturated,
         } = match stuck {
-            Some((j, v_j)) => self.allocator.allocate_stuck(u_d, eff, j, v_j),
-            None => self.allocator.allocate(u_d, eff),
+            Some((j, v_j)) => self.allocator.allocate_stuck(&u_model, eff, j, v_j),
+            None => self.allocator.allocate(&u_model, eff),
         };
+        let achieved = achieved.map(|u| u * scale);
         self.last_saturated = saturated;
         self.command_speeds(cmd, &omega_sq);
         if let Some((j, _)) = stuck {

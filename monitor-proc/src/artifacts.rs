@@ -24,7 +24,7 @@ pub fn esc(s: &str) -> String {
         .replace('"', "&quot;")
 }
 
-const STYLE: &str = "body{font-family:sans-serif;max-width:1000px;margin:1em auto;color:#222}\
+pub const STYLE: &str = "body{font-family:sans-serif;max-width:1000px;margin:1em auto;color:#222}\
 table{border-collapse:collapse;margin:.5em 0}td,th{border:1px solid #ccc;padding:3px 8px;\
 text-align:right}th{background:#f3f3f3}td.l,th.l{text-align:left}.bad{color:#b00;font-weight:bold}\
 .ok{color:#070}figure{margin:1.2em 0}figcaption{font-size:90%;color:#555}svg{max-width:100%;height:auto}";

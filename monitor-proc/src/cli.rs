@@ -165,6 +165,9 @@ pub enum Command {
         /// Number of flights.
         #[arg(long, default_value_t = 2000)]
         flights: u64,
+        /// Fly as many flights as add up to this many flight hours instead of --flights.
+        #[arg(long, conflicts_with = "flights")]
+        hours: Option<f64>,
         /// Master seed: flight i of a study is drawn from (seed, i) alone.
         #[arg(long, default_value_t = 1)]
         seed: u64,
@@ -173,7 +176,7 @@ pub enum Command {
         nominal: bool,
         /// Every plant effect of `[effects]` drawn within its realistic range too (battery sag,
         /// payload and centre of mass, IMU bias and vibration, ground effect, actuator model
-        /// errors).
+        /// errors, rotor drag and blade flapping, Dryden turbulence).
         #[arg(long)]
         effects: bool,
         /// Threads (default: every core).

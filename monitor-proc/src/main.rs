@@ -95,12 +95,13 @@ fn dispatch(cli: Cli) -> Result<ExitCode> {
         } => bench::transport::echo(kind, &domain, spin, &dir, n).map(|()| ExitCode::SUCCESS),
         Command::Montecarlo {
             flights,
+            hours,
             seed,
             nominal,
             effects,
             threads,
             out,
-        } => montecarlo(flights, seed, nominal, effects, threads, &out),
+        } => montecarlo(flights, hours, seed, nominal, effects, threads, &out),
         Command::Campaign {
             scenarios,
             thesis,
@@ -146,13 +147,14 @@ fn bench_payload(round_trips: u64) -> Result<ExitCode> {
 /// `montecarlo`: random flights on every core (or `threads`).
 fn montecarlo(
     flights: u64,
+    hours: Option<f64>,
     seed: u64,
     nominal: bool,
     effects: bool,
     threads: Option<usize>,
     out: &Path,
 ) -> Result<ExitCode> {
-    use monitor_proc::montecarlo::{DrawConfig, FaultClass, run_study};
+    use monitor_proc::montecarlo::{DrawConfig, FaultClass, flights_for_hours, run_study};
     let cfg = DrawConfig {
         classes: if nominal {
             vec![FaultClass::None]
@@ -164,5 +166,10 @@ fn montecarlo(
     };
     let threads = threads
         .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, std::num::NonZero::get));
+    let flights = match hours {
+        Some(h) if h.is_finite() && h > 0.0 => flights_for_hours(seed, h, &cfg),
+        Some(h) => anyhow::bail!("--hours {h}: must be a positive number of flight hours"),
+        None => flights,
+    };
     run_study(seed, flights, &cfg, out, threads).map(exit)
 }

@@ -135,13 +135,17 @@ impl Model<'_> {
             wrench *= gain;
         }
         let r = s.body_to_ned();
-        let thrust_ned = r * Vector3::new(0.0, 0.0, -wrench[0]);
-        let drag = self.wind.drag_force_ned(p, &s.vel, t);
+        let air = self.wind.velocity_ned(t) + self.effects.turbulence_ned();
+        let (rotor_force, rotor_moment) = self
+            .effects
+            .rotor_aero(wrench[0], &(r.transpose() * (s.vel - air)));
+        let thrust_ned = r * (Vector3::new(0.0, 0.0, -wrench[0]) + rotor_force);
+        let drag = crate::wind::drag(p, &(air - s.vel));
         let acc = (thrust_ned + drag) / p.mass_kg + Vector3::new(0.0, 0.0, GRAVITY_MPS2);
 
         let i = Vector3::from(p.inertia_kgm2);
         let w = s.omega;
-        let mut tau = Vector3::new(wrench[1], wrench[2], wrench[3]);
+        let mut tau = Vector3::new(wrench[1], wrench[2], wrench[3]) + rotor_moment;
         let c = self.effects.com_offset();
         if c != Vector3::zeros() {
             // The thrust acts at the rotors, which sit off the centre of mass by −c: the torque

@@ -13,10 +13,16 @@ use shared_types::{GRAVITY_MPS2, SensorSample, TICK_S, VehicleParams};
 
 /// Stream id of the effects' generator ("QUADEFFX").
 const EFFECTS_STREAM: u64 = 0x5155_4144_4546_4658;
-
-/// The largest R/(4z) the ground-effect law is used at (gain 4/3): below it the rotor wake is
-/// blocked by the ground and the law, which diverges at z = R/4, no longer holds.
-const GROUND_RATIO_MAX: f64 = 0.5;
+/// Stream id of the turbulence generator ("QUADTURB"), apart from the sensors' effects so that
+/// switching one on does not change the other's sequence.
+const TURBULENCE_STREAM: u64 = 0x5155_4144_5455_5242;
+/// Feet per metre (the Dryden model is written in feet).
+const FT_PER_M: f64 = 3.280_84;
+/// The Dryden model is evaluated at no less than this altitude, m (its scales vanish at 0).
+const TURBULENCE_MIN_ALT_M: f64 = 1.0;
+/// Speed the frozen turbulence field is carried past the vehicle at, at least, m/s (a hover
+/// in calm air still sees the field evolve).
+const TURBULENCE_MIN_SPEED_MPS: f64 = 1.0;
 
 /// The effects of one run and their state.
 #[derive(Debug, Clone)]
@@ -29,6 +35,10 @@ pub struct PlantEffects {
     gyro_walk_radps: Vector3<f64>,
     rng: ChaCha8Rng,
     sensors_on: bool,
+    /// Dryden turbulence along (mean wind, across it, down), m/s, and its generator.
+    turbulence: Vector3<f64>,
+    turbulence_ned: Vector3<f64>,
+    turbulence_rng: ChaCha8Rng,
 }
 
 impl PlantEffects {
@@ -48,6 +58,9 @@ impl PlantEffects {
             gyro_walk_radps: Vector3::zeros(),
             rng: ChaCha8Rng::seed_from_u64(seed ^ EFFECTS_STREAM),
             sensors_on,
+            turbulence: Vector3::zeros(),
+            turbulence_ned: Vector3::zeros(),
+            turbulence_rng: ChaCha8Rng::seed_from_u64(seed ^ TURBULENCE_STREAM),
         }
     }
 
@@ -99,17 +112,70 @@ impl PlantEffects {
         if !self.cfg.ground_effect {
             return 1.0;
         }
-        let ratio = if altitude_m > 0.0 {
-            (self.cfg.rotor_radius_m / (4.0 * altitude_m)).min(GROUND_RATIO_MAX)
-        } else {
-            GROUND_RATIO_MAX
-        };
-        1.0 / (1.0 - ratio * ratio)
+        shared_types::params::ground_effect_gain(self.cfg.rotor_radius_m, altitude_m)
     }
 
     /// The centre of mass offset, body FRD, m (zero when off).
     pub fn com_offset(&self) -> Vector3<f64> {
         Vector3::from(self.cfg.com_offset_m)
+    }
+
+    /// Rotor drag and blade flapping at collective thrust `thrust_n` with the vehicle moving at
+    /// `rel_body` through the air (body FRD, m/s): the discs tilt back by (d/g)·v, so the thrust
+    /// gains an in-plane component `F = −T·(d/g)·(v_x, v_y, 0)`, acting at the hubs `h` above
+    /// the centre of mass: moment `(0, 0, −h) × F` (nose up when flying forward). Returns the
+    /// body force (N) and moment (N·m); zero when off.
+    pub fn rotor_aero(
+        &self,
+        thrust_n: f64,
+        rel_body: &Vector3<f64>,
+    ) -> (Vector3<f64>, Vector3<f64>) {
+        if !self.cfg.rotor_aero() {
+            return (Vector3::zeros(), Vector3::zeros());
+        }
+        let tilt_per_mps = self.cfg.rotor_drag_per_s / GRAVITY_MPS2;
+        let f = -thrust_n * tilt_per_mps * Vector3::new(rel_body.x, rel_body.y, 0.0);
+        let hub = Vector3::new(0.0, 0.0, -self.cfg.rotor_hub_height_m);
+        (f, hub.cross(&f))
+    }
+
+    /// Advance the Dryden turbulence one tick at `altitude_m` in a mean wind `mean_wind_ned`:
+    /// each axis a first-order Gauss–Markov process `x ← e^(−h/T)·x + σ·√(1 − e^(−2h/T))·n`,
+    /// `T = L/V` (MIL-F-8785C low-altitude scales, [`shared_types::effects`]), along the mean
+    /// wind, across it and vertically. Draws only when turbulence is on.
+    pub fn advance_turbulence(&mut self, altitude_m: f64, mean_wind_ned: &Vector3<f64>) {
+        let w20 = self.cfg.turbulence_w20_mps;
+        if w20 <= 0.0 {
+            return;
+        }
+        let h_ft = altitude_m.max(TURBULENCE_MIN_ALT_M) * FT_PER_M;
+        let k = 0.177 + 0.000_823 * h_ft;
+        let sigma_w = 0.1 * w20;
+        let sigma_uv = sigma_w / k.powf(0.4);
+        let l_w = h_ft / FT_PER_M;
+        let l_uv = h_ft / k.powf(1.2) / FT_PER_M;
+        let horizontal = Vector3::new(mean_wind_ned.x, mean_wind_ned.y, 0.0);
+        let speed = horizontal.norm().max(TURBULENCE_MIN_SPEED_MPS);
+        let (sigma, scale) = ([sigma_uv, sigma_uv, sigma_w], [l_uv, l_uv, l_w]);
+        for i in 0..3 {
+            let a = (-TICK_S * speed / scale[i]).exp();
+            let n: f64 = StandardNormal.sample(&mut self.turbulence_rng);
+            self.turbulence[i] = a * self.turbulence[i] + sigma[i] * (1.0 - a * a).sqrt() * n;
+        }
+        let along = if horizontal.norm() > 1e-6 {
+            horizontal / horizontal.norm()
+        } else {
+            Vector3::x()
+        };
+        let across = Vector3::new(-along.y, along.x, 0.0);
+        self.turbulence_ned = along * self.turbulence.x
+            + across * self.turbulence.y
+            + Vector3::z() * self.turbulence.z;
+    }
+
+    /// The turbulence's wind velocity now, m/s (NED; zero when off).
+    pub fn turbulence_ned(&self) -> Vector3<f64> {
+        self.turbulence_ned
     }
 
     /// Remember the collective thrust of the tick (the battery's load).

@@ -146,6 +146,9 @@ impl Plant {
     pub fn step(&mut self) {
         let t = self.time_s();
         self.params.mass_kg = self.effects.mass_at(t);
+        let mean_wind = self.wind.velocity_ned(t);
+        self.effects
+            .advance_turbulence(-self.state.pos.z, &mean_wind);
         let sag = self.effects.speed_scale(t);
         let rpm_cmd = if self.armed {
             // A stopped motor (the ESC's disarmed output) spins down to 0, not to idle.
@@ -233,8 +236,13 @@ impl Plant {
         let t = self.time_s();
         let thrust =
             self.motors.thrust_n(&self.health_at(t)) * self.effects.ground_gain(-self.state.pos.z);
-        let drag_ned = self.wind.drag_force_ned(&self.params, &self.state.vel, t);
-        (Vector3::new(0.0, 0.0, -thrust) + r.transpose() * drag_ned) / self.params.mass_kg
+        let air = self.wind.velocity_ned(t) + self.effects.turbulence_ned();
+        let drag_ned = wind::drag(&self.params, &(air - self.state.vel));
+        let (rotor_force, _) = self
+            .effects
+            .rotor_aero(thrust, &(r.transpose() * (self.state.vel - air)));
+        (Vector3::new(0.0, 0.0, -thrust) + rotor_force + r.transpose() * drag_ned)
+            / self.params.mass_kg
     }
 
     /// The sensor reading at t_k, with noise (draws from the run's generator: call once per tick).
@@ -276,7 +284,8 @@ impl Plant {
             omega_radps: s.omega.into(),
             rpm: self.motors.rpm,
             health_w: self.health_at(self.time_s()),
-            wind_ned_mps: self.wind.velocity_ned(self.time_s()).into(),
+            wind_ned_mps: (self.wind.velocity_ned(self.time_s()) + self.effects.turbulence_ned())
+                .into(),
             cmd_deadline_misses: 0,
             cmd_rejected: 0,
         }

@@ -46,7 +46,11 @@ impl Wind {
         vel_ned: &Vector3<f64>,
         t_s: f64,
     ) -> Vector3<f64> {
-        let rel = self.velocity_ned(t_s) - vel_ned;
-        0.5 * p.air_density_kgpm3 * p.drag_area_m2 * rel.norm() * rel
+        drag(p, &(self.velocity_ned(t_s) - vel_ned))
     }
+}
+
+/// Drag force of air moving at `rel_ned` relative to the vehicle, N (NED), eq. 2.32.
+pub fn drag(p: &VehicleParams, rel_ned: &Vector3<f64>) -> Vector3<f64> {
+    0.5 * p.air_density_kgpm3 * p.drag_area_m2 * rel_ned.norm() * *rel_ned
 }

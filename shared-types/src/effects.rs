@@ -11,8 +11,8 @@
 //! | sensor bias | `gyro_bias_dps`, `gyro_bias_walk_dps_per_sqrt_s`, `accel_bias_mps2`, `accel_vibration_mps2` | ≤ 1 °/s, ≤ 0.01 °/s/√s, ≤ 0.2 m/s², ≤ 1 m/s² | MEMS IMU datasheets (e.g. ICM-42688: ±0.5 °/s offset); vibration at the rotor frequency |
 //! | ground effect | `ground_effect`, `rotor_radius_m` | within two rotor diameters | Cheeseman & Bennett (1955): T/T∞ = 1/(1 − (R/4z)²) |
 //! | actuator model | `motor_tau_scale`, `throttle_map_error` | 0.6–1.5×, ±5 % | the plant's motor lag and throttle map against the ones the controller and FDI assume |
-//!
-//! Not yet modelled: rotor drag and blade flapping, continuous turbulence.
+//! | rotor drag and blade flapping | `rotor_drag_per_s`, `rotor_hub_height_m` | 0.1–0.4 /s, 0–5 cm | the discs tilt back from the air-relative velocity by (d/g) rad per m/s: an in-plane force −T·(d/g)·v and a moment of that force at the hub height (Mahony, Kumar & Corke 2012; Faessler et al. 2018 measured d ≈ 0.3–0.5 /s) |
+//! | continuous turbulence | `turbulence_w20_mps` | 0–7.7 m/s (calm to light: 15 kt at 20 ft) | Dryden, MIL-F-8785C low altitude: σ_w = 0.1·W20, σ_u = σ_v = σ_w/(0.177 + 0.000823 h)^0.4, L_w = h, L_u = L_v = h/(0.177 + 0.000823 h)^1.2 (h, L in ft), each axis a first-order Gauss–Markov process of time constant L/V |
 
 use serde::{Deserialize, Serialize};
 
@@ -54,6 +54,14 @@ pub struct Effects {
     /// Shape error of the plant's throttle map: speed × (1 + e·4u(1 − u)), u = throttle/100
     /// (zero at both ends, largest mid-range).
     pub throttle_map_error: f64,
+    /// Rotor drag: the deceleration per m/s of air-relative velocity in the rotor plane at hover
+    /// thrust, 1/s (the discs tilt back by this over g, rad per m/s).
+    pub rotor_drag_per_s: f64,
+    /// Height of the rotor hubs above the centre of mass, m: the rotor-drag force acting there
+    /// makes the blade-flapping moment.
+    pub rotor_hub_height_m: f64,
+    /// Dryden turbulence: the mean wind speed at 20 ft that sets its intensity, m/s (0: none).
+    pub turbulence_w20_mps: f64,
 }
 
 impl Default for Effects {
@@ -74,11 +82,19 @@ impl Default for Effects {
             rotor_radius_m: 0.127,
             motor_tau_scale: 1.0,
             throttle_map_error: 0.0,
+            rotor_drag_per_s: 0.0,
+            rotor_hub_height_m: 0.0,
+            turbulence_w20_mps: 0.0,
         }
     }
 }
 
 impl Effects {
+    /// Rotor drag and blade flapping are modelled.
+    pub fn rotor_aero(&self) -> bool {
+        self.rotor_drag_per_s > 0.0
+    }
+
     /// The battery is modelled.
     pub fn battery(&self) -> bool {
         self.battery_start_v > 0.0
@@ -127,6 +143,19 @@ impl Effects {
                 self.throttle_map_error,
                 -0.2,
                 0.2,
+            ),
+            ("rotor_drag_per_s".into(), self.rotor_drag_per_s, 0.0, 2.0),
+            (
+                "rotor_hub_height_m".into(),
+                self.rotor_hub_height_m,
+                -0.2,
+                0.2,
+            ),
+            (
+                "turbulence_w20_mps".into(),
+                self.turbulence_w20_mps,
+                0.0,
+                30.0,
             ),
         ];
         for i in 0..3 {

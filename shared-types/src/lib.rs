@@ -86,6 +86,44 @@ pub mod num {
         if x.is_finite() { x } else { fallback }
     }
 
+    /// First-order low-pass `y += a·(x − y)`, `a = h/(τ + h)`.
+    #[derive(Debug, Clone, Copy)]
+    pub struct Lpf1 {
+        a: f64,
+        y: f64,
+        init: bool,
+    }
+
+    impl Lpf1 {
+        /// Time constant `tau_s`, step `h_s`.
+        pub fn new(tau_s: f64, h_s: f64) -> Self {
+            Self {
+                a: h_s / (tau_s + h_s),
+                y: 0.0,
+                init: false,
+            }
+        }
+        /// Filter one sample (the first sample initialises the output).
+        pub fn update(&mut self, x: f64) -> f64 {
+            if self.init {
+                self.y += self.a * (x - self.y);
+            } else {
+                self.y = x;
+                self.init = true;
+            }
+            self.y
+        }
+        /// Last output.
+        pub fn value(&self) -> f64 {
+            self.y
+        }
+        /// Set the output (and mark initialised).
+        pub fn reset(&mut self, y: f64) {
+            self.y = y;
+            self.init = true;
+        }
+    }
+
     #[cfg(test)]
     mod tests {
         use super::*;

@@ -30,6 +30,28 @@ pub struct VehicleParams {
     pub drag_area_m2: f64,
     /// Air density ρ, kg/m³ (ISA sea level).
     pub air_density_kgpm3: f64,
+    /// Rotor radius, m (10-inch propellers): the ground effect's scale ([`ground_effect_gain`]).
+    pub rotor_radius_m: f64,
+}
+
+/// The largest R/(4z) the ground-effect law is used at (gain 4/3): below it the rotor wake is
+/// blocked by the ground and the law, which diverges at z = R/4, no longer holds.
+pub const GROUND_RATIO_MAX: f64 = 0.5;
+
+/// Thrust gain of the ground effect for rotors of radius `rotor_radius_m` at `altitude_m`
+/// (Cheeseman & Bennett 1955, T/T∞ = 1/(1 − (R/4z)²), bounded at R/4z = [`GROUND_RATIO_MAX`]):
+/// 16/15 at half a rotor diameter, 256/255 at two.
+pub fn ground_effect_gain(rotor_radius_m: f64, altitude_m: f64) -> f64 {
+    let ratio = if altitude_m > 0.0 {
+        (rotor_radius_m / (4.0 * altitude_m)).min(GROUND_RATIO_MAX)
+    } else {
+        GROUND_RATIO_MAX
+    };
+    if ratio.is_finite() && ratio >= 0.0 {
+        1.0 / (1.0 - ratio * ratio)
+    } else {
+        1.0
+    }
 }
 
 impl Default for VehicleParams {
@@ -45,6 +67,7 @@ impl Default for VehicleParams {
             motor_tau_s: 0.02,
             drag_area_m2: 0.05,
             air_density_kgpm3: 1.225,
+            rotor_radius_m: 0.127,
         }
     }
 }

@@ -23,6 +23,8 @@ use shared_types::scenario::{Disturbance, MissionConfig, MissionKind};
 use shared_types::{FaultProfile, FaultSpec, Scenario};
 use std::path::Path;
 
+pub mod summary;
+
 /// The largest magnitude error of a loss of effectiveness, percentage points.
 pub const MAGNITUDE_PP: f64 = 2.0;
 
@@ -159,11 +161,12 @@ fn draw_disturbance(rng: &mut ChaCha8Rng, duration_s: f64) -> Disturbance {
 }
 
 /// Every plant effect within its realistic range (shared_types::effects): a 4S pack sagging
-/// from 15.0–16.8 V by up to 2 V over the flight with 10–40 mΩ and 15–30 A at hover; half the
+/// from 15.0–16.8 V toward as low as 14.0 V over the flight with 10–40 mΩ and 15–30 A at hover; half the
 /// flights pick up or drop up to 20 % of the mass mid-flight; the centre of mass up to 5 mm off
 /// on each axis; gyro bias up to 1 °/s with a walk up to 0.01 °/s/√s; accelerometer bias up to
 /// 0.2 m/s² and vibration up to 1 m/s²; ground effect; the motor lag 0.6–1.5× and the throttle
-/// map ±5 % off what the autopilot assumes.
+/// map ±5 % off what the autopilot assumes; rotor drag 0.1–0.4 /s with the hubs 0–5 cm above
+/// the centre of mass; Dryden turbulence from calm to light (W20 0–7.7 m/s).
 fn draw_effects(rng: &mut ChaCha8Rng, s: &Scenario) -> Effects {
     let start = round(uniform(rng, 15.0, 16.8), 3);
     let payload = rng.random_bool(0.5);
@@ -171,7 +174,7 @@ fn draw_effects(rng: &mut ChaCha8Rng, s: &Scenario) -> Effects {
     let sym = |r: &mut ChaCha8Rng, a: f64, digits: i32| round(uniform(r, -a, a), digits);
     Effects {
         battery_start_v: start,
-        battery_end_v: round(start - uniform(rng, 0.0, 2.0), 3),
+        battery_end_v: round(uniform(rng, 14.0, start), 3),
         battery_internal_ohm: round(uniform(rng, 0.01, 0.04), 4),
         battery_hover_a: round(uniform(rng, 15.0, 30.0), 2),
         payload_step_at_s: if payload {
@@ -189,6 +192,9 @@ fn draw_effects(rng: &mut ChaCha8Rng, s: &Scenario) -> Effects {
         rotor_radius_m: 0.127,
         motor_tau_scale: round(uniform(rng, 0.6, 1.5), 3),
         throttle_map_error: sym(rng, 0.05, 4),
+        rotor_drag_per_s: round(uniform(rng, 0.1, 0.4), 3),
+        rotor_hub_height_m: round(uniform(rng, 0.0, 0.05), 4),
+        turbulence_w20_mps: round(uniform(rng, 0.0, 7.7), 2),
     }
 }
 
@@ -658,8 +664,29 @@ pub fn table(verdicts: &[Verdict]) -> String {
     s
 }
 
+/// Simulated flight time of flights `0..n` of study `master_seed`, h.
+pub fn flight_hours(master_seed: u64, n: u64, cfg: &DrawConfig) -> f64 {
+    (0..n)
+        .map(|i| draw(master_seed, i, cfg).scenario.duration_s)
+        .sum::<f64>()
+        / 3600.0
+}
+
+/// The fewest flights of study `master_seed` that add up to `hours` of flight.
+pub fn flights_for_hours(master_seed: u64, hours: f64, cfg: &DrawConfig) -> u64 {
+    let mut total = 0.0;
+    let mut n = 0;
+    while total < hours * 3600.0 {
+        total += draw(master_seed, n, cfg).scenario.duration_s;
+        n += 1;
+    }
+    n
+}
+
 /// The `montecarlo` command: fly a study, show progress, print the table, and write
-/// `DIR/summary.txt` (the table), `DIR/flights.json` (every verdict) and one reproducing
+/// `DIR/summary.txt` (false alarms per flight hour, the table by size, the outcome table),
+/// `DIR/summary.json` and `DIR/summary.html` ([`summary::Summary`]), `DIR/flights.json` (every
+/// verdict) and one reproducing
 /// scenario file per failing flight under `DIR/failures/`. Returns whether every flight passed.
 pub fn run_study(
     master_seed: u64,
@@ -698,20 +725,22 @@ pub fn run_study(
     .with_context(|| format!("writing under {}", failures.display()))?;
     bar.finish_and_clear();
     let table = table(&verdicts);
-    let simulated: f64 = (0..n)
-        .map(|i| draw(master_seed, i, cfg).scenario.duration_s)
-        .sum();
-    let hours = simulated / 3600.0;
-    let false_alarms: u64 = verdicts.iter().map(|v| u64::from(v.false_alarms)).sum();
-    let head = format!(
-        "{n} random flights, master seed {master_seed}, {hours:.1} flight hours, {:.0} s wall time on {threads} thread(s)\n\
-         false alarms: {false_alarms} in {hours:.1} flight hours ({:.2} per flight hour)\n\n",
+    let hours = flight_hours(master_seed, n, cfg);
+    let summary = summary::Summary::of(
+        &verdicts,
+        master_seed,
+        hours,
         t0.elapsed().as_secs_f64(),
-        false_alarms as f64 / hours.max(1e-9)
+        threads,
+        cfg.effects,
     );
-    std::fs::write(out.join("summary.txt"), format!("{head}{table}"))?;
+    let text = format!("{}\n{}\n{table}", summary.head(), summary.size_table());
+    std::fs::write(out.join("summary.txt"), &text)?;
+    crate::artifacts::write_json(&out.join("summary.json"), &summary)?;
+    std::fs::write(out.join("summary.html"), summary.html())?;
     crate::artifacts::write_json(&out.join("flights.json"), &verdicts)?;
-    print!("{head}{table}");
+    print!("{text}");
+    println!("summary: {}", out.join("summary.html").display());
     let bad = verdicts.iter().filter(|v| !v.passed()).count();
     if bad > 0 {
         println!(
