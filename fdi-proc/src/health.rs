@@ -30,6 +30,18 @@ pub const FAST_FC_HZ: f64 = 20.0;
 /// Extra yaw-channel filter cut-off, Hz.
 pub const YAW_FC_HZ: f64 = 2.0;
 
+/// What the FDI already knows of the vehicle beyond its model, for one tick of the observer.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Known {
+    /// Losses γ̂ already declared.
+    pub gamma: [f64; 4],
+    /// Thrust trim `s`.
+    pub trim: f64,
+    /// Roll and pitch torque the rotors do not make but the vehicle has (a centre-of-mass
+    /// offset, [`crate::com`]), N·m: added to the expected torques.
+    pub torque_bias: [f64; 2],
+}
+
 /// What the observer concluded this tick.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct HealthEstimate {
@@ -50,6 +62,9 @@ pub struct HealthEstimate {
     /// What the healthy model expected minus what was measured, trimmed: collective thrust (N),
     /// roll and pitch torque (N·m) — the wrench the unknown losses took away.
     pub deficit: [f64; 3],
+    /// Roll and pitch torque the model (declared losses and torque bias included) gave beyond
+    /// what was measured, N·m: what a centre-of-mass offset leaves ([`crate::com`]).
+    pub torque_residual: [f64; 2],
 }
 
 /// The dynamic-inversion health observer.
@@ -114,17 +129,20 @@ impl HealthObserver {
     }
 
     /// One tick: gyro (rad/s), accelerometer z (m/s², FRD), the interval-mean expected ω² per
-    /// motor as modelled and as commanded (RPM²), the losses γ̂ already declared, the thrust
-    /// trim `s`.
+    /// motor as modelled and as commanded (RPM²), and what is already known of the vehicle.
     pub fn update(
         &mut self,
         gyro: &[f64; 3],
         accel_z: f64,
         omega_sq_exp: &[f64; 4],
         omega_sq_cmd: &[f64; 4],
-        gamma: &[f64; 4],
-        trim: f64,
+        known: &Known,
     ) -> HealthEstimate {
+        let Known {
+            gamma,
+            trim,
+            torque_bias,
+        } = *known;
         let wf: [f64; 3] = core::array::from_fn(|i| self.gyro_f[i].update(gyro[i]));
         let wdot: [f64; 3] = if self.primed {
             core::array::from_fn(|i| (wf[i] - self.prev_w[i]) / self.h)
@@ -152,8 +170,8 @@ impl HealthObserver {
         let yaw_exp = self.yaw_exp.update(u_exp[3]);
         let du = [
             trim * u_exp[0] - thrust_est,
-            trim * u_exp[1] - tau_est[0],
-            trim * u_exp[2] - tau_est[1],
+            trim * u_exp[1] + torque_bias[0] - tau_est[0],
+            trim * u_exp[2] + torque_bias[1] - tau_est[1],
             trim * yaw_exp - yaw_est,
         ];
         let w_new: [f64; 4] = core::array::from_fn(|m| {
@@ -176,9 +194,10 @@ impl HealthObserver {
             omega_sq_cmd: v_cmd,
             deficit: [
                 trim * thrust_exp - thrust_est,
-                trim * healthy(1) - tau_est[0],
-                trim * healthy(2) - tau_est[1],
+                trim * healthy(1) + torque_bias[0] - tau_est[0],
+                trim * healthy(2) + torque_bias[1] - tau_est[1],
             ],
+            torque_residual: [du[1], du[2]],
         }
     }
 

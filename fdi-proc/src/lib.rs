@@ -38,6 +38,7 @@
 
 #![forbid(unsafe_code)]
 
+pub mod com;
 pub mod decision;
 pub mod filters;
 pub mod health;
@@ -48,9 +49,10 @@ pub mod thau;
 pub mod threshold;
 pub mod tracking;
 
+use com::ComEstimate;
 use decision::{Finding, IsolationInputs, Isolator};
 use filters::Lpf1;
-use health::{HealthEstimate, HealthObserver};
+use health::{HealthEstimate, HealthObserver, Known};
 use motor_model::{MotorDrive, MotorModel};
 use shared_types::samples::{FdiPhase, LAYOUT_VERSION, NO_TICK};
 use shared_types::{
@@ -92,6 +94,9 @@ pub struct FdiConfig {
     pub liftoff_climb_mps: f64,
     /// See [`FdiConfig::liftoff_climb_mps`].
     pub liftoff_alt_m: f64,
+    /// The lift-off window, s after the lift-off: decisions then need deeper and longer
+    /// evidence ([`decision::IsolationInputs::lifting_off`]).
+    pub liftoff_window_s: f64,
 
     /// Altitude above which the vehicle counts as clear of the ground, m.
     pub clear_alt_m: f64,
@@ -140,6 +145,7 @@ impl Default for FdiConfig {
             settle_s: 3.0,
             liftoff_climb_mps: 0.2,
             liftoff_alt_m: 0.1,
+            liftoff_window_s: 0.5,
 
             clear_alt_m: 0.5,
             ground_alt_m: 0.1,
@@ -202,6 +208,35 @@ impl Trim {
     }
 }
 
+/// Each motor's W against what all four share, the median (unchanged if that is not a usable
+/// number). The decisions judge each motor against the others, not against the trim: the trim
+/// follows the same median but with a time constant and frozen while anything is suspected, and
+/// a common-mode change faster than it — the battery's voltage dropping under a load step, the
+/// air or the ground pushing all four rotors alike — would otherwise put all four W below the
+/// threshold at once, and the motor the torques happen to point at would be declared. One
+/// motor's loss moves the median little (a quarter of it while the slow yaw channel catches up,
+/// nothing after); the collective against the trim still has to show the loss
+/// ([`decision::IsolationInputs::thrust_loss`]).
+fn relative_to_median(w: &[f64; 4]) -> [f64; 4] {
+    let m = median4(*w);
+    if m.is_finite() && m > 0.1 {
+        w.map(|x| x / m)
+    } else {
+        *w
+    }
+}
+
+/// The thrust the four motors give short of what they share, in rotors: `Σ_m (median − W_m)/median`
+/// ([`decision::IsolationInputs::shared_deficit`]).
+fn shared_deficit(w: &[f64; 4]) -> f64 {
+    let m = median4(*w);
+    if m.is_finite() && m > 0.1 {
+        w.iter().map(|x| (m - x) / m).sum()
+    } else {
+        0.0
+    }
+}
+
 /// Median of four values (the mean of the middle two).
 fn median4(mut v: [f64; 4]) -> f64 {
     v.sort_by(f64::total_cmp);
@@ -226,6 +261,8 @@ pub struct Fdi {
     health: HealthObserver,
     thresholds: Thresholds,
     trim: Trim,
+    /// The centre-of-mass offset the torques show.
+    com: ComEstimate,
     isolator: Isolator,
     declared: DeclaredMotors,
     /// W reported instead of the observer's per-motor estimate once a rotor is dead.
@@ -273,6 +310,7 @@ impl Fdi {
                 value: 1.0,
                 primed: false,
             },
+            com: ComEstimate::new(model.arm_m),
             isolator: Isolator::new(cfg.persist_ticks)
                 .with_cusum(cfg.cusum_ref_w, cfg.cusum_limit_w),
             declared: DeclaredMotors::new(cfg.kinds),
@@ -407,6 +445,7 @@ impl Fdi {
             self.phase = FdiPhase::Settling;
             self.armed_tick = s.tick;
             self.liftoff = None;
+            self.com = ComEstimate::new(self.model.arm_m);
             self.climb = Lpf1::new(LIFTOFF_CLIMB_TAU_S, TICK_S);
             self.height = Lpf1::new(LIFTOFF_CLIMB_TAU_S, TICK_S);
             self.rejoined = self.ground_ticks < self.cfg.min_ground_ticks;
@@ -423,11 +462,25 @@ impl Fdi {
     ) -> Observation {
         let armed = drive.armed;
         let alt = -s.pos_ned_m[2];
+        self.climb.update(-s.vel_ned_mps[2]);
+        let height = self.height.update(alt);
+        // The ground effect is physics, not a fault: the model's rotors give more near the
+        // ground as the vehicle's do (its rotor radius, the filtered height).
+        let ground = shared_types::params::ground_effect_gain(self.model.rotor_radius_m, height);
+        let omega_sq = &omega_sq.map(|w| w * ground);
         let trim = self.trim.value;
         let gamma = *self.declared.gamma();
         let v: [f64; 4] = core::array::from_fn(|m| trim * (1.0 - gamma[m]) * omega_sq[m]);
-        let u: [f64; 4] = core::array::from_fn(|r| (0..4).map(|c| self.a[r][c] * v[c]).sum());
-        let grounded = !armed || (alt < self.cfg.ground_alt_m && u[0] < 0.95 * self.weight());
+        let mut u: [f64; 4] = core::array::from_fn(|r| (0..4).map(|c| self.a[r][c] * v[c]).sum());
+        let torque_bias = self.com.torque(u[0]);
+        u[1] += torque_bias[0];
+        u[2] += torque_bias[1];
+        // On its feet until the lift-off is seen: the ground carries the weight and resists
+        // the torques (the controller's reaction to its own attitude estimate there would
+        // otherwise wind the observer up before it flies).
+        let on_feet = self.phase == FdiPhase::Settling && self.liftoff.is_none() && !self.rejoined;
+        let grounded =
+            !armed || (alt < self.cfg.ground_alt_m && (on_feet || u[0] < 0.95 * self.weight()));
         let r = self.thau.step(
             &u,
             &s.pos_ned_m,
@@ -443,8 +496,11 @@ impl Fdi {
                 s.accel_mps2[2],
                 omega_sq,
                 &drive.omega_sq,
-                &gamma,
-                trim,
+                &Known {
+                    gamma,
+                    trim,
+                    torque_bias,
+                },
             )
         } else {
             HealthEstimate {
@@ -487,18 +543,24 @@ impl Fdi {
         let tick = s.tick;
         let since = tick.saturating_sub(self.armed_tick);
         let filters_settled = since >= self.cfg.filter_settle_ticks;
-        let climb = self.climb.update(-s.vel_ned_mps[2]);
-        let height = self.height.update(-s.pos_ned_m[2]);
+        let climb = self.climb.value();
+        let height = self.height.value();
         if self.liftoff.is_none()
             && (climb > self.cfg.liftoff_climb_mps || height > self.cfg.liftoff_alt_m)
         {
             self.liftoff = Some(tick);
+            if !self.rejoined {
+                // What the health filters hold is the ground's doing (it carried part of the
+                // weight and resisted every torque): start them from this free-flight sample.
+                self.health.reset();
+            }
         }
         let Some(liftoff) = self.liftoff else {
             return;
         };
         if filters_settled && self.carries_weight(&obs.est) {
             self.trim.learn(&obs.est, self.cfg.trim_tau_s);
+            self.learn_com(tick, &obs.est);
             if self.rejoined {
                 self.thresholds.learn_baseline(&obs.rate, &obs.att);
             }
@@ -529,7 +591,8 @@ impl Fdi {
         let known = self.declared.known_losses();
         let inputs = IsolationInputs {
             votes,
-            w,
+            w: relative_to_median(&w),
+            shared_deficit: shared_deficit(&w),
             thrust_loss: core::array::from_fn(|m| {
                 self.health
                     .loss_beyond_known(&obs.est, m, self.trim.value, &known)
@@ -537,6 +600,10 @@ impl Fdi {
             delta_w,
             excluded: self.declared.mask(),
             excess_allowed: tick >= self.monitoring_since + EXCESS_AFTER_TICKS,
+            lifting_off: self.liftoff.is_some_and(|l| {
+                !self.rejoined
+                    && (tick.saturating_sub(l) as f64) * TICK_S < self.cfg.liftoff_window_s
+            }),
         };
         if let Some(finding) = self.isolator.update(&inputs) {
             self.declare(finding);
@@ -546,6 +613,9 @@ impl Fdi {
             && tick >= self.resync_until;
         if quiet && self.carries_weight(&obs.est) {
             self.trim.learn(&obs.est, self.cfg.trim_tau_s);
+        }
+        if tick >= self.resync_until && self.carries_weight(&obs.est) {
+            self.learn_com(tick, &obs.est);
         }
         self.thresholds
             .learn_flight(&obs.rate, &obs.att, &obs.est.w_new, quiet);
@@ -572,6 +642,56 @@ impl Fdi {
             }
         }
         self.phase = self.declared.phase();
+    }
+
+    /// Learn the centre-of-mass offset from what the torques show and the thrust does not
+    /// ([`com`]): quickly until a second after the lift-off, slowly after; not while a declared
+    /// motor's estimate or kind is changing, or with a motor stuck or dead (its torque is then
+    /// what the model knows least).
+    fn learn_com(&mut self, tick: u64, est: &HealthEstimate) {
+        let d = &self.declared;
+        if d.any_unsettled()
+            || d.changing(tick)
+            || d.reclassifying(tick)
+            || d.stuck().is_some()
+            || d.dead().is_some()
+        {
+            return;
+        }
+        // The collective against the trim says at once what a step did (the four W need the slow
+        // yaw channel to show it as one motor's); against the median of the W it is free of a
+        // common-mode change faster than the trim. Both must show no deficit.
+        let mask = d.mask();
+        let Some(weakest) = (0..MOTORS)
+            .filter(|&m| !mask.contains(m))
+            .min_by(|&a, &b| est.w_new[a].total_cmp(&est.w_new[b]))
+        else {
+            return;
+        };
+        let thrust_loss =
+            self.health
+                .loss_beyond_known(est, weakest, self.trim.value, &d.known_losses());
+        if !ComEstimate::gate(&est.w_new)
+            || !ComEstimate::gate_on_trim(thrust_loss, 1.0 - est.w_new[weakest])
+        {
+            return;
+        }
+        let Some(liftoff) = self.liftoff else {
+            return;
+        };
+        let fast = (tick.saturating_sub(liftoff) as f64) * TICK_S < com::FAST_WINDOW_S;
+        let tau = if fast {
+            com::FAST_TAU_S
+        } else {
+            com::SLOW_TAU_S
+        };
+        let thrust = self.trim.value * est.thrust_exp;
+        self.com.learn(est.torque_residual, thrust, tau, TICK_S);
+    }
+
+    /// The centre-of-mass offset learned so far (x forward, y right), m.
+    pub fn com_offset_m(&self) -> [f64; 2] {
+        self.com.offset_m()
     }
 
     /// Put a finding on the record.

@@ -46,6 +46,18 @@ const EFFECTS: &[(&str, &str)] = &[
     ("motor lag 1.5×", "motor_tau_scale = 1.5"),
     ("throttle map +5 %", "throttle_map_error = 0.05"),
     ("throttle map −5 %", "throttle_map_error = -0.05"),
+    (
+        "rotor drag 0.4 /s, hubs 5 cm up",
+        "rotor_drag_per_s = 0.4\nrotor_hub_height_m = 0.05",
+    ),
+    (
+        "Dryden turbulence, light (W20 7.7 m/s)",
+        "turbulence_w20_mps = 7.7",
+    ),
+    (
+        "all of them at once (top of range)",
+        "battery_start_v = 16.8\nbattery_end_v = 14.0\nbattery_internal_ohm = 0.04\nbattery_hover_a = 30.0\npayload_step_at_s = 25.0\npayload_step_fraction = 0.2\ncom_offset_m = [0.005, 0.005, 0.005]\ngyro_bias_dps = [1.0, 1.0, 1.0]\ngyro_bias_walk_dps_per_sqrt_s = 0.01\naccel_bias_mps2 = [0.2, 0.2, 0.2]\naccel_vibration_mps2 = 1.0\nground_effect = true\nmotor_tau_scale = 1.5\nthrottle_map_error = 0.05\nrotor_drag_per_s = 0.4\nrotor_hub_height_m = 0.05\nturbulence_w20_mps = 7.7",
+    ),
 ];
 
 fn scenario(effects: &str, seed: u64, fault: Option<u8>) -> Scenario {

@@ -1,0 +1,178 @@
+//! The centre-of-mass offset, learned from the torques (beyond the thesis; docs/ARCHITECTURE.md
+//! §2, "Torque bias").
+//!
+//! A load off the geometric centre by `c` (body FRD) makes the rotors' thrust `F = (0, 0, −T)`
+//! act off the centre of mass, a torque `−c × F = (c_y·T, −c_x·T, 0)` the model does not have.
+//! The controller cancels it by commanding an imbalance, which the health observer reads as two
+//! adjacent motors weak and two strong (a 5 mm offset on the 2.3 kg vehicle: ±3 % of W), and the
+//! Thau observer as a steady pitch or roll acceleration it cannot explain (0.2 rad/s of rate
+//! residual, four times its threshold). Left alone that is a false declaration at lift-off.
+//!
+//! **What tells it from a weak motor** is the thrust channel: a weak motor also makes the
+//! collective thrust fall short of what the commands say by its loss of one rotor's thrust, an
+//! offset load does not. The collective is judged against what all four motors share — the
+//! median of their W — not against the trim, which lags a common-mode change (the ground effect
+//! fading in the first decimetres of the climb, a sagging battery under a load step): the
+//! deficit `Σ_m (median(W) − W_m)` is one weak motor's loss γ for `W = (1 − γ, 1, 1, 1)·c`, and 0
+//! for the patterns an offset makes, `(1 − a, 1 − a, 1 + a, 1 + a)·c` or `(1, 1 − a, 1, 1 + a)·c`
+//! (the torques move W in opposite pairs, the thrust moves them all). The offset is learned
+//! only while that deficit is small beside the largest loss the W put on one motor
+//! ([`GATE_RATIO`]). A weak motor from take-off, a step or the first per cent of slow wear close
+//! the gate.
+//!
+//! The estimate is an offset, not a torque: the torque it makes is recomputed from the modelled
+//! thrust every tick, so it follows a climb or a payload change at once. It is learned quickly
+//! for the first second after the lift-off (on its feet the ground resists every torque, so
+//! nothing is learned before) and slowly after that (it only has to follow a drift), and held
+//! while a declared motor is changing, a motor is stuck or dead, or the observers were just
+//! started over. Until it has converged, the decisions themselves tell an offset from a weak
+//! motor by the same thrust test (`Common::deficit` in the crate root).
+
+/// The collective deficit must stay below this fraction of the weakest motor's torque-implied
+/// loss for the offset to learn.
+pub const GATE_RATIO: f64 = 0.5;
+/// Below this torque-implied loss the gate compares the deficit with this value instead (noise
+/// around W = 1).
+pub const GATE_FLOOR: f64 = 0.02;
+/// Learning time constant for the first [`FAST_WINDOW_S`] after lift-off, s.
+pub const FAST_TAU_S: f64 = 0.05;
+/// See [`FAST_TAU_S`], s.
+pub const FAST_WINDOW_S: f64 = 1.0;
+/// Learning time constant after that, s.
+pub const SLOW_TAU_S: f64 = 3.0;
+/// Largest offset believed, as a fraction of the arm length (a 5 mm offset is 2 % of the
+/// 0.225 m arm; a tenth of the arm is a vehicle badly out of balance).
+pub const MAX_OFFSET_ARMS: f64 = 0.1;
+
+/// The learned centre-of-mass offset in the body x-y plane, m.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ComEstimate {
+    offset_m: [f64; 2],
+    limit_m: f64,
+}
+
+impl ComEstimate {
+    /// No offset, for a vehicle whose arm is `arm_m`.
+    pub fn new(arm_m: f64) -> Self {
+        Self {
+            offset_m: [0.0; 2],
+            limit_m: MAX_OFFSET_ARMS * arm_m.abs(),
+        }
+    }
+
+    /// The offset (x forward, y right), m.
+    pub fn offset_m(&self) -> [f64; 2] {
+        self.offset_m
+    }
+
+    /// The roll and pitch torque the offset makes at collective thrust `thrust_n`, N·m.
+    pub fn torque(&self, thrust_n: f64) -> [f64; 2] {
+        [self.offset_m[1] * thrust_n, -self.offset_m[0] * thrust_n]
+    }
+
+    /// Move towards the offset that explains `residual` (roll and pitch torque the model, this
+    /// offset included, gave beyond what was measured, N·m) at thrust `thrust_n`, time constant
+    /// `tau_s`, step `h` s. Ignored at a thrust too low to say anything or for a non-finite input.
+    pub fn learn(&mut self, residual: [f64; 2], thrust_n: f64, tau_s: f64, h: f64) {
+        let usable = thrust_n.is_finite() && thrust_n > 1e-3 && tau_s.is_finite() && tau_s > 0.0;
+        if !usable || !residual.iter().all(|r| r.is_finite()) {
+            return;
+        }
+        let k = (h / tau_s).min(1.0);
+        // The model lacks −residual: roll = Δc_y·T, pitch = −Δc_x·T.
+        let step = [residual[1] / thrust_n, -residual[0] / thrust_n];
+        for (c, d) in self.offset_m.iter_mut().zip(step) {
+            *c = (*c + k * d).clamp(-self.limit_m, self.limit_m);
+        }
+    }
+
+    /// The same test on the collective against the trim: `thrust_loss` (one rotor = 1, beyond
+    /// what is declared) small beside `implied_loss`, the weakest motor's loss by its W. It sees
+    /// a step at once, where the four W need the 2 Hz yaw channel to show it as one motor's.
+    pub fn gate_on_trim(thrust_loss: f64, implied_loss: f64) -> bool {
+        thrust_loss.is_finite() && thrust_loss.abs() < GATE_RATIO * implied_loss.max(GATE_FLOOR)
+    }
+
+    /// True when the torques may be learned as an offset: the thrust deficit beyond what all
+    /// four motors `w` share, `Σ_m (median − W_m)` (one rotor's thrust = 1), is small beside the
+    /// largest loss they put on one motor, `median − min W`.
+    pub fn gate(w: &[f64; 4]) -> bool {
+        let mut sorted = *w;
+        sorted.sort_by(f64::total_cmp);
+        let median = 0.5 * (sorted[1] + sorted[2]);
+        let deficit: f64 = w.iter().map(|x| median - x).sum();
+        let implied = median - sorted[0];
+        deficit.is_finite() && deficit.abs() < GATE_RATIO * implied.max(GATE_FLOOR)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_steady_torque_is_learned_as_the_offset_that_makes_it() {
+        let (t, c) = (22.6, [0.005, -0.003]);
+        let truth = ComEstimate {
+            offset_m: c,
+            limit_m: 1.0,
+        };
+        let mut est = ComEstimate::new(0.225);
+        for _ in 0..2000 {
+            let model = est.torque(t);
+            let measured = truth.torque(t);
+            est.learn(
+                [model[0] - measured[0], model[1] - measured[1]],
+                t,
+                0.05,
+                1e-3,
+            );
+        }
+        for i in 0..2 {
+            assert!(
+                (est.offset_m()[i] - c[i]).abs() < 1e-6,
+                "{:?}",
+                est.offset_m()
+            );
+        }
+        // 5 mm forward: nose-down torque c·T.
+        assert!((truth.torque(t)[1] + 0.005 * t).abs() < 1e-12);
+    }
+
+    #[test]
+    fn a_thrust_deficit_like_a_weak_motors_closes_the_gate() {
+        let c = 1.12; // any common scale (a trim still learning, the ground effect)
+        let gate = |w: [f64; 4]| ComEstimate::gate(&w.map(|x| x * c));
+        assert!(gate([0.97, 0.97, 1.03, 1.03]), "offset forward");
+        assert!(gate([1.0, 0.94, 1.0, 1.06]), "offset on a diagonal");
+        assert!(!gate([0.95, 1.0, 1.0, 1.0]), "weak motor: deficit = loss");
+        assert!(!gate([0.8, 1.0, 1.0, 1.0]), "step");
+        assert!(!gate([1.0, 1.0, 1.3, 1.0]), "stuck high: excess");
+        assert!(gate([1.004, 0.998, 1.001, 0.997]), "noise");
+        assert!(!ComEstimate::gate(&[f64::NAN, 1.0, 1.0, 1.0]));
+        // Against the trim: a step shows at once in the collective.
+        assert!(ComEstimate::gate_on_trim(0.0, 0.04), "offset");
+        assert!(
+            !ComEstimate::gate_on_trim(0.2, 0.15),
+            "step, yaw not yet caught up"
+        );
+        assert!(!ComEstimate::gate_on_trim(-0.2, 0.2), "stuck high: excess");
+    }
+
+    #[test]
+    fn the_offset_is_bounded_and_bad_input_ignored() {
+        let mut est = ComEstimate::new(0.225);
+        for _ in 0..10_000 {
+            est.learn([0.0, -50.0], 22.6, 0.05, 1e-3);
+        }
+        assert!(
+            (est.offset_m()[0] + 0.0225).abs() < 1e-12,
+            "{:?}",
+            est.offset_m()
+        );
+        let before = est;
+        est.learn([f64::NAN, 0.0], 22.6, 0.05, 1e-3);
+        est.learn([1.0, 0.0], 0.0, 0.05, 1e-3);
+        assert_eq!(est, before);
+    }
+}
