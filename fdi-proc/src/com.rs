@@ -8,38 +8,38 @@
 //! Thau observer as a steady pitch or roll acceleration it cannot explain (0.2 rad/s of rate
 //! residual, four times its threshold). Left alone that is a false declaration at lift-off.
 //!
-//! **What tells it from a weak motor** is the thrust channel: a weak motor also makes the
-//! collective thrust fall short of what the commands say by its loss of one rotor's thrust, an
-//! offset load does not. The collective is judged against what all four motors share — the
-//! median of their W — not against the trim, which lags a common-mode change (the ground effect
-//! fading in the first decimetres of the climb, a sagging battery under a load step): the
-//! deficit `Σ_m (median(W) − W_m)` is one weak motor's loss γ for `W = (1 − γ, 1, 1, 1)·c`, and 0
-//! for the patterns an offset makes, `(1 − a, 1 − a, 1 + a, 1 + a)·c` or `(1, 1 − a, 1, 1 + a)·c`
-//! (the torques move W in opposite pairs, the thrust moves them all). The offset is learned
-//! only while that deficit is small beside the largest loss the W put on one motor
-//! ([`GATE_RATIO`]). A weak motor from take-off, a step or the first per cent of slow wear close
-//! the gate.
+//! **What tells it from a weak motor.** A weak motor moves all four channels of the W: its
+//! thrust, its roll and pitch torques, and its reaction torque about yaw (it turns the vehicle);
+//! an offset load moves roll and pitch only. So the offset is learned only while
+//! - the yaw part of the four W is small beside their torque part ([`ComEstimate::gate`]): a
+//!   weak motor, a wearing one, or what is left of one once part of its torques were taken for
+//!   an offset keep this gate shut, whatever the common scale;
+//! - and the collective against the trim shows no deficit either ([`ComEstimate::gate_on_trim`]):
+//!   a step's first milliseconds, before the 2 Hz yaw channel shows its reaction torque, are
+//!   seen there at once.
 //!
 //! The estimate is an offset, not a torque: the torque it makes is recomputed from the modelled
 //! thrust every tick, so it follows a climb or a payload change at once. It is learned quickly
-//! for the first second after the lift-off (on its feet the ground resists every torque, so
-//! nothing is learned before) and slowly after that (it only has to follow a drift), and held
-//! while a declared motor is changing, a motor is stuck or dead, or the observers were just
-//! started over. Until it has converged, the decisions themselves tell an offset from a weak
-//! motor by the same thrust test (`Common::deficit` in the crate root).
+//! ([`FAST_TAU_S`]) for the first second after the lift-off (the offset shows from the moment the
+//! vehicle leaves its feet, and decisions run 30 ms later) and slowly ([`SLOW_TAU_S`]) after that
+//! (it only has to follow a drift; slowly enough that a motor wearing at 0.33 %/s is not taken
+//! in), and held while a declared motor is changing, a motor is stuck or dead, or the observers
+//! were just started over.
 
-/// The collective deficit must stay below this fraction of the weakest motor's torque-implied
-/// loss for the offset to learn.
+use crate::decision::SIGN_TABLE;
+
+/// The evidence against an offset (the yaw part of the W, or the thrust deficit against the
+/// trim) must stay below this fraction of what the torques show for the offset to learn.
 pub const GATE_RATIO: f64 = 0.5;
-/// Below this torque-implied loss the gate compares the deficit with this value instead (noise
-/// around W = 1).
+/// Below this torque-implied loss the gates compare with this value instead (noise around
+/// W = 1).
 pub const GATE_FLOOR: f64 = 0.02;
 /// Learning time constant for the first [`FAST_WINDOW_S`] after lift-off, s.
 pub const FAST_TAU_S: f64 = 0.05;
 /// See [`FAST_TAU_S`], s.
 pub const FAST_WINDOW_S: f64 = 1.0;
 /// Learning time constant after that, s.
-pub const SLOW_TAU_S: f64 = 3.0;
+pub const SLOW_TAU_S: f64 = 10.0;
 /// Largest offset believed, as a fraction of the arm length (a 5 mm offset is 2 % of the
 /// 0.225 m arm; a tenth of the arm is a vehicle badly out of balance).
 pub const MAX_OFFSET_ARMS: f64 = 0.1;
@@ -93,16 +93,26 @@ impl ComEstimate {
         thrust_loss.is_finite() && thrust_loss.abs() < GATE_RATIO * implied_loss.max(GATE_FLOOR)
     }
 
-    /// True when the torques may be learned as an offset: the thrust deficit beyond what all
-    /// four motors `w` share, `Σ_m (median − W_m)` (one rotor's thrust = 1), is small beside the
-    /// largest loss they put on one motor, `median − min W`.
+    /// True when the four W may be explained by an offset: their deviation from 1 split into
+    /// the patterns of the four channels (common, roll, pitch, yaw: `Σ_m S[m]·(W_m − 1)/4` with
+    /// `S` the signs of Table 4.1), the yaw part is small beside the larger torque part. One
+    /// motor's loss γ moves all four parts by γ/4 — it turns the motor against its reaction
+    /// torque — an offset moves roll and pitch only. This holds whatever the common scale (a
+    /// trim behind a sagging battery or the climb), and it holds for what is left of a motor's
+    /// loss after part of it was taken for an offset (common and yaw), so the offset cannot
+    /// slowly swallow a wearing motor.
     pub fn gate(w: &[f64; 4]) -> bool {
-        let mut sorted = *w;
-        sorted.sort_by(f64::total_cmp);
-        let median = 0.5 * (sorted[1] + sorted[2]);
-        let deficit: f64 = w.iter().map(|x| median - x).sum();
-        let implied = median - sorted[0];
-        deficit.is_finite() && deficit.abs() < GATE_RATIO * implied.max(GATE_FLOOR)
+        let part = |axis: usize| -> f64 {
+            (0..4)
+                .map(|m| f64::from(SIGN_TABLE[m][axis]) * (w[m] - 1.0))
+                .sum::<f64>()
+                / 4.0
+        };
+        let (roll, pitch, yaw) = (part(0), part(1), part(2));
+        let torque = roll.abs().max(pitch.abs());
+        yaw.is_finite()
+            && torque.is_finite()
+            && yaw.abs() < GATE_RATIO * torque.max(GATE_FLOOR / 4.0)
     }
 }
 
@@ -141,14 +151,24 @@ mod tests {
 
     #[test]
     fn a_thrust_deficit_like_a_weak_motors_closes_the_gate() {
-        let c = 1.12; // any common scale (a trim still learning, the ground effect)
-        let gate = |w: [f64; 4]| ComEstimate::gate(&w.map(|x| x * c));
-        assert!(gate([0.97, 0.97, 1.03, 1.03]), "offset forward");
-        assert!(gate([1.0, 0.94, 1.0, 1.06]), "offset on a diagonal");
-        assert!(!gate([0.95, 1.0, 1.0, 1.0]), "weak motor: deficit = loss");
+        let c = 0.03; // any common part (a trim still learning, the ground effect)
+        let gate = |w: [f64; 4]| ComEstimate::gate(&w.map(|x| x + c));
+        // W = 1 + r·S_roll + p·S_pitch with Table 4.1's signs: an offset moves no yaw.
+        assert!(gate([0.97, 0.97, 1.03, 1.03]), "offset, pitch");
+        assert!(gate([0.94, 0.98, 1.06, 1.02]), "offset, roll and pitch");
+        assert!(
+            !gate([0.97, 1.03, 0.97, 1.03]),
+            "a yaw pattern is no offset"
+        );
+        assert!(
+            !gate([0.95, 1.0, 1.0, 1.0]),
+            "weak motor: yaw part = torque part"
+        );
         assert!(!gate([0.8, 1.0, 1.0, 1.0]), "step");
         assert!(!gate([1.0, 1.0, 1.3, 1.0]), "stuck high: excess");
-        assert!(gate([1.004, 0.998, 1.001, 0.997]), "noise");
+        // What a wearing motor leaves once its torques were taken for an offset.
+        assert!(!gate([0.95, 1.0, 0.95, 1.0]), "common and yaw parts only");
+        assert!(gate([1.004, 0.998, 0.999, 1.001]), "noise");
         assert!(!ComEstimate::gate(&[f64::NAN, 1.0, 1.0, 1.0]));
         // Against the trim: a step shows at once in the collective.
         assert!(ComEstimate::gate_on_trim(0.0, 0.04), "offset");

@@ -49,11 +49,6 @@ pub const POINTED_HOLD_TICKS: u32 = 500;
 /// and the transient of a loss elsewhere can mimic one for a few ticks).
 pub const EXCESS_PERSIST_FACTOR: u32 = 2;
 
-/// In the lift-off window a loss must persist this many persistence windows.
-pub const LIFTOFF_PERSIST_FACTOR: u32 = 6;
-/// In the lift-off window a loss must be this many health thresholds deep.
-pub const LIFTOFF_DEPTH_FACTOR: f64 = 2.0;
-
 /// What the isolation looks at in one tick.
 #[derive(Debug, Clone, Copy)]
 pub struct IsolationInputs {
@@ -64,11 +59,6 @@ pub struct IsolationInputs {
     /// Each motor's loss as the thrust channel alone sees it (the collective deficit put on that
     /// motor): positive when the vehicle lifts less than the commands say.
     pub thrust_loss: [f64; 4],
-    /// The thrust the four motors give beyond what they share (the median of their W), in
-    /// rotors: `Σ_m (median − W_m)`; negative when one gives more than the others. Free of a
-    /// common-mode change the trim has not followed, but it needs the slow yaw channel to show
-    /// a new loss or excess as one motor's.
-    pub shared_deficit: f64,
     /// Health threshold δ_w.
     pub delta_w: f64,
     /// Motors already declared.
@@ -77,12 +67,6 @@ pub struct IsolationInputs {
     /// transient of a weak motor makes its diagonal look like one, with the trim still
     /// converging).
     pub excess_allowed: bool,
-    /// The vehicle has just lifted off ([`crate::FdiConfig::liftoff_window_s`]): the thresholds
-    /// were learned on the ground, the centre-of-mass offset and the trim are still being
-    /// learned, and the air and the ground pull at the vehicle as they never do later. A loss
-    /// must then be twice as deep ([`LIFTOFF_DEPTH_FACTOR`]) and persist six times as long
-    /// ([`LIFTOFF_PERSIST_FACTOR`]: 48 ms); the slow path waits for the window to end.
-    pub lifting_off: bool,
 }
 
 impl IsolationInputs {
@@ -91,29 +75,20 @@ impl IsolationInputs {
     /// pitch pattern and can smear a low W onto `m` through the slow yaw channel, but it lifts
     /// more, not less).
     fn loss_candidate(&self, m: usize, consistent: &[bool; 4]) -> bool {
-        let depth = if self.lifting_off {
-            LIFTOFF_DEPTH_FACTOR * self.delta_w
-        } else {
-            self.delta_w
-        };
         !self.excluded.contains(m)
             && consistent[m]
-            && self.w[m] < 1.0 - depth
-            && self.thrust_loss[m] > 0.5 * depth
+            && self.w[m] < 1.0 - self.delta_w
+            && self.thrust_loss[m] > 0.5 * self.delta_w
     }
 
     /// An excess on `m` (a motor giving more than it is asked: stuck above its command): the
-    /// votes agree with its row negated, its W is above 1 + δ_w and the thrust is too high, both
-    /// against the trim and against what the four share (a rotor-drag moment in turbulence with
-    /// the collective above a trim that has not followed it makes the same picture for a moment;
-    /// a stuck motor stays, and the second test holds once the yaw channel has caught up).
+    /// votes agree with its row negated, its W is above 1 + δ_w and the thrust is too high.
     fn excess_candidate(&self, m: usize, opposed: &[bool; 4]) -> bool {
         self.excess_allowed
             && !self.excluded.contains(m)
             && opposed[m]
             && self.w[m] > 1.0 + self.delta_w
             && self.thrust_loss[m] < -0.5 * self.delta_w
-            && self.shared_deficit < -0.5 * self.delta_w
     }
 }
 
@@ -210,7 +185,6 @@ impl Isolator {
         self.candidate = best;
         let needed = match best {
             Some((_, true)) => EXCESS_PERSIST_FACTOR * self.persist,
-            _ if i.lifting_off => LIFTOFF_PERSIST_FACTOR * self.persist,
             _ => self.persist,
         };
         match best {
@@ -237,19 +211,14 @@ impl Isolator {
     }
 
     /// The CUSUM of each motor's loss on the ticks the votes point at it (and the thrust
-    /// channel shows a deficit of at least κ: a torque that only moves W in opposite pairs, as a
-    /// centre-of-mass offset does, is not a loss); the motor whose sum crosses the limit, if any.
+    /// channel shows a deficit); the motor whose sum crosses the limit, if any.
     fn slow_path(&mut self, consistent: &[bool; 4], i: &IsolationInputs) -> Option<usize> {
         if self.cusum_ref <= 0.0 {
             return None;
         }
-        if i.lifting_off {
-            self.cusum = [0.0; 4];
-            return None;
-        }
         let mut slow = None;
         for m in 0..4 {
-            let step = if consistent[m] && i.w[m].is_finite() && i.thrust_loss[m] > self.cusum_ref {
+            let step = if consistent[m] && i.w[m].is_finite() && i.thrust_loss[m] > 0.0 {
                 (1.0 - i.w[m]).clamp(-1.0, 1.0)
             } else {
                 0.0
@@ -290,11 +259,9 @@ mod tests {
             votes: *votes,
             w: *w,
             thrust_loss: w.map(|w| 1.0 - w),
-            shared_deficit: w.iter().map(|w| 1.0 - w).sum(),
             delta_w: 0.05,
             excluded,
             excess_allowed: true,
-            lifting_off: false,
         }
     }
 
@@ -324,11 +291,9 @@ mod tests {
             votes: [1, 1, 0],
             w: [1.4, 1.0, 0.9, 1.0],
             thrust_loss: [-0.4, -0.4, -0.4, -0.4],
-            shared_deficit: -0.4,
             delta_w: 0.05,
             excluded: MotorSet::EMPTY,
             excess_allowed: true,
-            lifting_off: false,
         };
         let mut iso = Isolator::new(8);
         let found = (0..100).find_map(|_| iso.update(&inputs));

@@ -94,9 +94,6 @@ pub struct FdiConfig {
     pub liftoff_climb_mps: f64,
     /// See [`FdiConfig::liftoff_climb_mps`].
     pub liftoff_alt_m: f64,
-    /// The lift-off window, s after the lift-off: decisions then need deeper and longer
-    /// evidence ([`decision::IsolationInputs::lifting_off`]).
-    pub liftoff_window_s: f64,
 
     /// Altitude above which the vehicle counts as clear of the ground, m.
     pub clear_alt_m: f64,
@@ -145,7 +142,6 @@ impl Default for FdiConfig {
             settle_s: 3.0,
             liftoff_climb_mps: 0.2,
             liftoff_alt_m: 0.1,
-            liftoff_window_s: 0.5,
 
             clear_alt_m: 0.5,
             ground_alt_m: 0.1,
@@ -205,35 +201,6 @@ impl Trim {
             self.value *= common;
             self.primed = true;
         }
-    }
-}
-
-/// Each motor's W against what all four share, the median (unchanged if that is not a usable
-/// number). The decisions judge each motor against the others, not against the trim: the trim
-/// follows the same median but with a time constant and frozen while anything is suspected, and
-/// a common-mode change faster than it — the battery's voltage dropping under a load step, the
-/// air or the ground pushing all four rotors alike — would otherwise put all four W below the
-/// threshold at once, and the motor the torques happen to point at would be declared. One
-/// motor's loss moves the median little (a quarter of it while the slow yaw channel catches up,
-/// nothing after); the collective against the trim still has to show the loss
-/// ([`decision::IsolationInputs::thrust_loss`]).
-fn relative_to_median(w: &[f64; 4]) -> [f64; 4] {
-    let m = median4(*w);
-    if m.is_finite() && m > 0.1 {
-        w.map(|x| x / m)
-    } else {
-        *w
-    }
-}
-
-/// The thrust the four motors give short of what they share, in rotors: `Σ_m (median − W_m)/median`
-/// ([`decision::IsolationInputs::shared_deficit`]).
-fn shared_deficit(w: &[f64; 4]) -> f64 {
-    let m = median4(*w);
-    if m.is_finite() && m > 0.1 {
-        w.iter().map(|x| (m - x) / m).sum()
-    } else {
-        0.0
     }
 }
 
@@ -462,12 +429,6 @@ impl Fdi {
     ) -> Observation {
         let armed = drive.armed;
         let alt = -s.pos_ned_m[2];
-        self.climb.update(-s.vel_ned_mps[2]);
-        let height = self.height.update(alt);
-        // The ground effect is physics, not a fault: the model's rotors give more near the
-        // ground as the vehicle's do (its rotor radius, the filtered height).
-        let ground = shared_types::params::ground_effect_gain(self.model.rotor_radius_m, height);
-        let omega_sq = &omega_sq.map(|w| w * ground);
         let trim = self.trim.value;
         let gamma = *self.declared.gamma();
         let v: [f64; 4] = core::array::from_fn(|m| trim * (1.0 - gamma[m]) * omega_sq[m]);
@@ -475,12 +436,7 @@ impl Fdi {
         let torque_bias = self.com.torque(u[0]);
         u[1] += torque_bias[0];
         u[2] += torque_bias[1];
-        // On its feet until the lift-off is seen: the ground carries the weight and resists
-        // the torques (the controller's reaction to its own attitude estimate there would
-        // otherwise wind the observer up before it flies).
-        let on_feet = self.phase == FdiPhase::Settling && self.liftoff.is_none() && !self.rejoined;
-        let grounded =
-            !armed || (alt < self.cfg.ground_alt_m && (on_feet || u[0] < 0.95 * self.weight()));
+        let grounded = !armed || (alt < self.cfg.ground_alt_m && u[0] < 0.95 * self.weight());
         let r = self.thau.step(
             &u,
             &s.pos_ned_m,
@@ -543,17 +499,12 @@ impl Fdi {
         let tick = s.tick;
         let since = tick.saturating_sub(self.armed_tick);
         let filters_settled = since >= self.cfg.filter_settle_ticks;
-        let climb = self.climb.value();
-        let height = self.height.value();
+        let climb = self.climb.update(-s.vel_ned_mps[2]);
+        let height = self.height.update(-s.pos_ned_m[2]);
         if self.liftoff.is_none()
             && (climb > self.cfg.liftoff_climb_mps || height > self.cfg.liftoff_alt_m)
         {
             self.liftoff = Some(tick);
-            if !self.rejoined {
-                // What the health filters hold is the ground's doing (it carried part of the
-                // weight and resisted every torque): start them from this free-flight sample.
-                self.health.reset();
-            }
         }
         let Some(liftoff) = self.liftoff else {
             return;
@@ -591,8 +542,7 @@ impl Fdi {
         let known = self.declared.known_losses();
         let inputs = IsolationInputs {
             votes,
-            w: relative_to_median(&w),
-            shared_deficit: shared_deficit(&w),
+            w,
             thrust_loss: core::array::from_fn(|m| {
                 self.health
                     .loss_beyond_known(&obs.est, m, self.trim.value, &known)
@@ -600,10 +550,6 @@ impl Fdi {
             delta_w,
             excluded: self.declared.mask(),
             excess_allowed: tick >= self.monitoring_since + EXCESS_AFTER_TICKS,
-            lifting_off: self.liftoff.is_some_and(|l| {
-                !self.rejoined
-                    && (tick.saturating_sub(l) as f64) * TICK_S < self.cfg.liftoff_window_s
-            }),
         };
         if let Some(finding) = self.isolator.update(&inputs) {
             self.declare(finding);
@@ -645,10 +591,13 @@ impl Fdi {
     }
 
     /// Learn the centre-of-mass offset from what the torques show and the thrust does not
-    /// ([`com`]): quickly until a second after the lift-off, slowly after; not while a declared
-    /// motor's estimate or kind is changing, or with a motor stuck or dead (its torque is then
-    /// what the model knows least).
+    /// ([`com`]): quickly in the first second after the lift-off, slowly after; not while a
+    /// declared motor's estimate or kind is changing, or with a motor stuck or dead (its torque
+    /// is then what the model knows least).
     fn learn_com(&mut self, tick: u64, est: &HealthEstimate) {
+        let Some(liftoff) = self.liftoff else {
+            return;
+        };
         let d = &self.declared;
         if d.any_unsettled()
             || d.changing(tick)
@@ -658,9 +607,6 @@ impl Fdi {
         {
             return;
         }
-        // The collective against the trim says at once what a step did (the four W need the slow
-        // yaw channel to show it as one motor's); against the median of the W it is free of a
-        // common-mode change faster than the trim. Both must show no deficit.
         let mask = d.mask();
         let Some(weakest) = (0..MOTORS)
             .filter(|&m| !mask.contains(m))
@@ -676,9 +622,6 @@ impl Fdi {
         {
             return;
         }
-        let Some(liftoff) = self.liftoff else {
-            return;
-        };
         let fast = (tick.saturating_sub(liftoff) as f64) * TICK_S < com::FAST_WINDOW_S;
         let tau = if fast {
             com::FAST_TAU_S
