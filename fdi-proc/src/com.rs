@@ -1,5 +1,5 @@
 //! The centre-of-mass offset, learned from the torques (beyond the thesis; docs/ARCHITECTURE.md
-//! §2, "Torque bias").
+//! §9).
 //!
 //! A load off the geometric centre by `c` (body FRD) makes the rotors' thrust `F = (0, 0, −T)`
 //! act off the centre of mass, a torque `−c × F = (c_y·T, −c_x·T, 0)` the model does not have.
@@ -40,8 +40,8 @@ pub const FAST_TAU_S: f64 = 0.05;
 pub const FAST_WINDOW_S: f64 = 1.0;
 /// Learning time constant after that, s.
 pub const SLOW_TAU_S: f64 = 10.0;
-/// Largest offset believed, as a fraction of the arm length (a 5 mm offset is 2 % of the
-/// 0.225 m arm; a tenth of the arm is a vehicle badly out of balance).
+/// Largest offset believed, as a fraction of the arm length (a 5 mm offset is 3.4 % of the
+/// 0.1475 m arm; a tenth of the arm is a vehicle badly out of balance).
 pub const MAX_OFFSET_ARMS: f64 = 0.1;
 
 /// The learned centre-of-mass offset in the body x-y plane, m.
