@@ -30,8 +30,6 @@ pub struct VehicleParams {
     pub drag_area_m2: f64,
     /// Air density ρ, kg/m³ (ISA sea level).
     pub air_density_kgpm3: f64,
-    /// Rotor radius, m (10-inch propellers): the ground effect's scale ([`ground_effect_gain`]).
-    pub rotor_radius_m: f64,
 }
 
 /// The largest R/(4z) the ground-effect law is used at (gain 4/3): below it the rotor wake is
@@ -67,7 +65,6 @@ impl Default for VehicleParams {
             motor_tau_s: 0.02,
             drag_area_m2: 0.05,
             air_density_kgpm3: 1.225,
-            rotor_radius_m: 0.127,
         }
     }
 }
