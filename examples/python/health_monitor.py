@@ -14,7 +14,9 @@ Prints one line per fault declaration (the rising edge of a `fault_mask` bit):
     motor 3 classified stuck at t = 20.313 s
 
 
-and at the end one summary line (samples, sequence gaps, rejected layout versions). Exits 0
+and at the end one summary line (samples, sequence gaps, rejected layout versions, the first
+and last tick read). The stream keeps no history: a reader that subscribes after the run's first
+tick starts from live data, so its first tick may be above 0. Exits 0
 once samples stopped arriving for --idle-exit seconds after the first one, 2 when the service
 never appeared within --wait seconds.
 """
@@ -96,7 +98,7 @@ def main() -> int:
     print(f"subscribed to quadfdi/{args.domain}/health", flush=True)
 
     received = gaps = wrong_layout = 0
-    last_tick = None
+    first_tick = last_tick = None
     mask = 0
     kinds = 0
     last_rx = None
@@ -114,6 +116,8 @@ def main() -> int:
             received += 1
             if last_tick is not None and h.tick > last_tick + 1:
                 gaps += h.tick - last_tick - 1
+            if first_tick is None:
+                first_tick = h.tick
             last_tick = h.tick
             rising = h.fault_mask & ~mask
             mask = h.fault_mask
@@ -142,7 +146,7 @@ def main() -> int:
             break
     print(
         f"samples {received}, missing ticks {gaps}, wrong layout {wrong_layout}, "
-        f"last tick {last_tick}",
+        f"ticks {first_tick}..{last_tick}",
         flush=True,
     )
     return 0

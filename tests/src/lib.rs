@@ -23,6 +23,20 @@ pub fn step_fault(motor: u8, loss: f64) -> String {
 }
 
 /// Multi-process helpers: build the real binaries once, run them with a hard timeout.
+/// One machine, two cores: tests that start real processes take turns.
+pub mod machine {
+    use std::sync::{Mutex, MutexGuard};
+
+    static TURN: Mutex<()> = Mutex::new(());
+
+    /// Hold while a test runs pipelines of real processes. The harness runs a file's tests on
+    /// parallel threads; a lockstep run or a campaign beside a realtime run saturates both cores,
+    /// and the realtime run then misses ticks for the test suite's reasons, not the pipeline's.
+    pub fn turn() -> MutexGuard<'static, ()> {
+        TURN.lock().unwrap_or_else(|e| e.into_inner())
+    }
+}
+
 pub mod procs {
     use std::path::PathBuf;
     use std::process::{Command, Output, Stdio};

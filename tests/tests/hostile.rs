@@ -15,13 +15,6 @@ use shared_types::{CommandSample, HealthSample, SensorSample, TruthSample};
 use std::process::Command;
 use std::time::Duration;
 
-/// Multi-process tests here run one at a time.
-static SERIAL: std::sync::Mutex<()> = std::sync::Mutex::new(());
-
-fn serial() -> std::sync::MutexGuard<'static, ()> {
-    SERIAL.lock().unwrap_or_else(|e| e.into_inner())
-}
-
 const FAULT: &str = "[[fault]]\nmotor = 2\nkind = \"step\"\nstart_s = 4.0\neffectiveness = 0.75\n";
 
 fn assert_clean_flight(r: &serde_json::Value) {
@@ -36,7 +29,7 @@ fn assert_clean_flight(r: &serde_json::Value) {
 
 #[test]
 fn a_second_writer_on_any_flight_stream_is_refused_and_the_flight_goes_on() {
-    let _s = serial();
+    let _turn = quadfdi_tests::machine::turn();
     let dir = out_dir("stray");
     let file = write(&dir, &hover(8.0, FAULT));
     let dom = domain("stray");
@@ -73,7 +66,7 @@ fn a_second_writer_on_any_flight_stream_is_refused_and_the_flight_goes_on() {
 
 #[test]
 fn a_second_run_on_a_live_domain_is_refused_and_the_first_flies_on() {
-    let _s = serial();
+    let _turn = quadfdi_tests::machine::turn();
     let dir = out_dir("second-a");
     let file = write(&dir, &hover(8.0, FAULT));
     let dom = domain("second");
@@ -110,7 +103,7 @@ const INJECT: &str = "--plant-arg=--inject=future@3990,past@3991,duplicate@3992,
 
 #[test]
 fn hostile_samples_in_a_lockstep_run_are_refused_and_change_nothing() {
-    let _s = serial();
+    let _turn = quadfdi_tests::machine::turn();
     let run_one = |tag: &str, extra: &[&str]| {
         let dir = out_dir(tag);
         let file = write(&dir, &hover(8.0, FAULT));
@@ -166,7 +159,7 @@ fn hostile_samples_in_a_lockstep_run_are_refused_and_change_nothing() {
 fn a_stalled_fdi_drops_its_backlog_and_the_report_times_the_detection_on_the_wall_clock() {
     use nix::sys::signal::Signal;
     use quadfdi_tests::signals::{send, wait_for};
-    let _s = serial();
+    let _turn = quadfdi_tests::machine::turn();
     let dir = out_dir("stall");
     let file = write(&dir, &hover(10.0, FAULT));
     let dom = domain("stall");
@@ -209,7 +202,7 @@ fn a_stalled_fdi_drops_its_backlog_and_the_report_times_the_detection_on_the_wal
 #[test]
 fn a_runs_shared_memory_is_its_owners_alone() {
     use std::os::unix::fs::PermissionsExt;
-    let _s = serial();
+    let _turn = quadfdi_tests::machine::turn();
     let dir = out_dir("modes");
     let file = write(&dir, &hover(5.0, ""));
     let dom = domain("modes");

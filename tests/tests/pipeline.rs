@@ -37,6 +37,7 @@ fn decode_len<T>(bytes: &[u8]) -> usize {
 
 #[test]
 fn a_lockstep_run_detects_exactly_as_the_in_process_run_bit_for_bit() {
+    let _turn = quadfdi_tests::machine::turn();
     let s = sudden_m3(16.0);
     let dir = out_dir("lockstep");
     let file = scenario_file(&dir, &s);
@@ -99,14 +100,15 @@ fn a_lockstep_run_detects_exactly_as_the_in_process_run_bit_for_bit() {
 
 #[test]
 fn a_short_realtime_run_completes_with_zero_lost_samples() {
+    let _turn = quadfdi_tests::machine::turn();
     let s = Scenario::from_toml_str("name = \"rt-short\"\nduration_s = 4.0\nseed = 3\n[mission]\nkind = \"hover\"\ntakeoff_at_s = 1.0\n", "test").unwrap();
     let dir = out_dir("realtime");
     let file = scenario_file(&dir, &s);
     run_monitor("realtime", &domain("rt"), &file, &dir, &[]);
     let r = report(&dir);
     assert_eq!(r["complete"], true);
-    assert_eq!(r["samples"]["sensor_sent"], 4000);
-    assert_eq!(r["samples"]["health_received"], 4000);
+    assert_eq!(r["samples"]["sensor_sent"], 4000, "{r}");
+    assert_eq!(r["samples"]["health_received"], 4000, "{r}");
     assert_eq!(r["samples"]["lost"], 0, "{r}");
     assert_eq!(r["latency_ns"]["detection_loop"]["count"], 4000);
     for name in ["detection_loop", "control_loop", "end_to_end"] {
@@ -121,6 +123,7 @@ fn a_short_realtime_run_completes_with_zero_lost_samples() {
 
 #[test]
 fn a_bad_scenario_is_refused_before_any_process_starts() {
+    let _turn = quadfdi_tests::machine::turn();
     let dir = out_dir("bad");
     let file = dir.join("bad.toml");
     std::fs::write(

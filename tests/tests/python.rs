@@ -56,8 +56,34 @@ fn the_python_example_reads_the_same_detection_as_report_json() {
         "Python printed '{}', report.json says '{expected_line}'",
         detections[0]
     );
+    // The reader subscribes when it finds the service, which the run creates as it starts: it
+    // may join a few ticks into the flight (no history), never miss one after it joined.
+    let summary = stdout
+        .lines()
+        .find_map(|l| l.strip_prefix("samples "))
+        .unwrap_or_else(|| panic!("no summary line:\n{stdout}"));
+    let (first, last) = ticks_read(summary);
+    let onset_tick = (f["onset_s"].as_f64().unwrap() * 1000.0).round() as u64;
+    assert_eq!(last, 9999, "the run's last health sample read:\n{stdout}");
+    assert!(first < onset_tick, "joined before the fault:\n{stdout}");
+    let want = format!("{}, missing ticks 0, wrong layout 0,", last - first + 1);
     assert!(
-        stdout.contains("samples 10000, missing ticks 0, wrong layout 0"),
-        "every health sample read:\n{stdout}"
+        summary.starts_with(&want),
+        "every health sample after joining read ({want}):\n{stdout}"
     );
+}
+
+/// The reader's `ticks A..B` from its summary line.
+fn ticks_read(summary: &str) -> (u64, u64) {
+    let range = summary
+        .split("ticks ")
+        .last()
+        .and_then(|r| r.split_once(".."))
+        .unwrap_or_else(|| panic!("no tick range in '{summary}'"));
+    let parse = |v: &str| {
+        v.trim()
+            .parse::<u64>()
+            .unwrap_or_else(|e| panic!("'{v}': {e}"))
+    };
+    (parse(range.0), parse(range.1))
 }

@@ -130,6 +130,7 @@ fn monitor(args: &[&str]) -> Command {
 
 #[test]
 fn run_flies_four_processes_and_writes_the_run_folder() {
+    let _turn = quadfdi_tests::machine::turn();
     let dir = out_dir("readme-run");
     let file = short_scenario(&dir);
     let mut c = monitor(&["run", "--quiet", "--domain", &domain("readme-run")]);
@@ -155,6 +156,7 @@ fn run_flies_four_processes_and_writes_the_run_folder() {
 
 #[test]
 fn campaign_and_montecarlo_write_their_summaries() {
+    let _turn = quadfdi_tests::machine::turn();
     let dir = out_dir("readme-campaign");
     let scen = dir.join("scenarios");
     std::fs::create_dir_all(&scen).unwrap();
@@ -176,6 +178,7 @@ fn campaign_and_montecarlo_write_their_summaries() {
 
 #[test]
 fn the_benches_print_their_tables() {
+    let _turn = quadfdi_tests::machine::turn();
     let dir = out_dir("readme-bench");
     let mut c = monitor(&[
         "bench",
@@ -208,6 +211,7 @@ fn the_benches_print_their_tables() {
 
 #[test]
 fn plant_open_loop_runs_as_the_readme_writes_it() {
+    let _turn = quadfdi_tests::machine::turn();
     // `plant-proc open-loop --rpm speeds.csv --out states.csv`, without --scenario.
     let dir = out_dir("readme-open-loop");
     let rpm = dir.join("speeds.csv");

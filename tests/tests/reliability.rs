@@ -6,20 +6,13 @@ use quadfdi_tests::runs::{hover, start, wait, write};
 use quadfdi_tests::signals::{gone_within, pids, send, wait_for};
 use quadfdi_tests::watch::Ticks;
 
-/// These tests each run a real-time flight; one at a time, so that they measure behaviour and not
-/// how 24 processes share two cores.
-static SERIAL: std::sync::Mutex<()> = std::sync::Mutex::new(());
-
-fn serial() -> std::sync::MutexGuard<'static, ()> {
-    SERIAL.lock().unwrap_or_else(|e| e.into_inner())
-}
 use shared_types::Scenario;
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
 #[test]
 fn when_the_fdi_dies_mid_flight_the_vehicle_flies_on_and_the_report_says_so() {
-    let _serial = serial();
+    let _turn = quadfdi_tests::machine::turn();
     let dir = out_dir("fdi-dies");
     let file = write(&dir, &hover(7.0, ""));
     let dom = domain("fdidies");
@@ -70,7 +63,7 @@ fn when_the_fdi_dies_mid_flight_the_vehicle_flies_on_and_the_report_says_so() {
 
 #[test]
 fn when_the_plant_dies_the_others_stop_within_a_second() {
-    let _serial = serial();
+    let _turn = quadfdi_tests::machine::turn();
     let dir = out_dir("plant-dies");
     let file = write(&dir, &hover(20.0, ""));
     let dom = domain("plantdies");
@@ -99,7 +92,7 @@ fn when_the_plant_dies_the_others_stop_within_a_second() {
 
 #[test]
 fn after_every_process_is_killed_the_next_run_in_that_domain_needs_no_clean_up() {
-    let _serial = serial();
+    let _turn = quadfdi_tests::machine::turn();
     let dir = out_dir("stale");
     let file = write(&dir, &hover(30.0, ""));
     let dom = domain("stale");
@@ -132,7 +125,7 @@ fn after_every_process_is_killed_the_next_run_in_that_domain_needs_no_clean_up()
 
 #[test]
 fn two_runs_at_once_under_different_domains_do_not_see_each_other() {
-    let _serial = serial();
+    let _turn = quadfdi_tests::machine::turn();
     let fault = |m: u8| {
         format!("[[fault]]\nmotor = {m}\nkind = \"step\"\nstart_s = 6.0\neffectiveness = 0.75\n")
     };
@@ -159,7 +152,7 @@ fn two_runs_at_once_under_different_domains_do_not_see_each_other() {
 
 #[test]
 fn glitched_sensor_samples_are_rejected_counted_and_change_nothing() {
-    let _serial = serial();
+    let _turn = quadfdi_tests::machine::turn();
     let text = format!(
         "{}[[fault]]\nmotor = 3\nkind = \"step\"\nstart_s = 5.0\neffectiveness = 0.8\n",
         hover(8.0, "")
@@ -199,7 +192,7 @@ fn glitched_sensor_samples_are_rejected_counted_and_change_nothing() {
 
 #[test]
 fn an_fdi_restarted_by_hand_rejoins_the_flight_and_detects_a_later_fault() {
-    let _serial = serial();
+    let _turn = quadfdi_tests::machine::turn();
     let fault = "[[fault]]\nmotor = 2\nkind = \"step\"\nstart_s = 10.0\neffectiveness = 0.8\n";
     let dir = out_dir("restart");
     let file = write(&dir, &hover(12.0, fault));
@@ -248,7 +241,7 @@ fn an_fdi_restarted_by_hand_rejoins_the_flight_and_detects_a_later_fault() {
 
 #[test]
 fn when_the_monitor_dies_the_three_flight_processes_fly_on_to_the_end() {
-    let _serial = serial();
+    let _turn = quadfdi_tests::machine::turn();
     let dir = out_dir("monitor-dies");
     let file = write(&dir, &hover(6.0, ""));
     let dom = domain("mondies");

@@ -194,12 +194,12 @@ impl Collector {
         {
             self.on_health(&h, now_ns());
         }
-        self.drain(i, true)
+        self.drain(i)
     }
 
-    /// Take everything queued (the sensor stream too when `sensor`).
-    pub fn drain(&mut self, i: &Inboxes, sensor: bool) -> Result<(), TransportError> {
-        while sensor && let Some(s) = i.sensor.try_recv()? {
+    /// Take everything queued.
+    pub fn drain(&mut self, i: &Inboxes) -> Result<(), TransportError> {
+        while let Some(s) = i.sensor.try_recv()? {
             self.on_sensor(&s);
         }
         while let Some(x) = i.truth.try_recv()? {

@@ -197,6 +197,8 @@ pub fn run(
             live.show(now, &snapshot(scenario, &col, &scorer, &events));
         }
         if procs.all_exited() {
+            // What they sent before they left is still queued: the end marker may be among it.
+            col.drain(&inboxes)?;
             if !(col.end_seen() || state.interrupted) {
                 state.note("every process ended before the run finished".into());
                 state.ok = false;
@@ -214,7 +216,6 @@ pub fn run(
         }
     }
     drop(live);
-    col.drain(&inboxes, false)?;
     col.flush(&mut scorer, true, false);
 
     // Complete: the flight ran to its end. A process that died is still reported (notes,
