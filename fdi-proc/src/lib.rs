@@ -262,7 +262,12 @@ impl Fdi {
 
     /// FDI with explicit tuning.
     pub fn with_config(scenario: &Scenario, cfg: FdiConfig) -> Self {
-        let model = scenario.autopilot_params();
+        Self::for_model(scenario.autopilot_params(), cfg)
+    }
+
+    /// FDI for a vehicle the autopilot believes to be `model` (what a flight log's replay
+    /// uses: no scenario, only the vehicle).
+    pub fn for_model(model: VehicleParams, cfg: FdiConfig) -> Self {
         let h = TICK_S;
         Self {
             cfg,

@@ -63,6 +63,10 @@ pub enum Command {
         /// Also write every command and health sample to commands.bin / health.bin.
         #[arg(long)]
         record_streams: bool,
+        /// Also write flight.csv, the flight log `replay` takes (docs/LOG.md; ~0.3 MB per
+        /// simulated second).
+        #[arg(long)]
+        flight_log: bool,
         /// No status line while running.
         #[arg(long)]
         quiet: bool,
@@ -184,6 +188,21 @@ pub enum Command {
         threads: Option<usize>,
         /// Output folder.
         #[arg(long, default_value = "runs/montecarlo")]
+        out: PathBuf,
+    },
+    /// Run the FDI over recorded flight logs (docs/LOG.md): one log, or every *.csv under a
+    /// folder. Writes DIR/report.json, report.html, replay.csv and health.bin per log, and
+    /// DIR/summary.txt / summary.json for a folder.
+    Replay {
+        /// A flight log, or a folder of them.
+        #[arg(long)]
+        log: PathBuf,
+        /// Scenario file whose [vehicle] and model errors give what the FDI believes (default:
+        /// the thesis vehicle).
+        #[arg(long)]
+        scenario: Option<PathBuf>,
+        /// Output folder.
+        #[arg(long, default_value = "runs/replay")]
         out: PathBuf,
     },
     /// Fly many scenarios; write DIR/summary.json, DIR/summary.txt and DIR/<scenario>/report.json.

@@ -6,6 +6,7 @@
 //! command applied over [t_{k−1}, t_k], i.e. Command_{k−1}) → the plant integrates [t_k, t_k+1]
 //! with Command_k.
 
+use crate::flightlog::{LogWriter, Row};
 use crate::report::{Memory, Report, RunFacts, Samples};
 use crate::score::Scorer;
 use controller_proc::Controller;
@@ -39,6 +40,8 @@ pub struct RunOptions {
     pub fdi_config: Option<fdi_proc::FdiConfig>,
     /// Write timeseries.csv here as the run goes.
     pub timeseries: Option<std::path::PathBuf>,
+    /// Write the flight log (docs/LOG.md) here as the run goes.
+    pub flight_log: Option<std::path::PathBuf>,
 }
 
 impl Default for RunOptions {
@@ -49,6 +52,7 @@ impl Default for RunOptions {
             keep_streams: false,
             fdi_config: None,
             timeseries: None,
+            flight_log: None,
         }
     }
 }
@@ -110,6 +114,11 @@ pub fn run(scenario: &Scenario, opts: RunOptions) -> RunOutput {
     let (mut commands, mut healths) = (Vec::with_capacity(cap), Vec::with_capacity(cap));
     let mut prev_cmd: Option<CommandSample> = None;
     let mut prev_health: Option<HealthSample> = None;
+    let mut log = opts.flight_log.as_deref().and_then(|p| {
+        LogWriter::create(p)
+            .map_err(|e| notes.push(format!("creating {}: {e}", p.display())))
+            .ok()
+    });
     for _ in 0..ticks {
         let sensor = plant.sense();
         let truth = plant.truth();
@@ -119,6 +128,16 @@ pub fn run(scenario: &Scenario, opts: RunOptions) -> RunOutput {
             FdiMode::Ideal => Some(ideal_health(&truth, scenario)),
             FdiMode::Off => None,
         };
+        if let Some(w) = log.as_mut() {
+            let row = Row {
+                sensor,
+                command: prev_cmd,
+            };
+            if let Err(e) = w.row(&row, shared_types::TICK_S) {
+                notes.push(format!("writing the flight log: {e}"));
+                log = None;
+            }
+        }
         scorer.record(&truth, &cmd, health.as_ref());
         if opts.keep_streams {
             commands.push(cmd);
@@ -130,6 +149,9 @@ pub fn run(scenario: &Scenario, opts: RunOptions) -> RunOutput {
         plant.step();
         prev_cmd = Some(cmd);
         prev_health = health;
+    }
+    if let Some(Err(e)) = log.as_mut().map(LogWriter::finish) {
+        notes.push(format!("writing the flight log: {e}"));
     }
     let facts = RunFacts {
         mode: "inprocess".into(),

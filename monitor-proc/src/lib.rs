@@ -20,11 +20,13 @@
 pub mod artifacts;
 pub mod bench;
 pub mod campaign;
+pub mod flightlog;
 pub mod inprocess;
 pub mod live;
 pub mod montecarlo;
 pub mod pipeline;
 pub mod plots;
+pub mod replay;
 pub mod report;
 pub mod run;
 pub mod score;

@@ -8,6 +8,7 @@ use clap::Parser;
 use cli::{Cli, Command};
 use monitor_proc::bench::{self, machine};
 use monitor_proc::campaign;
+use monitor_proc::replay;
 use monitor_proc::run::{self, RunRequest};
 use shared_types::cli::PipelineMode;
 use std::path::Path;
@@ -41,6 +42,7 @@ fn dispatch(cli: Cli) -> Result<ExitCode> {
             domain,
             process,
             record_streams,
+            flight_log,
             quiet,
             plant_arg,
             no_timeseries,
@@ -49,6 +51,7 @@ fn dispatch(cli: Cli) -> Result<ExitCode> {
             shared_types::services::validate_domain(&domain).map_err(anyhow::Error::msg)?;
             let mut launch = process.launch(PipelineMode::Realtime, domain, out.clone());
             launch.record_streams = record_streams;
+            launch.flight_log = flight_log;
             launch.status = !quiet;
             launch.plant_args = plant_arg;
             let req = RunRequest {
@@ -102,6 +105,7 @@ fn dispatch(cli: Cli) -> Result<ExitCode> {
             threads,
             out,
         } => montecarlo(flights, hours, seed, nominal, effects, threads, &out),
+        Command::Replay { log, scenario, out } => replay(&log, scenario.as_deref(), &out),
         Command::Campaign {
             scenarios,
             thesis,
@@ -119,6 +123,34 @@ fn dispatch(cli: Cli) -> Result<ExitCode> {
                 .map(|v| ExitCode::from(v.code()))
         }
     }
+}
+
+/// `replay`: the FDI over one log or a folder of them; prints one line per log.
+fn replay(log: &Path, scenario: Option<&Path>, out: &Path) -> Result<ExitCode> {
+    let vehicle = match scenario {
+        Some(p) => {
+            let s = run::load(Some(p))?.0;
+            replay::ReplayVehicle {
+                model: s.autopilot_params(),
+                rate_hz: 1.0 / shared_types::TICK_S,
+                source: format!("[vehicle] of {}", p.display()),
+            }
+        }
+        None => replay::ReplayVehicle {
+            model: shared_types::VehicleParams::default(),
+            rate_hz: 1.0 / shared_types::TICK_S,
+            source: "the built-in thesis vehicle".into(),
+        },
+    };
+    let reports = replay::replay_all(log, &vehicle, out)?;
+    for r in &reports {
+        println!(
+            "{}: {} samples, {} rejected: {}",
+            r.log, r.samples, r.rejected, r.summary
+        );
+    }
+    println!("wrote {}", out.display());
+    Ok(ExitCode::SUCCESS)
 }
 
 /// `bench-transport`: the table of the transport round trips.

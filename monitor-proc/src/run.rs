@@ -138,6 +138,7 @@ pub fn run(req: &RunRequest, stop: &AtomicBool) -> Result<(Report, Verdict)> {
         None => {
             let opts = RunOptions {
                 timeseries: req.timeseries.then(|| out.join("timeseries.csv")),
+                flight_log: req.launch.flight_log.then(|| out.join("flight.csv")),
                 ..RunOptions::default()
             };
             let o = inprocess::run(&s, opts);

@@ -10,7 +10,7 @@ fn ideal(ft: bool) -> RunOptions {
         fault_tolerant: ft,
         keep_streams: true,
         fdi_config: None,
-        timeseries: None,
+        ..RunOptions::default()
     }
 }
 

@@ -5,6 +5,7 @@
 //! detection loop = Health_k.stamp − Health_k.sensor_stamp; control loop =
 //! Sensor_{k+1}.cmd_received − Sensor_k.stamp; end to end = Health_k received here − Sensor_k.stamp.
 
+use crate::flightlog::{LogWriter, Row};
 use crate::report::{Latency, LatencySummary, Samples};
 use crate::score::{Scorer, Stamps};
 use shared_types::encode::Le;
@@ -30,6 +31,7 @@ const WAKE_NS: u64 = 2_000_000;
 struct Slot {
     tick: u64,
     sensor_stamp: u64,
+    sensor: Option<SensorSample>,
     truth: Option<TruthSample>,
     cmd: Option<CommandSample>,
     health: Option<HealthSample>,
@@ -38,6 +40,7 @@ struct Slot {
 const EMPTY: Slot = Slot {
     tick: NO_TICK,
     sensor_stamp: 0,
+    sensor: None,
     truth: None,
     cmd: None,
     health: None,
@@ -85,7 +88,15 @@ pub struct Collector {
     rejected_by: [u64; 3],
     end_seen: bool,
     streams: Option<Recording>,
+    flight_log: Option<FlightLog>,
     realtime: bool,
+}
+
+/// `flight.csv` (docs/LOG.md), a row per tick as ticks are handed on: the sensor sample and the
+/// command the plant applied over the interval ending at it.
+struct FlightLog {
+    writer: LogWriter<std::io::BufWriter<std::fs::File>>,
+    error: Option<std::io::Error>,
 }
 
 /// `commands.bin` and `health.bin`, written as the samples come (docs/LAYOUT.md's bytes).
@@ -141,9 +152,16 @@ impl Recording {
 }
 
 impl Collector {
-    /// For `scenario`, writing its interval logs (and with `record`, every command and health
-    /// sample) into `dir` as it goes; `realtime` counts late health samples as deadline misses.
-    pub fn new(s: &Scenario, dir: &Path, record: bool, realtime: bool) -> std::io::Result<Self> {
+    /// For `scenario`, writing its interval logs (with `record`, every command and health
+    /// sample; with `flight_log`, flight.csv) into `dir` as it goes; `realtime` counts late
+    /// health samples as deadline misses.
+    pub fn new(
+        s: &Scenario,
+        dir: &Path,
+        record: bool,
+        flight_log: bool,
+        realtime: bool,
+    ) -> std::io::Result<Self> {
         let _ = s;
         let log = |name: &str| {
             LatencyRecorder::with_interval_log(&dir.join(format!("{name}.hlog")), name, 1000, 1.0)
@@ -170,6 +188,14 @@ impl Collector {
             } else {
                 None
             },
+            flight_log: if flight_log {
+                Some(FlightLog {
+                    writer: LogWriter::create(&dir.join("flight.csv"))?,
+                    error: None,
+                })
+            } else {
+                None
+            },
             realtime,
         })
     }
@@ -178,6 +204,12 @@ impl Collector {
     pub fn finish(&mut self) -> std::io::Result<()> {
         for h in [&mut self.detection, &mut self.control, &mut self.end_to_end] {
             h.finish_log()?;
+        }
+        if let Some(f) = self.flight_log.as_mut() {
+            if let Some(e) = f.error.take() {
+                return Err(e);
+            }
+            f.writer.finish()?;
         }
         match self.streams.as_mut() {
             Some(r) => r.finish(),
@@ -300,7 +332,9 @@ impl Collector {
             return;
         }
         self.newest_sensor = self.newest_sensor.max(s.tick);
-        self.slot(s.tick).sensor_stamp = s.stamp_ns;
+        let slot = self.slot(s.tick);
+        slot.sensor_stamp = s.stamp_ns;
+        slot.sensor = Some(*s);
         if s.cmd_tick != NO_TICK && s.cmd_received_ns != 0 {
             let prev = self.ring[(s.cmd_tick % RING as u64) as usize];
             if prev.tick == s.cmd_tick && prev.sensor_stamp != 0 {
@@ -378,7 +412,23 @@ impl Collector {
                 };
                 scorer.record_stamped(&t, &c, s.health.as_ref(), stamps);
             }
+            self.log_flight(&s);
             self.next += 1;
+        }
+    }
+
+    /// The flight-log row of a tick handed on: its sensor sample and the command the plant
+    /// applied (the one the sample names, still in the ring).
+    fn log_flight(&mut self, s: &Slot) {
+        let (Some(f), Some(sensor)) = (self.flight_log.as_mut(), s.sensor) else {
+            return;
+        };
+        let held = self.ring[(sensor.cmd_tick % RING as u64) as usize];
+        let command = held.cmd.filter(|c| c.tick == sensor.cmd_tick);
+        if f.error.is_none()
+            && let Err(e) = f.writer.row(&Row { sensor, command }, shared_types::TICK_S)
+        {
+            f.error = Some(e);
         }
     }
 

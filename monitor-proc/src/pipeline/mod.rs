@@ -39,6 +39,8 @@ pub struct LaunchOptions {
     pub out: PathBuf,
     /// Write every command and health sample to `commands.bin` / `health.bin`.
     pub record_streams: bool,
+    /// Write `flight.csv` (docs/LOG.md): what `monitor-proc replay` takes.
+    pub flight_log: bool,
     /// Show the live view (dashboard or status line).
     pub status: bool,
     /// Extra arguments for plant-proc (test aids such as `--glitch-ticks`).
@@ -58,6 +60,7 @@ impl LaunchOptions {
             rt: false,
             out: out.into(),
             record_streams: false,
+            flight_log: false,
             status: false,
             plant_args: Vec::new(),
             timeseries: false,
@@ -153,6 +156,7 @@ pub fn run(
         scenario,
         &o.out,
         o.record_streams,
+        o.flight_log,
         o.mode == PipelineMode::Realtime,
     )
     .with_context(|| format!("creating the logs in {}", o.out.display()))?;

@@ -1,0 +1,345 @@
+//! Replay: the FDI library (`fdi_proc::Fdi`, the code fdi-proc runs) over a recorded flight log
+//! (docs/LOG.md), with the report a run writes: `report.json` (declarations with time, motor,
+//! kind and size; the final W and γ̂ per motor; a summary line), `report.html` (W and γ̂ per
+//! motor, residuals against thresholds), `replay.csv` (the same per sample) and `health.bin`
+//! (every HealthSample in docs/LAYOUT.md's bytes, as `run --record-streams` writes it).
+//!
+//! A folder of logs gives one `summary.txt` / `summary.json` with a line per log, like
+//! `campaign`.
+
+use crate::artifacts::{STYLE, esc, write_json};
+use crate::flightlog::{self, Row};
+use crate::plots::{ALARM, DETECTION, MOTOR, Marker, Panel, Series, stacked};
+use anyhow::{Context, Result};
+use fdi_proc::{Fdi, FdiConfig};
+use serde::Serialize;
+use shared_types::encode::encode_all;
+use shared_types::{FaultKind, HealthSample, MOTORS, MotorSet, VehicleParams};
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+/// The vehicle a log is replayed with and where it came from.
+#[derive(Debug, Clone)]
+pub struct ReplayVehicle {
+    /// What the FDI believes.
+    pub model: VehicleParams,
+    /// Sample rate of the FDI and of the log, Hz.
+    pub rate_hz: f64,
+    /// Where the parameters came from (a scenario file or the built-in vehicle).
+    pub source: String,
+}
+
+/// One declaration found in the health stream: a motor's `fault_mask` bit rising, or its kind
+/// changing while declared.
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct Declaration {
+    /// Time of the sample, s.
+    pub t_s: f64,
+    /// Motor 1–4.
+    pub motor: u8,
+    /// Kind the FDI gives it.
+    pub kind: String,
+    /// γ̂ of that motor at that sample (thrust fraction lost, 0–1).
+    pub gamma: f64,
+}
+
+/// The per-motor state at the log's end.
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct FinalState {
+    /// Declared motors (1–4).
+    pub declared: Vec<u8>,
+    /// γ̂ per motor.
+    pub gamma: [f64; 4],
+    /// Health W per motor (delivered over modelled thrust).
+    pub health_w: [f64; 4],
+    /// FDI phase name.
+    pub phase: String,
+}
+
+/// report.json of a replay.
+#[derive(Debug, Clone, Serialize)]
+pub struct ReplayReport {
+    /// The log replayed.
+    pub log: String,
+    /// Where the vehicle's parameters came from.
+    pub vehicle: String,
+    /// Rows read.
+    pub samples: u64,
+    /// Duration of the log, s.
+    pub duration_s: f64,
+    /// Samples the FDI rejected (failed validation: counted, never used).
+    pub rejected: u32,
+    /// Declarations in order.
+    pub declarations: Vec<Declaration>,
+    /// The state at the end.
+    #[serde(rename = "final")]
+    pub end: FinalState,
+    /// One line: what was found.
+    pub summary: String,
+}
+
+/// Run the FDI over `rows` as fdi-proc would: each row's sensor sample with the command applied
+/// over the interval ending at it. Returns every health sample.
+pub fn fdi_over(rows: &[Row], model: VehicleParams, cfg: FdiConfig) -> (Vec<HealthSample>, u32) {
+    let mut fdi = Fdi::for_model(model, cfg);
+    let healths = rows
+        .iter()
+        .map(|r| fdi.step(&r.sensor, r.command.as_ref()))
+        .collect();
+    (healths, fdi.rejected())
+}
+
+/// The declarations a health stream makes.
+pub fn declarations(healths: &[HealthSample], tick_s: f64) -> Vec<Declaration> {
+    let mut out = Vec::new();
+    let mut mask = MotorSet::EMPTY;
+    let mut kinds: [Option<FaultKind>; MOTORS] = [None; MOTORS];
+    for h in healths {
+        let now = h.declared();
+        for m in now.iter() {
+            let kind = h.kinds().get(m);
+            if !mask.contains(m) || kinds[m] != Some(kind) {
+                out.push(Declaration {
+                    t_s: h.tick as f64 * tick_s,
+                    motor: m as u8 + 1,
+                    kind: kind.name().into(),
+                    gamma: h.gamma[m],
+                });
+                kinds[m] = Some(kind);
+            }
+        }
+        for m in mask.minus(now).iter() {
+            kinds[m] = None;
+        }
+        mask = now;
+    }
+    out
+}
+
+/// Replay one log into `out`; returns its report.
+pub fn replay_file(log: &Path, v: &ReplayVehicle, out: &Path) -> Result<ReplayReport> {
+    let rows = flightlog::read(log, v.rate_hz)?;
+    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    let (healths, rejected) = fdi_over(&rows, v.model, FdiConfig::default());
+    let tick_s = 1.0 / v.rate_hz;
+    let report = report(log, v, &rows, &healths, rejected, tick_s);
+    write_json(&out.join("report.json"), &report)?;
+    write_health_bin(&out.join("health.bin"), &healths)?;
+    write_csv(&out.join("replay.csv"), &healths, tick_s)?;
+    write_html(&out.join("report.html"), &report, &healths, tick_s)?;
+    Ok(report)
+}
+
+fn report(
+    log: &Path,
+    v: &ReplayVehicle,
+    rows: &[Row],
+    healths: &[HealthSample],
+    rejected: u32,
+    tick_s: f64,
+) -> ReplayReport {
+    let first = rows.first().map_or(0, |r| r.sensor.tick);
+    let last = rows.last().map_or(0, |r| r.sensor.tick);
+    let decl = declarations(healths, tick_s);
+    let end = healths.last().copied().unwrap_or_else(HealthSample::zeroed);
+    let declared: Vec<u8> = end.declared().iter().map(|m| m as u8 + 1).collect();
+    let summary = if decl.is_empty() {
+        "no motor declared".to_string()
+    } else {
+        decl.iter()
+            .map(|d| {
+                format!(
+                    "motor {} {} at {:.3} s (γ̂ {:.0} %)",
+                    d.motor,
+                    d.kind,
+                    d.t_s,
+                    100.0 * d.gamma
+                )
+            })
+            .collect::<Vec<_>>()
+            .join("; ")
+    };
+    ReplayReport {
+        log: log.display().to_string(),
+        vehicle: v.source.clone(),
+        samples: rows.len() as u64,
+        duration_s: (last - first) as f64 * tick_s,
+        rejected,
+        declarations: decl,
+        end: FinalState {
+            declared,
+            gamma: end.gamma,
+            health_w: end.health_w,
+            phase: end.fdi_phase().map_or("?", |p| p.name()).into(),
+        },
+        summary,
+    }
+}
+
+fn write_health_bin(path: &Path, healths: &[HealthSample]) -> Result<()> {
+    std::fs::write(path, encode_all(healths)).with_context(|| format!("writing {}", path.display()))
+}
+
+fn write_csv(path: &Path, healths: &[HealthSample], tick_s: f64) -> Result<()> {
+    let f = std::fs::File::create(path).with_context(|| format!("creating {}", path.display()))?;
+    let mut w = std::io::BufWriter::new(f);
+    writeln!(
+        w,
+        "t_s,phase,fault_mask,w1,w2,w3,w4,gamma1,gamma2,gamma3,gamma4,res_p_radps,res_q_radps,res_r_radps,thr_p_radps,thr_q_radps,thr_r_radps"
+    )?;
+    for h in healths {
+        write!(w, "{},{},{}", h.tick as f64 * tick_s, h.phase, h.fault_mask)?;
+        for v in h
+            .health_w
+            .iter()
+            .chain(&h.gamma)
+            .chain(&h.residual_radps)
+            .chain(&h.threshold_radps)
+        {
+            write!(w, ",{v}")?;
+        }
+        writeln!(w)?;
+    }
+    w.flush()
+        .with_context(|| format!("writing {}", path.display()))
+}
+
+fn write_html(path: &Path, r: &ReplayReport, healths: &[HealthSample], tick_s: f64) -> Result<()> {
+    let t = |h: &HealthSample| h.tick as f64 * tick_s;
+    let per_motor = |title: &str, label: &str, f: fn(&HealthSample, usize) -> f64| Panel {
+        title: title.into(),
+        y_label: label.into(),
+        series: (0..MOTORS)
+            .map(|m| {
+                Series::new(
+                    format!("motor {}", m + 1),
+                    MOTOR[m],
+                    healths.iter().map(|h| (t(h), f(h, m))),
+                )
+            })
+            .collect(),
+        y_range: None,
+    };
+    let mut panels = vec![
+        per_motor("Health W per motor", "W", |h, m| h.health_w[m]),
+        per_motor("Estimated loss γ̂ per motor", "γ̂", |h, m| h.gamma[m]),
+    ];
+    for (axis, name) in ["p", "q", "r"].iter().enumerate() {
+        panels.push(Panel {
+            title: format!("Rate residual {name} against its threshold"),
+            y_label: "rad/s".into(),
+            series: vec![
+                Series::new(
+                    "|residual|",
+                    MOTOR[0],
+                    healths.iter().map(|h| (t(h), h.residual_radps[axis].abs())),
+                ),
+                Series::new(
+                    "threshold",
+                    ALARM,
+                    healths.iter().map(|h| (t(h), h.threshold_radps[axis])),
+                )
+                .dashed(),
+            ],
+            y_range: None,
+        });
+    }
+    let markers: Vec<Marker> = r
+        .declarations
+        .iter()
+        .map(|d| Marker {
+            x: d.t_s,
+            color: DETECTION,
+            label: format!("motor {} {}", d.motor, d.kind),
+        })
+        .collect();
+    let (x0, x1) = (
+        healths.first().map_or(0.0, t),
+        healths
+            .last()
+            .map_or(1.0, t)
+            .max(healths.first().map_or(0.0, t) + tick_s),
+    );
+    let svg = stacked(&panels, &markers, x0, x1)?;
+    let mut rows = String::new();
+    for d in &r.declarations {
+        rows += &format!(
+            "<tr><td>{:.3}</td><td>{}</td><td class=l>{}</td><td>{:.1}</td></tr>",
+            d.t_s,
+            d.motor,
+            esc(&d.kind),
+            100.0 * d.gamma
+        );
+    }
+    let html = format!(
+        "<!doctype html><html><head><meta charset=utf-8><title>replay {log}</title><style>{STYLE}</style></head><body>\
+<h1>Replay of {log}</h1><p>Vehicle: {veh}. {n} samples, {dur:.2} s, {rej} rejected.</p>\
+<p><b>{summary}</b></p><table><tr><th>t, s</th><th>motor</th><th class=l>kind</th><th>γ̂, %</th></tr>{rows}</table>\
+<figure>{svg}<figcaption>W and γ̂ per motor; rate residuals against the adaptive thresholds; green lines: declarations.</figcaption></figure></body></html>\n",
+        log = esc(&r.log),
+        veh = esc(&r.vehicle),
+        n = r.samples,
+        dur = r.duration_s,
+        rej = r.rejected,
+        summary = esc(&r.summary),
+    );
+    std::fs::write(path, html).with_context(|| format!("writing {}", path.display()))
+}
+
+/// The logs to replay: `path` itself, or every `*.csv` under it (sorted, recursively).
+pub fn logs_in(path: &Path) -> Result<Vec<PathBuf>> {
+    if path.is_file() {
+        return Ok(vec![path.to_path_buf()]);
+    }
+    let mut out = Vec::new();
+    let mut stack = vec![path.to_path_buf()];
+    while let Some(dir) = stack.pop() {
+        let entries =
+            std::fs::read_dir(&dir).with_context(|| format!("reading {}", dir.display()))?;
+        for e in entries {
+            let p = e?.path();
+            if p.is_dir() {
+                stack.push(p);
+            } else if p.extension().is_some_and(|x| x == "csv") {
+                out.push(p);
+            }
+        }
+    }
+    out.sort();
+    anyhow::ensure!(
+        !out.is_empty(),
+        "{}: no .csv flight logs in it",
+        path.display()
+    );
+    Ok(out)
+}
+
+/// Replay every log under `input` into `out` (one folder per log when there are several) and
+/// write the summary table.
+pub fn replay_all(input: &Path, v: &ReplayVehicle, out: &Path) -> Result<Vec<ReplayReport>> {
+    let logs = logs_in(input)?;
+    if logs.len() == 1 {
+        return Ok(vec![replay_file(&logs[0], v, out)?]);
+    }
+    let mut reports = Vec::with_capacity(logs.len());
+    for log in &logs {
+        let rel = log.strip_prefix(input).unwrap_or(log).with_extension("");
+        let name = rel.to_string_lossy().replace(['/', '\\'], "__");
+        reports.push(replay_file(log, v, &out.join(name))?);
+    }
+    write_summary(out, &reports)?;
+    Ok(reports)
+}
+
+fn write_summary(out: &Path, reports: &[ReplayReport]) -> Result<()> {
+    write_json(&out.join("summary.json"), &reports)?;
+    let mut text = format!("{:<60} {:>8} {:>9}  result\n", "log", "samples", "rejected");
+    for r in reports {
+        text += &format!(
+            "{:<60} {:>8} {:>9}  {}\n",
+            r.log, r.samples, r.rejected, r.summary
+        );
+    }
+    std::fs::write(out.join("summary.txt"), text)
+        .with_context(|| format!("writing {}", out.join("summary.txt").display()))
+}
