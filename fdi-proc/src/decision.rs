@@ -116,6 +116,8 @@ pub struct Isolator {
     pointed_count: u32,
     /// Ticks left of the learning freeze the pointing started.
     hold: u32,
+    /// Length of that freeze, ticks.
+    pointed_hold: u32,
 }
 
 impl Isolator {
@@ -131,7 +133,14 @@ impl Isolator {
             pointed: None,
             pointed_count: 0,
             hold: 0,
+            pointed_hold: POINTED_HOLD_TICKS,
         }
+    }
+
+    /// Hold the learning freeze this many ticks ([`POINTED_HOLD_TICKS`] at 1 kHz).
+    pub fn with_pointed_hold(mut self, ticks: u32) -> Self {
+        self.pointed_hold = ticks;
+        self
     }
 
     /// With the slow path: CUSUM reference `kappa` (loss, 0–1) and limit `limit` (loss·ticks).
@@ -204,7 +213,7 @@ impl Isolator {
         };
         self.pointed = pointed;
         self.hold = if self.cusum_ref > 0.0 && self.pointed_count >= self.persist {
-            POINTED_HOLD_TICKS
+            self.pointed_hold
         } else {
             self.hold.saturating_sub(1)
         };

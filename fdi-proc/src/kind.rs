@@ -29,6 +29,8 @@
 //! the isolation handles as a stuck motor directly; a motor stuck at exactly the speed the
 //! vehicle needs, with commands that do not move, is indistinguishable from a healthy one.
 
+use crate::rate::Rate;
+
 /// Ticks between the samples the test uses (the 20 Hz health filters' noise is correlated over
 /// a few ticks; 10 ticks apart it is about half as correlated as neighbours).
 pub const DECIMATE: u32 = 10;
@@ -64,6 +66,8 @@ pub enum Follow {
 /// The sequential test for one declared motor.
 #[derive(Debug, Clone, Copy, Default)]
 pub struct StuckTest {
+    /// [`MEAN_TICKS`], [`STUCK_TRACK_TICKS`] and [`DECIMATE`] at the FDI's rate (0: 1 kHz).
+    at: Scaled,
     mx: f64,
     my: f64,
     primed: u32,
@@ -80,10 +84,45 @@ pub struct StuckTest {
     excitation: f64,
 }
 
+/// The test's durations at the FDI's rate.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Scaled {
+    mean: f64,
+    stuck_track: f64,
+    decimate: u32,
+}
+
+impl Default for Scaled {
+    fn default() -> Self {
+        Self::at(Rate::THESIS)
+    }
+}
+
+impl Scaled {
+    fn at(rate: Rate) -> Self {
+        Self {
+            mean: rate.ticks_f64(MEAN_TICKS),
+            stuck_track: rate.ticks_f64(STUCK_TRACK_TICKS),
+            decimate: rate.ticks_u32(DECIMATE),
+        }
+    }
+}
+
 impl StuckTest {
+    /// A test for an FDI stepped at `rate`.
+    pub fn at(rate: Rate) -> Self {
+        Self {
+            at: Scaled::at(rate),
+            ..Self::default()
+        }
+    }
+
     /// Start over (at a declaration).
     pub fn reset(&mut self) {
-        *self = Self::default();
+        *self = Self {
+            at: self.at,
+            ..Self::default()
+        };
     }
 
     /// Feed one tick: commanded effective ω² `x` (what the command asks of the motor) and
@@ -96,22 +135,22 @@ impl StuckTest {
             (self.mx, self.my) = (x, y);
             self.delivered = y;
         }
-        let a = 1.0 / MEAN_TICKS;
+        let a = 1.0 / self.at.mean;
         self.mx += a * (x - self.mx);
         self.my += a * (y - self.my);
         self.delivered += (y - self.delivered)
             / if self.verdict == Follow::Stuck {
-                STUCK_TRACK_TICKS
+                self.at.stuck_track
             } else {
-                MEAN_TICKS
+                self.at.mean
             };
         // Fluctuations only once the means have followed for a while.
-        if self.primed < MEAN_TICKS as u32 {
+        if self.primed < self.at.mean as u32 {
             self.primed += 1;
             return self.verdict;
         }
         self.phase += 1;
-        if self.phase < DECIMATE {
+        if self.phase < self.at.decimate {
             return self.verdict;
         }
         self.phase = 0;

@@ -45,6 +45,7 @@ pub mod health;
 pub mod kind;
 pub mod magnitude;
 pub mod motor_model;
+pub mod rate;
 pub mod thau;
 pub mod threshold;
 pub mod tracking;
@@ -54,9 +55,10 @@ use decision::{Finding, IsolationInputs, Isolator};
 use filters::Lpf1;
 use health::{HealthEstimate, HealthObserver, Known};
 use motor_model::{MotorDrive, MotorModel};
+use rate::Rate;
 use shared_types::samples::{FdiPhase, LAYOUT_VERSION, NO_TICK};
 use shared_types::{
-    CommandSample, GRAVITY_MPS2, HealthSample, MOTORS, MotorSet, Scenario, SensorSample, TICK_S,
+    CommandSample, GRAVITY_MPS2, HealthSample, MOTORS, MotorSet, Scenario, SensorSample,
     VehicleParams,
 };
 use thau::{Thau, ThauGains};
@@ -158,6 +160,25 @@ impl Default for FdiConfig {
     }
 }
 
+impl FdiConfig {
+    /// This tuning (its counts in ticks of 1 kHz) with every count in ticks of `rate`: the same
+    /// durations. At 1 kHz, itself.
+    pub fn at(mut self, rate: Rate) -> Self {
+        self.persist_ticks = rate.ticks_u32(self.persist_ticks);
+        self.filter_settle_ticks = rate.ticks(self.filter_settle_ticks);
+        self.min_ground_ticks = rate.ticks(self.min_ground_ticks);
+        // A limit in loss·ticks: the same loss held as long declares.
+        if rate != Rate::THESIS {
+            self.cusum_limit_w *= rate.hz() / Rate::THESIS.hz();
+        }
+        let k = &mut self.kinds;
+        k.fast_total_ticks = rate.ticks_u32(k.fast_total_ticks);
+        k.reclassify_quiet_ticks = rate.ticks(k.reclassify_quiet_ticks);
+        k.level_change_quiet_ticks = rate.ticks(k.level_change_quiet_ticks);
+        self
+    }
+}
+
 /// What the two observers made of one sensor sample.
 #[derive(Debug, Clone, Copy)]
 struct Observation {
@@ -188,15 +209,15 @@ struct Trim {
 }
 
 impl Trim {
-    /// Move towards the common scale with time constant `tau_s` (the first sample takes it at
-    /// once).
-    fn learn(&mut self, est: &HealthEstimate, tau_s: f64) {
+    /// Move towards the common scale with time constant `tau_s`, stepped every `h` s (the
+    /// first sample takes it at once).
+    fn learn(&mut self, est: &HealthEstimate, tau_s: f64, h: f64) {
         let common = median4(est.w_new);
         if !common.is_finite() || common <= 0.0 {
             return;
         }
         if self.primed {
-            self.value *= 1.0 + (TICK_S / tau_s) * (common - 1.0);
+            self.value *= 1.0 + (h / tau_s) * (common - 1.0);
         } else {
             self.value *= common;
             self.primed = true;
@@ -220,6 +241,7 @@ const EXCESS_AFTER_TICKS: u64 = 1000;
 #[derive(Debug, Clone)]
 pub struct Fdi {
     cfg: FdiConfig,
+    rate: Rate,
     model: VehicleParams,
     a: [[f64; 4]; 4],
     motors: MotorModel,
@@ -265,12 +287,19 @@ impl Fdi {
         Self::for_model(scenario.autopilot_params(), cfg)
     }
 
-    /// FDI for a vehicle the autopilot believes to be `model` (what a flight log's replay
-    /// uses: no scenario, only the vehicle).
+    /// FDI for a vehicle the autopilot believes to be `model`, at 1 kHz.
     pub fn for_model(model: VehicleParams, cfg: FdiConfig) -> Self {
-        let h = TICK_S;
+        Self::for_vehicle(model, Rate::THESIS, cfg)
+    }
+
+    /// FDI for a vehicle the autopilot believes to be `model`, stepped at `rate` (what a flight
+    /// log's replay uses: no scenario, only the vehicle); `cfg` as tuned at 1 kHz.
+    pub fn for_vehicle(model: VehicleParams, rate: Rate, cfg: FdiConfig) -> Self {
+        let h = rate.h();
+        let cfg = cfg.at(rate);
         Self {
             cfg,
+            rate,
             model,
             a: model.effectiveness(),
             motors: MotorModel::new(&model, h),
@@ -283,9 +312,8 @@ impl Fdi {
                 primed: false,
             },
             com: ComEstimate::new(model.arm_m),
-            isolator: Isolator::new(cfg.persist_ticks)
-                .with_cusum(cfg.cusum_ref_w, cfg.cusum_limit_w),
-            declared: DeclaredMotors::new(cfg.kinds),
+            isolator: Self::isolator(&cfg, rate),
+            declared: DeclaredMotors::new(cfg.kinds, rate),
             reported_w: None,
             phase: FdiPhase::Learning,
             armed_tick: 0,
@@ -302,6 +330,17 @@ impl Fdi {
             last: HealthSample::zeroed(),
             last_good: HealthSample::zeroed(),
         }
+    }
+
+    fn isolator(cfg: &FdiConfig, rate: Rate) -> Isolator {
+        Isolator::new(cfg.persist_ticks)
+            .with_cusum(cfg.cusum_ref_w, cfg.cusum_limit_w)
+            .with_pointed_hold(rate.ticks_u32(decision::POINTED_HOLD_TICKS))
+    }
+
+    /// The rate the FDI is stepped at.
+    pub fn rate(&self) -> Rate {
+        self.rate
     }
 
     /// Current phase.
@@ -371,9 +410,8 @@ impl Fdi {
         self.thau
             .initialise(s.pos_ned_m, s.vel_ned_mps, s.euler_rad, s.gyro_radps);
         self.health.reset();
-        self.rate_lpf = [Lpf1::new(self.cfg.residual_tau_s, TICK_S); 3];
-        self.isolator = Isolator::new(self.cfg.persist_ticks)
-            .with_cusum(self.cfg.cusum_ref_w, self.cfg.cusum_limit_w);
+        self.rate_lpf = [Lpf1::new(self.cfg.residual_tau_s, self.rate.h()); 3];
+        self.isolator = Self::isolator(&self.cfg, self.rate);
         match self.phase {
             FdiPhase::Learning => {}
             FdiPhase::Settling => self.armed_tick = s.tick,
@@ -418,8 +456,8 @@ impl Fdi {
             self.armed_tick = s.tick;
             self.liftoff = None;
             self.com = ComEstimate::new(self.model.arm_m);
-            self.climb = Lpf1::new(LIFTOFF_CLIMB_TAU_S, TICK_S);
-            self.height = Lpf1::new(LIFTOFF_CLIMB_TAU_S, TICK_S);
+            self.climb = Lpf1::new(LIFTOFF_CLIMB_TAU_S, self.rate.h());
+            self.height = Lpf1::new(LIFTOFF_CLIMB_TAU_S, self.rate.h());
             self.rejoined = self.ground_ticks < self.cfg.min_ground_ticks;
         }
     }
@@ -447,7 +485,7 @@ impl Fdi {
             &s.pos_ned_m,
             &s.euler_rad,
             &s.gyro_radps,
-            TICK_S,
+            self.rate.h(),
             grounded,
         );
         let rate = core::array::from_fn(|i| self.rate_lpf[i].update(r.rate_radps[i]));
@@ -515,7 +553,8 @@ impl Fdi {
             return;
         };
         if filters_settled && self.carries_weight(&obs.est) {
-            self.trim.learn(&obs.est, self.cfg.trim_tau_s);
+            self.trim
+                .learn(&obs.est, self.cfg.trim_tau_s, self.rate.h());
             self.learn_com(tick, &obs.est);
             if self.rejoined {
                 self.thresholds.learn_baseline(&obs.rate, &obs.att);
@@ -524,9 +563,9 @@ impl Fdi {
                 .learn_flight(&obs.rate, &obs.att, &obs.est.w_new, true);
         }
         let settled = if self.rejoined {
-            since as f64 * TICK_S >= self.cfg.settle_s && obs.clear
+            since as f64 * self.rate.h() >= self.cfg.settle_s && obs.clear
         } else {
-            (tick - liftoff) as f64 * TICK_S >= self.cfg.liftoff_settle_s && filters_settled
+            (tick - liftoff) as f64 * self.rate.h() >= self.cfg.liftoff_settle_s && filters_settled
         };
         if settled && self.trim.primed {
             self.phase = FdiPhase::Monitoring;
@@ -554,7 +593,7 @@ impl Fdi {
             }),
             delta_w,
             excluded: self.declared.mask(),
-            excess_allowed: tick >= self.monitoring_since + EXCESS_AFTER_TICKS,
+            excess_allowed: tick >= self.monitoring_since + self.rate.ticks(EXCESS_AFTER_TICKS),
         };
         if let Some(finding) = self.isolator.update(&inputs) {
             self.declare(finding);
@@ -563,7 +602,8 @@ impl Fdi {
             && self.declared.mask().is_empty()
             && tick >= self.resync_until;
         if quiet && self.carries_weight(&obs.est) {
-            self.trim.learn(&obs.est, self.cfg.trim_tau_s);
+            self.trim
+                .learn(&obs.est, self.cfg.trim_tau_s, self.rate.h());
         }
         if tick >= self.resync_until && self.carries_weight(&obs.est) {
             self.learn_com(tick, &obs.est);
@@ -589,7 +629,7 @@ impl Fdi {
                 && self.declared.dead().is_none();
             if settled && common.is_finite() && self.carries_weight(&obs.est) {
                 let tau = self.cfg.trim_declared_tau_s;
-                self.trim.value *= 1.0 - (TICK_S / tau) * common.clamp(-0.5, 0.5);
+                self.trim.value *= 1.0 - (self.rate.h() / tau) * common.clamp(-0.5, 0.5);
             }
         }
         self.phase = self.declared.phase();
@@ -627,14 +667,15 @@ impl Fdi {
         {
             return;
         }
-        let fast = (tick.saturating_sub(liftoff) as f64) * TICK_S < com::FAST_WINDOW_S;
+        let fast = (tick.saturating_sub(liftoff) as f64) * self.rate.h() < com::FAST_WINDOW_S;
         let tau = if fast {
             com::FAST_TAU_S
         } else {
             com::SLOW_TAU_S
         };
         let thrust = self.trim.value * est.thrust_exp;
-        self.com.learn(est.torque_residual, thrust, tau, TICK_S);
+        self.com
+            .learn(est.torque_residual, thrust, tau, self.rate.h());
     }
 
     /// The centre-of-mass offset learned so far (x forward, y right), m.

@@ -17,6 +17,7 @@
 //! [`MagnitudeEstimator::reappeared`]) for the fault-kind classification.
 
 use crate::filters::Window;
+use crate::rate::Rate;
 use shared_types::samples::FdiPhase;
 
 /// Fast window, ticks.
@@ -28,6 +29,8 @@ pub const JUMP: f64 = 0.04;
 /// Samples the slow window must hold before its line is used, ticks (a line through fewer is
 /// too noisy: its end moves by twice the spread of a mean over the same samples).
 pub const TREND_MIN_TICKS: usize = 250;
+/// Ticks the fast mean must stay [`JUMP`] away from the estimate to count as a new level.
+pub const JUMP_TICKS: u32 = 20;
 
 /// Estimator for one declared motor.
 #[derive(Debug, Clone)]
@@ -46,6 +49,10 @@ pub struct MagnitudeEstimator {
     level_before: Option<f64>,
     /// Restarts on a new level since the last start.
     restarts: u32,
+    /// Window lengths and counts at the FDI's rate.
+    fast_ticks: usize,
+    trend_min: usize,
+    jump_ticks: u32,
 }
 
 impl Default for MagnitudeEstimator {
@@ -55,11 +62,20 @@ impl Default for MagnitudeEstimator {
 }
 
 impl MagnitudeEstimator {
-    /// Idle estimator (windows allocated here, once).
+    /// Idle estimator at 1 kHz (windows allocated here, once).
     pub fn new() -> Self {
+        Self::at(Rate::THESIS)
+    }
+
+    /// Idle estimator for an FDI stepped at `rate`: the windows last as long as at 1 kHz.
+    pub fn at(rate: Rate) -> Self {
+        let fast_ticks = rate.ticks_usize(FAST_TICKS);
         Self {
-            fast: Window::new(FAST_TICKS),
-            slow: Window::new(SLOW_TICKS),
+            fast: Window::new(fast_ticks),
+            slow: Window::new(rate.ticks_usize(SLOW_TICKS)),
+            fast_ticks,
+            trend_min: rate.ticks_usize(TREND_MIN_TICKS),
+            jump_ticks: rate.ticks_u32(JUMP_TICKS),
             phase: FdiPhase::Monitoring,
             held_fast: None,
             since_resum: 0,
@@ -146,7 +162,7 @@ impl MagnitudeEstimator {
             self.since_resum = 0;
             self.slow.resum();
         }
-        let trend = (self.slow.len() >= TREND_MIN_TICKS)
+        let trend = (self.slow.len() >= self.trend_min)
             .then(|| self.slow.trend())
             .flatten();
         let reference = match self.phase {
@@ -175,7 +191,7 @@ impl MagnitudeEstimator {
                     self.phase = FdiPhase::SlowEstimate;
                 }
                 // The line at the fast window's centre, to compare the fast mean with.
-                Some(now - slope * (FAST_TICKS as f64 - 1.0) / 2.0)
+                Some(now - slope * (self.fast_ticks as f64 - 1.0) / 2.0)
             }
         };
         if let Some(r) = reference {
@@ -186,7 +202,7 @@ impl MagnitudeEstimator {
             } else {
                 0
             };
-            if self.jump_count >= 20 {
+            if self.jump_count >= self.jump_ticks {
                 // A new level: estimate afresh, and judge the change once the new level is held.
                 self.restart();
                 self.restarts += 1;

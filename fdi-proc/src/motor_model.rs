@@ -49,14 +49,14 @@ impl MotorModel {
         for m in 0..MOTORS {
             let target = match cmd {
                 // A stopped motor (ESC disarmed output) spins down to 0, not to idle.
-                Some(c) if armed && !stopped.contains(m) => {
-                    self.model.rpm_from_throttle(c.throttle[m])
-                }
+                Some(c) if armed && !stopped.contains(m) => self.model.commanded_rpm(c, m),
                 _ => 0.0,
             };
             let before = self.rpm[m];
             self.rpm[m] = target + (before - target) * self.decay;
-            omega_sq[m] = 0.5 * (before * before + self.rpm[m] * self.rpm[m]);
+            // The rotor's own healthy thrust trim (1 unless identified from flights).
+            omega_sq[m] =
+                self.model.thrust_trim[m] * 0.5 * (before * before + self.rpm[m] * self.rpm[m]);
         }
         MotorDrive {
             omega_sq,

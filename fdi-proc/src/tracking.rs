@@ -5,6 +5,7 @@
 use crate::health::HealthEstimate;
 use crate::kind::{Follow, StuckTest};
 use crate::magnitude::MagnitudeEstimator;
+use crate::rate::Rate;
 use shared_types::samples::FdiPhase;
 use shared_types::{FaultKind, FaultKinds, MOTORS, MotorSet};
 
@@ -69,25 +70,28 @@ pub struct DeclaredMotors {
     changing_until: u64,
     /// Each motor's magnitude-estimator restarts seen so far.
     restarts: [u32; 4],
+    /// [`HEALTHY_LEVEL_TICKS`] at the FDI's rate.
+    healthy_level_ticks: f64,
 }
 
 impl DeclaredMotors {
-    /// Nothing declared.
-    pub fn new(cfg: KindConfig) -> Self {
+    /// Nothing declared, for an FDI stepped at `rate` (`cfg` in ticks of that rate).
+    pub fn new(cfg: KindConfig, rate: Rate) -> Self {
         Self {
             cfg,
             mask: MotorSet::EMPTY,
             isolated: None,
             gamma: [0.0; 4],
             kinds: FaultKinds::default(),
-            mag: core::array::from_fn(|_| MagnitudeEstimator::new()),
-            follow: [StuckTest::default(); 4],
+            mag: core::array::from_fn(|_| MagnitudeEstimator::at(rate)),
+            follow: [StuckTest::at(rate); 4],
             healthy_level: [0.0; 4],
             total_ticks: [0; 4],
             declared_level: [0.0; 4],
             quiet_until: 0,
             changing_until: 0,
             restarts: [0; 4],
+            healthy_level_ticks: rate.ticks_f64(HEALTHY_LEVEL_TICKS),
         }
     }
 
@@ -209,7 +213,7 @@ impl DeclaredMotors {
             let level = &mut self.healthy_level[m];
             let commanded = trim * est.omega_sq_cmd[m];
             *level = if *level > 0.0 {
-                *level + (commanded - *level) / HEALTHY_LEVEL_TICKS
+                *level + (commanded - *level) / self.healthy_level_ticks
             } else {
                 commanded
             };

@@ -35,7 +35,7 @@ pub mod services;
 pub mod transport;
 
 pub use bits::{AllocationMode, FaultKind, FaultKinds, MotorSet};
-pub use params::VehicleParams;
+pub use params::{CommandMap, VehicleParams};
 pub use samples::{CommandSample, FlightMode, HealthSample, SensorSample, TruthSample};
 pub use scenario::{FaultProfile, FaultSpec, Scenario, ScenarioError};
 

@@ -30,6 +30,46 @@ pub struct VehicleParams {
     pub drag_area_m2: f64,
     /// Air density ρ, kg/m³ (ISA sea level).
     pub air_density_kgpm3: f64,
+    /// How a motor command becomes a speed (the thesis's throttle map by default).
+    pub command_map: CommandMap,
+    /// Per-motor thrust trim: each healthy rotor's delivered thrust over what the command map
+    /// gives (identified from healthy flights; 1 for the simulated vehicle).
+    pub thrust_trim: [f64; 4],
+}
+
+/// How the command a motor gets becomes its speed.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum CommandMap {
+    /// The thesis chain: integer throttle 0–100 → RPM by eq. 3.9 (`throttle_a0`, `throttle_a1`),
+    /// thrust `k_t ω²`. The command sample's `throttle` is the command.
+    Throttle,
+    /// Thrust in newtons as a polynomial in the command `u ∈ [0, max]`
+    /// (`c0 + c1·u + c2·u²`, e.g. a Crazyflie's 16-bit PWM). The speed is the one that gives
+    /// that thrust through `k_t` (an equivalent RPM), and the command sample carries it in
+    /// `rpm_cmd` (its `throttle` is unused).
+    Polynomial {
+        /// Coefficients `[c0, c1, c2]`, N, N per unit, N per unit².
+        thrust_n: [f64; 3],
+        /// Largest command.
+        max: f64,
+    },
+}
+
+impl CommandMap {
+    /// Thrust of command `u` for a polynomial map (clamped to `[0, max]`, never negative);
+    /// `None` for the throttle map.
+    pub fn polynomial_thrust_n(&self, u: f64) -> Option<f64> {
+        match *self {
+            Self::Throttle => None,
+            Self::Polynomial {
+                thrust_n: [c0, c1, c2],
+                max,
+            } => {
+                let u = u.clamp(0.0, max);
+                Some((c0 + c1 * u + c2 * u * u).max(0.0))
+            }
+        }
+    }
 }
 
 /// The largest R/(4z) the ground-effect law is used at (gain 4/3): below it the rotor wake is
@@ -65,6 +105,8 @@ impl Default for VehicleParams {
             motor_tau_s: 0.02,
             drag_area_m2: 0.05,
             air_density_kgpm3: 1.225,
+            command_map: CommandMap::Throttle,
+            thrust_trim: [1.0; 4],
         }
     }
 }
@@ -86,6 +128,23 @@ impl VehicleParams {
         m.kt_n_per_rpm2 *= 1.0 + motor_model_error;
         m.kd_nm_per_rpm2 *= 1.0 + motor_model_error;
         m
+    }
+
+    /// Speed motor `m` is commanded by `c`, RPM: the throttle through eq. 3.9, or (a polynomial
+    /// map) the equivalent speed the command sample carries.
+    pub fn commanded_rpm(&self, c: &crate::CommandSample, m: usize) -> f64 {
+        match self.command_map {
+            CommandMap::Throttle => self.rpm_from_throttle(c.throttle[m]),
+            CommandMap::Polynomial { .. } => c.rpm_cmd[m],
+        }
+    }
+
+    /// Equivalent speed of command `u` on a polynomial map, RPM (`√(T(u)/k_t)`); `None` for the
+    /// throttle map.
+    pub fn rpm_from_command(&self, u: f64) -> Option<f64> {
+        self.command_map
+            .polynomial_thrust_n(u)
+            .map(|t| (t / self.kt_n_per_rpm2).sqrt())
     }
 
     /// Motor speed commanded by an integer throttle: the inverse of eq. 3.9, RPM.
