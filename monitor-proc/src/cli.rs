@@ -197,9 +197,13 @@ pub enum Command {
         /// A flight log, or a folder of them.
         #[arg(long)]
         log: PathBuf,
-        /// Scenario file whose [vehicle] and model errors give what the FDI believes (default:
-        /// the thesis vehicle).
+        /// Vehicle file (docs/VEHICLE.md): what the FDI believes and the log's rate (default:
+        /// the thesis vehicle at 1 kHz).
         #[arg(long)]
+        vehicle: Option<PathBuf>,
+        /// Instead of a vehicle file, a scenario file whose [vehicle] and model errors give what
+        /// the FDI believes (a simulated run's own scenario.toml).
+        #[arg(long, conflicts_with = "vehicle")]
         scenario: Option<PathBuf>,
         /// Output folder.
         #[arg(long, default_value = "runs/replay")]

@@ -7,7 +7,7 @@
 //! from a simulated run replays bit for bit.
 
 use shared_types::samples::{LAYOUT_VERSION, NO_TICK};
-use shared_types::{CommandSample, FlightMode, SensorSample};
+use shared_types::{CommandMap, CommandSample, FlightMode, SensorSample, VehicleParams};
 use std::io::{BufRead, Write};
 use std::path::Path;
 
@@ -162,16 +162,35 @@ impl Columns {
     }
 }
 
-/// Read a whole log. `rate_hz` is the vehicle's sample rate: every row's time must fall on its
-/// tick (`t_s · rate_hz` within 1 % of an integer), ticks must rise.
-pub fn read(path: &Path, rate_hz: f64) -> Result<Vec<Row>, LogError> {
+/// The vehicle a log is read for: its rate and its command map.
+#[derive(Debug, Clone, Copy)]
+pub struct LogVehicle {
+    /// The vehicle's parameters (the command map and k_t turn commands into speeds).
+    pub model: VehicleParams,
+    /// Sample rate, Hz.
+    pub rate_hz: f64,
+}
+
+impl LogVehicle {
+    /// The thesis vehicle at 1 kHz.
+    pub fn thesis() -> Self {
+        Self {
+            model: VehicleParams::default(),
+            rate_hz: 1.0 / shared_types::TICK_S,
+        }
+    }
+}
+
+/// Read a whole log for vehicle `v`: every row's time must fall on a tick of its rate
+/// (`t_s · rate_hz` within 1 % of an integer), ticks must rise, commands must be within its map.
+pub fn read(path: &Path, v: &LogVehicle) -> Result<Vec<Row>, LogError> {
     let file = path.display().to_string();
     let f = std::fs::File::open(path).map_err(|e| LogError(format!("{file}: {e}")))?;
-    read_from(std::io::BufReader::new(f), &file, rate_hz)
+    read_from(std::io::BufReader::new(f), &file, v)
 }
 
 /// [`read`] from any reader; `file` names it in errors.
-pub fn read_from(r: impl BufRead, file: &str, rate_hz: f64) -> Result<Vec<Row>, LogError> {
+pub fn read_from(r: impl BufRead, file: &str, v: &LogVehicle) -> Result<Vec<Row>, LogError> {
     let mut cols = None;
     let mut rows: Vec<Row> = Vec::new();
     for (i, line) in r.lines().enumerate() {
@@ -185,8 +204,8 @@ pub fn read_from(r: impl BufRead, file: &str, rate_hz: f64) -> Result<Vec<Row>, 
             cols = Some(Columns::from_header(line, file, n)?);
             continue;
         };
-        let row = parse_row(line, c, rate_hz, rows.last())
-            .map_err(|e| LogError(format!("{file}:{n}: {e}")))?;
+        let row =
+            parse_row(line, c, v, rows.last()).map_err(|e| LogError(format!("{file}:{n}: {e}")))?;
         rows.push(row);
     }
     if cols.is_none() {
@@ -198,7 +217,8 @@ pub fn read_from(r: impl BufRead, file: &str, rate_hz: f64) -> Result<Vec<Row>, 
     Ok(rows)
 }
 
-fn parse_row(line: &str, c: &Columns, rate_hz: f64, prev: Option<&Row>) -> Result<Row, String> {
+fn parse_row(line: &str, c: &Columns, veh: &LogVehicle, prev: Option<&Row>) -> Result<Row, String> {
+    let rate_hz = veh.rate_hz;
     let cells: Vec<&str> = line.split(',').map(str::trim).collect();
     let cell = |at: Option<usize>| {
         at.and_then(|i| cells.get(i).copied())
@@ -241,7 +261,7 @@ fn parse_row(line: &str, c: &Columns, rate_hz: f64, prev: Option<&Row>) -> Resul
     s.euler_rad.copy_from_slice(&v[6..9]);
     s.pos_ned_m.copy_from_slice(&v[9..12]);
     s.vel_ned_mps.copy_from_slice(&v[12..15]);
-    let command = parse_command(&cells, c, tick)?;
+    let command = parse_command(&cells, c, tick, &veh.model)?;
     if let Some(cmd) = &command {
         s.cmd_tick = cmd.tick;
     }
@@ -249,7 +269,12 @@ fn parse_row(line: &str, c: &Columns, rate_hz: f64, prev: Option<&Row>) -> Resul
 }
 
 /// The row's command, `None` when its motor commands are empty.
-fn parse_command(cells: &[&str], c: &Columns, tick: u64) -> Result<Option<CommandSample>, String> {
+fn parse_command(
+    cells: &[&str],
+    c: &Columns,
+    tick: u64,
+    model: &VehicleParams,
+) -> Result<Option<CommandSample>, String> {
     let cell = |k: usize| {
         c.command[k]
             .and_then(|i| cells.get(i).copied())
@@ -266,18 +291,33 @@ fn parse_command(cells: &[&str], c: &Columns, tick: u64) -> Result<Option<Comman
         mode: FlightMode::Mission as u8,
         ..CommandSample::zeroed()
     };
+    let mut all_zero = true;
     for (m, v) in motors.iter().enumerate() {
         let name = COMMAND[3 + m];
         let v = v.ok_or_else(|| format!("column '{name}' is empty while others are not"))?;
         let x: f64 = v
             .parse()
             .map_err(|e| format!("column '{name}': '{v}': {e}"))?;
-        if !(0.0..=f64::from(shared_types::params::THROTTLE_MAX)).contains(&x) || x.fract() != 0.0 {
-            return Err(format!(
-                "column '{name}': {v} is not an integer throttle 0–100 (the vehicle's command map)"
-            ));
+        all_zero &= x == 0.0;
+        match model.command_map {
+            CommandMap::Throttle => {
+                let max = f64::from(shared_types::params::THROTTLE_MAX);
+                if !(0.0..=max).contains(&x) || x.fract() != 0.0 {
+                    return Err(format!(
+                        "column '{name}': {v} is not an integer throttle 0–100 (the vehicle's command map)"
+                    ));
+                }
+                cmd.throttle[m] = x as u8;
+            }
+            CommandMap::Polynomial { max, .. } => {
+                if !(0.0..=max).contains(&x) {
+                    return Err(format!(
+                        "column '{name}': {v} is outside the vehicle's command range 0–{max}"
+                    ));
+                }
+                cmd.rpm_cmd[m] = model.rpm_from_command(x).unwrap_or(0.0);
+            }
         }
-        cmd.throttle[m] = x as u8;
     }
     if let Some(v) = cell(0) {
         cmd.tick = v
@@ -287,7 +327,7 @@ fn parse_command(cells: &[&str], c: &Columns, tick: u64) -> Result<Option<Comman
     if let Some(v) = cell(1) {
         cmd.mode =
             mode_by_name(v).ok_or_else(|| format!("column 'mode': unknown mode '{v}'"))? as u8;
-    } else if cmd.throttle.iter().all(|&t| t == 0) {
+    } else if all_zero {
         cmd.mode = FlightMode::Disarmed as u8;
     }
     if let Some(v) = cell(2) {
@@ -358,7 +398,7 @@ mod tests {
         }
         w.finish().unwrap();
         drop(w);
-        let back = read_from(buf.as_slice(), "mem", 1000.0).unwrap();
+        let back = read_from(buf.as_slice(), "mem", &LogVehicle::thesis()).unwrap();
         assert_eq!(back, rows());
     }
 
@@ -386,7 +426,9 @@ mod tests {
             } else {
                 format!("{header}{body}")
             };
-            let e = read_from(text.as_bytes(), "f.csv", 1000.0).unwrap_err().0;
+            let e = read_from(text.as_bytes(), "f.csv", &LogVehicle::thesis())
+                .unwrap_err()
+                .0;
             assert!(
                 e.starts_with("f.csv:") && e.contains(want),
                 "{e} (want {want})"
@@ -397,7 +439,7 @@ mod tests {
     #[test]
     fn optional_columns_default_and_all_zero_commands_disarm() {
         let text = "cmd_4,cmd_3,cmd_2,cmd_1,acc_z_mps2,gyro_r_radps,gyro_q_radps,gyro_p_radps,t_s,extra\n0,0,0,0,-9.8,0.3,0.2,0.1,0.002,x\n";
-        let r = read_from(text.as_bytes(), "f.csv", 1000.0).unwrap();
+        let r = read_from(text.as_bytes(), "f.csv", &LogVehicle::thesis()).unwrap();
         let (s, c) = (r[0].sensor, r[0].command.unwrap());
         assert_eq!(
             (s.tick, s.gyro_radps, s.accel_mps2),

@@ -105,7 +105,12 @@ fn dispatch(cli: Cli) -> Result<ExitCode> {
             threads,
             out,
         } => montecarlo(flights, hours, seed, nominal, effects, threads, &out),
-        Command::Replay { log, scenario, out } => replay(&log, scenario.as_deref(), &out),
+        Command::Replay {
+            log,
+            vehicle,
+            scenario,
+            out,
+        } => replay(&log, vehicle.as_deref(), scenario.as_deref(), &out),
         Command::Campaign {
             scenarios,
             thesis,
@@ -126,9 +131,18 @@ fn dispatch(cli: Cli) -> Result<ExitCode> {
 }
 
 /// `replay`: the FDI over one log or a folder of them; prints one line per log.
-fn replay(log: &Path, scenario: Option<&Path>, out: &Path) -> Result<ExitCode> {
-    let vehicle = match scenario {
-        Some(p) => {
+fn replay(
+    log: &Path,
+    vehicle: Option<&Path>,
+    scenario: Option<&Path>,
+    out: &Path,
+) -> Result<ExitCode> {
+    let vehicle = match (vehicle, scenario) {
+        (Some(p), _) => {
+            let v = shared_types::vehicle::VehicleFile::load(p)?;
+            replay::ReplayVehicle::from_file(&v, p)
+        }
+        (None, Some(p)) => {
             let s = run::load(Some(p))?.0;
             replay::ReplayVehicle {
                 model: s.autopilot_params(),
@@ -136,7 +150,7 @@ fn replay(log: &Path, scenario: Option<&Path>, out: &Path) -> Result<ExitCode> {
                 source: format!("[vehicle] of {}", p.display()),
             }
         }
-        None => replay::ReplayVehicle {
+        (None, None) => replay::ReplayVehicle {
             model: shared_types::VehicleParams::default(),
             rate_hz: 1.0 / shared_types::TICK_S,
             source: "the built-in thesis vehicle".into(),

@@ -8,12 +8,14 @@
 //! `campaign`.
 
 use crate::artifacts::{STYLE, esc, write_json};
-use crate::flightlog::{self, Row};
+use crate::flightlog::{self, LogVehicle, Row};
 use crate::plots::{ALARM, DETECTION, MOTOR, Marker, Panel, Series, stacked};
 use anyhow::{Context, Result};
+use fdi_proc::rate::Rate;
 use fdi_proc::{Fdi, FdiConfig};
 use serde::Serialize;
 use shared_types::encode::encode_all;
+use shared_types::vehicle::VehicleFile;
 use shared_types::{FaultKind, HealthSample, MOTORS, MotorSet, VehicleParams};
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -25,8 +27,38 @@ pub struct ReplayVehicle {
     pub model: VehicleParams,
     /// Sample rate of the FDI and of the log, Hz.
     pub rate_hz: f64,
-    /// Where the parameters came from (a scenario file or the built-in vehicle).
+    /// Where the parameters came from (a vehicle or scenario file, or the built-in vehicle).
     pub source: String,
+}
+
+impl ReplayVehicle {
+    /// The vehicle of a vehicle file.
+    pub fn from_file(v: &VehicleFile, path: &Path) -> Self {
+        Self {
+            model: v.params(),
+            rate_hz: v.rate_hz,
+            source: format!("{} ({})", v.name, path.display()),
+        }
+    }
+
+    fn log_vehicle(&self) -> LogVehicle {
+        LogVehicle {
+            model: self.model,
+            rate_hz: self.rate_hz,
+        }
+    }
+
+    fn rate(&self) -> Result<Rate> {
+        Rate::new(self.rate_hz).with_context(|| {
+            format!(
+                "{}: the FDI runs at {}–{} Hz, not {} Hz",
+                self.source,
+                Rate::MIN_HZ,
+                Rate::MAX_HZ,
+                self.rate_hz
+            )
+        })
+    }
 }
 
 /// One declaration found in the health stream: a motor's `fault_mask` bit rising, or its kind
@@ -79,12 +111,25 @@ pub struct ReplayReport {
 }
 
 /// Run the FDI over `rows` as fdi-proc would: each row's sensor sample with the command applied
-/// over the interval ending at it. Returns every health sample.
-pub fn fdi_over(rows: &[Row], model: VehicleParams, cfg: FdiConfig) -> (Vec<HealthSample>, u32) {
-    let mut fdi = Fdi::for_model(model, cfg);
+/// over the interval ending at it; after a gap in the ticks (samples the log lost) the observers
+/// start over, as fdi-proc's do after a stall. Returns every health sample and the rejected count.
+pub fn fdi_over(
+    rows: &[Row],
+    model: VehicleParams,
+    rate: Rate,
+    cfg: FdiConfig,
+) -> (Vec<HealthSample>, u32) {
+    let mut fdi = Fdi::for_vehicle(model, rate, cfg);
+    let mut prev: Option<u64> = None;
     let healths = rows
         .iter()
-        .map(|r| fdi.step(&r.sensor, r.command.as_ref()))
+        .map(|r| {
+            if prev.is_some_and(|p| r.sensor.tick > p + 1) {
+                fdi.resync(&r.sensor);
+            }
+            prev = Some(r.sensor.tick);
+            fdi.step(&r.sensor, r.command.as_ref())
+        })
         .collect();
     (healths, fdi.rejected())
 }
@@ -118,9 +163,10 @@ pub fn declarations(healths: &[HealthSample], tick_s: f64) -> Vec<Declaration> {
 
 /// Replay one log into `out`; returns its report.
 pub fn replay_file(log: &Path, v: &ReplayVehicle, out: &Path) -> Result<ReplayReport> {
-    let rows = flightlog::read(log, v.rate_hz)?;
+    let rate = v.rate()?;
+    let rows = flightlog::read(log, &v.log_vehicle())?;
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
-    let (healths, rejected) = fdi_over(&rows, v.model, FdiConfig::default());
+    let (healths, rejected) = fdi_over(&rows, v.model, rate, FdiConfig::default());
     let tick_s = 1.0 / v.rate_hz;
     let report = report(log, v, &rows, &healths, rejected, tick_s);
     write_json(&out.join("report.json"), &report)?;

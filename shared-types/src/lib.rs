@@ -33,6 +33,7 @@ pub mod scenario;
 pub mod sequence;
 pub mod services;
 pub mod transport;
+pub mod vehicle;
 
 pub use bits::{AllocationMode, FaultKind, FaultKinds, MotorSet};
 pub use params::{CommandMap, VehicleParams};

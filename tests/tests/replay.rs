@@ -46,9 +46,18 @@ fn an_in_process_run_replays_into_its_own_health_samples() {
             ..RunOptions::default()
         },
     );
-    let rows = flightlog::read(&log, 1.0 / TICK_S).unwrap();
+    let v = flightlog::LogVehicle {
+        model: s.autopilot_params(),
+        rate_hz: 1.0 / TICK_S,
+    };
+    let rows = flightlog::read(&log, &v).unwrap();
     assert_eq!(rows.len(), flown.healths.len());
-    let (replayed, rejected) = replay::fdi_over(&rows, s.autopilot_params(), Default::default());
+    let (replayed, rejected) = replay::fdi_over(
+        &rows,
+        s.autopilot_params(),
+        fdi_proc::rate::Rate::THESIS,
+        Default::default(),
+    );
     assert_eq!(rejected, 0);
     if let Some(k) = (0..rows.len()).find(|&k| replayed[k] != flown.healths[k]) {
         panic!(
