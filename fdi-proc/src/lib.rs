@@ -161,6 +161,27 @@ impl Default for FdiConfig {
 }
 
 impl FdiConfig {
+    /// This tuning with a vehicle file's `[fdi]` overrides.
+    pub fn tuned(mut self, t: &shared_types::vehicle::FdiTuning) -> Self {
+        if let Some(v) = t.liftoff_settle_s {
+            self.liftoff_settle_s = v;
+        }
+        if let Some(v) = t.floor_w {
+            self.floor_w = v;
+        }
+        if let Some(v) = t.floor_rate_radps {
+            self.floor_rate_radps = v;
+        }
+        if let Some(v) = t.persist_s {
+            // In ticks of 1 kHz, like the rest of this tuning ([`FdiConfig::at`] scales them).
+            self.persist_ticks = (v * 1000.0).round().max(1.0) as u32;
+        }
+        if t.slow_path == Some(false) {
+            self.cusum_ref_w = 0.0;
+        }
+        self
+    }
+
     /// This tuning (its counts in ticks of 1 kHz) with every count in ticks of `rate`: the same
     /// durations. At 1 kHz, itself.
     pub fn at(mut self, rate: Rate) -> Self {

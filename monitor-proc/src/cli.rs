@@ -209,6 +209,37 @@ pub enum Command {
         #[arg(long, default_value = "runs/replay")]
         out: PathBuf,
     },
+    /// Fit a vehicle file on healthy flights of one airframe (docs/VEHICLE.md): per-motor thrust
+    /// trim from steady hover, motor lag and inertia scale from the roll and pitch dynamics.
+    /// Never give it a faulty flight.
+    Identify {
+        /// The vehicle file to start from (literature values, the logs' rate and command map).
+        #[arg(long)]
+        vehicle: PathBuf,
+        /// A healthy flight log (repeat for each).
+        #[arg(long, required = true)]
+        log: Vec<PathBuf>,
+        /// Name of the identified vehicle.
+        #[arg(long)]
+        name: String,
+        /// The vehicle file to write.
+        #[arg(long)]
+        out: PathBuf,
+    },
+    /// Convert CrazyPAD controller logs (Crazyflie 2.1, CSV or CSV.gz; one file or a folder) to
+    /// flight logs `replay` takes (docs/LOG.md): the firmware's mixer per motor, renumbered to
+    /// the project's order, FRD/NED frames, attitude integrated from the gyro.
+    ConvertCrazypad {
+        /// A log or a folder of them.
+        #[arg(long)]
+        input: PathBuf,
+        /// Vehicle file whose rate and command map the logs are written for.
+        #[arg(long, default_value = "vehicles/crazyflie21.toml")]
+        vehicle: PathBuf,
+        /// Output file (.csv) or folder (the input's structure below it).
+        #[arg(long, default_value = "runs/crazypad")]
+        out: PathBuf,
+    },
     /// Fly many scenarios; write DIR/summary.json, DIR/summary.txt and DIR/<scenario>/report.json.
     Campaign {
         /// Folder of scenario files (*.toml).

@@ -104,8 +104,21 @@ impl<W: Write> LogWriter<W> {
         })
     }
 
-    /// Append one row; `tick_s` is the vehicle's sample period.
+    /// Append one row; `tick_s` is the vehicle's sample period. The motor commands written are
+    /// the command's throttles (the thesis map).
     pub fn row(&mut self, r: &Row, tick_s: f64) -> std::io::Result<()> {
+        let raw = r.command.map(|c| c.throttle.map(f64::from));
+        self.row_with_commands(r, raw.as_ref(), tick_s)
+    }
+
+    /// Append one row with the motor commands `raw` in the vehicle's own units (a polynomial
+    /// map's command, which the command sample carries only as a speed).
+    pub fn row_with_commands(
+        &mut self,
+        r: &Row,
+        raw: Option<&[f64; 4]>,
+        tick_s: f64,
+    ) -> std::io::Result<()> {
         use std::fmt::Write as _;
         let s = &r.sensor;
         self.line.clear();
@@ -120,15 +133,15 @@ impl<W: Write> LogWriter<W> {
         {
             let _ = write!(self.line, ",{v}");
         }
-        match &r.command {
-            Some(c) => {
+        match (&r.command, raw) {
+            (Some(c), Some(raw)) => {
                 let mode = c.flight_mode().map_or("?", FlightMode::name);
                 let _ = write!(self.line, ",{},{mode},{}", c.tick, c.motor_stop);
-                for t in c.throttle {
-                    let _ = write!(self.line, ",{t}");
+                for u in raw {
+                    let _ = write!(self.line, ",{u}");
                 }
             }
-            None => self.line.push_str(",,,,,,,"),
+            _ => self.line.push_str(",,,,,,,"),
         }
         writeln!(self.out, "{}", self.line)
     }

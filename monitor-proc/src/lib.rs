@@ -20,7 +20,9 @@
 pub mod artifacts;
 pub mod bench;
 pub mod campaign;
+pub mod crazypad;
 pub mod flightlog;
+pub mod identify;
 pub mod inprocess;
 pub mod live;
 pub mod montecarlo;

@@ -111,6 +111,17 @@ fn dispatch(cli: Cli) -> Result<ExitCode> {
             scenario,
             out,
         } => replay(&log, vehicle.as_deref(), scenario.as_deref(), &out),
+        Command::Identify {
+            vehicle,
+            log,
+            name,
+            out,
+        } => identify(&vehicle, &log, &name, &out),
+        Command::ConvertCrazypad {
+            input,
+            vehicle,
+            out,
+        } => convert_crazypad(&input, &vehicle, &out),
         Command::Campaign {
             scenarios,
             thesis,
@@ -148,12 +159,14 @@ fn replay(
                 model: s.autopilot_params(),
                 rate_hz: 1.0 / shared_types::TICK_S,
                 source: format!("[vehicle] of {}", p.display()),
+                cfg: fdi_proc::FdiConfig::default(),
             }
         }
         (None, None) => replay::ReplayVehicle {
             model: shared_types::VehicleParams::default(),
             rate_hz: 1.0 / shared_types::TICK_S,
             source: "the built-in thesis vehicle".into(),
+            cfg: fdi_proc::FdiConfig::default(),
         },
     };
     let reports = replay::replay_all(log, &vehicle, out)?;
@@ -164,6 +177,43 @@ fn replay(
         );
     }
     println!("wrote {}", out.display());
+    Ok(ExitCode::SUCCESS)
+}
+
+/// `identify`: fit a vehicle file on healthy flights and write it.
+fn identify(
+    vehicle: &Path,
+    logs: &[std::path::PathBuf],
+    name: &str,
+    out: &Path,
+) -> Result<ExitCode> {
+    let base = shared_types::vehicle::VehicleFile::load(vehicle)?;
+    let logs: Vec<&Path> = logs.iter().map(|p| p.as_path()).collect();
+    let (v, notes) = monitor_proc::identify::identify(&base, &logs, name)?;
+    for n in &notes {
+        println!("{n}");
+    }
+    let text = format!(
+        "# Identified by `monitor-proc identify` from {} on the healthy flights listed under
+# [identified]; docs/VEHICLE.md describes every key.
+{}",
+        vehicle.display(),
+        v.to_toml()
+    );
+    std::fs::write(out, text).map_err(|e| anyhow::anyhow!("writing {}: {e}", out.display()))?;
+    println!("wrote {}", out.display());
+    Ok(ExitCode::SUCCESS)
+}
+
+/// `convert-crazypad`: every log of `input` into `out`, one line each.
+fn convert_crazypad(input: &Path, vehicle: &Path, out: &Path) -> Result<ExitCode> {
+    let v = shared_types::vehicle::VehicleFile::load(vehicle)?;
+    let plan = monitor_proc::crazypad::plan(input, out)?;
+    for (from, to) in &plan {
+        let n = monitor_proc::crazypad::convert(from, to, v.rate_hz, &v.params())?;
+        println!("{} -> {} ({n} rows)", from.display(), to.display());
+    }
+    println!("converted {} logs for {}", plan.len(), v.name);
     Ok(ExitCode::SUCCESS)
 }
 

@@ -29,6 +29,8 @@ pub struct ReplayVehicle {
     pub rate_hz: f64,
     /// Where the parameters came from (a vehicle or scenario file, or the built-in vehicle).
     pub source: String,
+    /// The FDI's tuning (the vehicle file's `[fdi]` over the built-in one).
+    pub cfg: FdiConfig,
 }
 
 impl ReplayVehicle {
@@ -38,6 +40,7 @@ impl ReplayVehicle {
             model: v.params(),
             rate_hz: v.rate_hz,
             source: format!("{} ({})", v.name, path.display()),
+            cfg: FdiConfig::default().tuned(&v.fdi),
         }
     }
 
@@ -86,6 +89,78 @@ pub struct FinalState {
     pub health_w: [f64; 4],
     /// FDI phase name.
     pub phase: String,
+    /// Median γ̂ of each declared motor over the samples it was declared with the vehicle armed
+    /// (0 for the others): the size of the loss in flight, whatever the FDI makes of the
+    /// landing at the log's end.
+    pub gamma_flying: [f64; 4],
+}
+
+/// A centre-of-mass offset of at least this fraction of the arm, learned while no motor is
+/// declared, says the vehicle carries a load off its centre (1.5 %: 0.5 mm on a Crazyflie, where
+/// its healthy flights stay within 0.3 mm).
+pub const LOAD_ARM_FRACTION: f64 = 0.015;
+
+/// What a flight shows, in one word and the motors it concerns.
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct Verdict {
+    /// `healthy`, `damage` (motors declared) or `load` (no motor declared, the centre of mass
+    /// off towards `motors`).
+    pub class: String,
+    /// The declared motors, or the motors the load sits towards (1–4).
+    pub motors: Vec<u8>,
+    /// The centre-of-mass offset the FDI learned in flight (x forward, y right; the median over
+    /// the samples above 0.3 m), mm.
+    pub com_offset_mm: [f64; 2],
+}
+
+impl Verdict {
+    /// The verdict of declarations `decl` and the learned offset `com_m` on a vehicle of arm `arm_m`.
+    pub fn of(decl: &[Declaration], com_m: [f64; 2], arm_m: f64) -> Self {
+        let com_offset_mm = com_m.map(|v| v * 1000.0);
+        let mut motors: Vec<u8> = decl.iter().map(|d| d.motor).collect();
+        motors.sort_unstable();
+        motors.dedup();
+        if !motors.is_empty() {
+            return Self {
+                class: "damage".into(),
+                motors,
+                com_offset_mm,
+            };
+        }
+        let r = com_m[0].hypot(com_m[1]);
+        if r < LOAD_ARM_FRACTION * arm_m {
+            return Self {
+                class: "healthy".into(),
+                motors,
+                com_offset_mm,
+            };
+        }
+        Self {
+            class: "load".into(),
+            motors: towards(com_m),
+            com_offset_mm,
+        }
+    }
+}
+
+/// The motor an offset points at (within 22.5° of its arm), or the two either side of it.
+fn towards(com_m: [f64; 2]) -> Vec<u8> {
+    // Arm directions of motors 1–4 (front-left, front-right, rear-right, rear-left), deg.
+    const ARMS: [f64; 4] = [-45.0, 45.0, 135.0, -135.0];
+    let a = com_m[1].atan2(com_m[0]).to_degrees();
+    let off = |m: usize| {
+        let d = (a - ARMS[m]).rem_euclid(360.0);
+        d.min(360.0 - d)
+    };
+    let mut by: Vec<usize> = (0..4).collect();
+    by.sort_by(|&x, &y| off(x).total_cmp(&off(y)));
+    let mut out: Vec<u8> = if off(by[0]) <= 22.5 {
+        vec![by[0] as u8 + 1]
+    } else {
+        vec![by[0] as u8 + 1, by[1] as u8 + 1]
+    };
+    out.sort_unstable();
+    out
 }
 
 /// report.json of a replay.
@@ -103,6 +178,8 @@ pub struct ReplayReport {
     pub rejected: u32,
     /// Declarations in order.
     pub declarations: Vec<Declaration>,
+    /// Healthy, damage or load.
+    pub verdict: Verdict,
     /// The state at the end.
     #[serde(rename = "final")]
     pub end: FinalState,
@@ -110,17 +187,24 @@ pub struct ReplayReport {
     pub summary: String,
 }
 
+/// What the FDI made of a log.
+#[derive(Debug, Clone)]
+pub struct Replayed {
+    /// Every health sample, one per row.
+    pub healths: Vec<HealthSample>,
+    /// Rows the FDI rejected.
+    pub rejected: u32,
+    /// The centre-of-mass offset the FDI had learned at each row (x forward, y right), m.
+    pub com_m: Vec<[f64; 2]>,
+}
+
 /// Run the FDI over `rows` as fdi-proc would: each row's sensor sample with the command applied
 /// over the interval ending at it; after a gap in the ticks (samples the log lost) the observers
-/// start over, as fdi-proc's do after a stall. Returns every health sample and the rejected count.
-pub fn fdi_over(
-    rows: &[Row],
-    model: VehicleParams,
-    rate: Rate,
-    cfg: FdiConfig,
-) -> (Vec<HealthSample>, u32) {
+/// start over, as fdi-proc's do after a stall.
+pub fn fdi_over(rows: &[Row], model: VehicleParams, rate: Rate, cfg: FdiConfig) -> Replayed {
     let mut fdi = Fdi::for_vehicle(model, rate, cfg);
     let mut prev: Option<u64> = None;
+    let mut com_m = Vec::with_capacity(rows.len());
     let healths = rows
         .iter()
         .map(|r| {
@@ -128,10 +212,16 @@ pub fn fdi_over(
                 fdi.resync(&r.sensor);
             }
             prev = Some(r.sensor.tick);
-            fdi.step(&r.sensor, r.command.as_ref())
+            let h = fdi.step(&r.sensor, r.command.as_ref());
+            com_m.push(fdi.com_offset_m());
+            h
         })
         .collect();
-    (healths, fdi.rejected())
+    Replayed {
+        healths,
+        rejected: fdi.rejected(),
+        com_m,
+    }
 }
 
 /// The declarations a health stream makes.
@@ -166,9 +256,10 @@ pub fn replay_file(log: &Path, v: &ReplayVehicle, out: &Path) -> Result<ReplayRe
     let rate = v.rate()?;
     let rows = flightlog::read(log, &v.log_vehicle())?;
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
-    let (healths, rejected) = fdi_over(&rows, v.model, rate, FdiConfig::default());
+    let replayed = fdi_over(&rows, v.model, rate, v.cfg);
     let tick_s = 1.0 / v.rate_hz;
-    let report = report(log, v, &rows, &healths, rejected, tick_s);
+    let report = report(log, v, &rows, &replayed, tick_s);
+    let healths = replayed.healths;
     write_json(&out.join("report.json"), &report)?;
     write_health_bin(&out.join("health.bin"), &healths)?;
     write_csv(&out.join("replay.csv"), &healths, tick_s)?;
@@ -176,50 +267,91 @@ pub fn replay_file(log: &Path, v: &ReplayVehicle, out: &Path) -> Result<ReplayRe
     Ok(report)
 }
 
-fn report(
-    log: &Path,
-    v: &ReplayVehicle,
-    rows: &[Row],
-    healths: &[HealthSample],
-    rejected: u32,
-    tick_s: f64,
-) -> ReplayReport {
+fn report(log: &Path, v: &ReplayVehicle, rows: &[Row], rp: &Replayed, tick_s: f64) -> ReplayReport {
+    let healths = &rp.healths;
     let first = rows.first().map_or(0, |r| r.sensor.tick);
     let last = rows.last().map_or(0, |r| r.sensor.tick);
     let decl = declarations(healths, tick_s);
     let end = healths.last().copied().unwrap_or_else(HealthSample::zeroed);
     let declared: Vec<u8> = end.declared().iter().map(|m| m as u8 + 1).collect();
-    let summary = if decl.is_empty() {
-        "no motor declared".to_string()
-    } else {
-        decl.iter()
-            .map(|d| {
-                format!(
-                    "motor {} {} at {:.3} s (γ̂ {:.0} %)",
-                    d.motor,
-                    d.kind,
-                    d.t_s,
-                    100.0 * d.gamma
-                )
-            })
-            .collect::<Vec<_>>()
-            .join("; ")
-    };
+    let gamma_flying = gamma_flying(rows, healths);
+    let summary = summary_line(&decl, &gamma_flying);
     ReplayReport {
         log: log.display().to_string(),
         vehicle: v.source.clone(),
         samples: rows.len() as u64,
         duration_s: (last - first) as f64 * tick_s,
-        rejected,
+        rejected: rp.rejected,
+        verdict: Verdict::of(&decl, flying_com(rows, &rp.com_m), v.model.arm_m),
         declarations: decl,
         end: FinalState {
             declared,
             gamma: end.gamma,
             health_w: end.health_w,
             phase: end.fdi_phase().map_or("?", |p| p.name()).into(),
+            gamma_flying,
         },
         summary,
     }
+}
+
+/// One line: each declaration with its time and kind, and each declared motor's loss in flight.
+fn summary_line(decl: &[Declaration], gamma_flying: &[f64; 4]) -> String {
+    if decl.is_empty() {
+        return "no motor declared".to_string();
+    }
+    let mut parts: Vec<String> = decl
+        .iter()
+        .map(|d| format!("motor {} {} at {:.3} s", d.motor, d.kind, d.t_s))
+        .collect();
+    let mut motors: Vec<u8> = decl.iter().map(|d| d.motor).collect();
+    motors.sort_unstable();
+    motors.dedup();
+    for m in motors {
+        parts.push(format!(
+            "motor {m} γ̂ {:.0} % in flight",
+            100.0 * gamma_flying[usize::from(m) - 1]
+        ));
+    }
+    parts.join("; ")
+}
+
+/// The median learned centre-of-mass offset over the samples above 0.3 m.
+fn flying_com(rows: &[Row], com_m: &[[f64; 2]]) -> [f64; 2] {
+    core::array::from_fn(|k| {
+        let mut v: Vec<f64> = rows
+            .iter()
+            .zip(com_m)
+            .filter(|(r, _)| -r.sensor.pos_ned_m[2] > 0.3)
+            .map(|(_, c)| c[k])
+            .collect();
+        if v.is_empty() {
+            return 0.0;
+        }
+        v.sort_by(f64::total_cmp);
+        v[v.len() / 2]
+    })
+}
+
+/// Median γ̂ per motor over the armed samples it was declared in.
+fn gamma_flying(rows: &[Row], healths: &[HealthSample]) -> [f64; 4] {
+    core::array::from_fn(|m| {
+        let mut g: Vec<f64> = rows
+            .iter()
+            .zip(healths)
+            .filter(|(r, h)| {
+                h.declared().contains(m)
+                    && r.command
+                        .is_some_and(|c| c.flight_mode().is_some_and(|f| f.is_armed()))
+            })
+            .map(|(_, h)| h.gamma[m])
+            .collect();
+        if g.is_empty() {
+            return 0.0;
+        }
+        g.sort_by(f64::total_cmp);
+        g[g.len() / 2]
+    })
 }
 
 fn write_health_bin(path: &Path, healths: &[HealthSample]) -> Result<()> {
@@ -379,11 +511,16 @@ pub fn replay_all(input: &Path, v: &ReplayVehicle, out: &Path) -> Result<Vec<Rep
 
 fn write_summary(out: &Path, reports: &[ReplayReport]) -> Result<()> {
     write_json(&out.join("summary.json"), &reports)?;
-    let mut text = format!("{:<60} {:>8} {:>9}  result\n", "log", "samples", "rejected");
+    let mut text = format!(
+        "{:<60} {:>8} {:>9}  {:<16} result\n",
+        "log", "samples", "rejected", "verdict"
+    );
     for r in reports {
+        let motors: Vec<String> = r.verdict.motors.iter().map(u8::to_string).collect();
+        let verdict = format!("{} {}", r.verdict.class, motors.join("+"));
         text += &format!(
-            "{:<60} {:>8} {:>9}  {}\n",
-            r.log, r.samples, r.rejected, r.summary
+            "{:<60} {:>8} {:>9}  {:<16} {}\n",
+            r.log, r.samples, r.rejected, verdict, r.summary
         );
     }
     std::fs::write(out.join("summary.txt"), text)

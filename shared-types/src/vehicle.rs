@@ -72,6 +72,24 @@ pub struct Identified {
     pub by: String,
 }
 
+/// `[fdi]`: the FDI tuning this vehicle needs where the thesis tuning (1 kHz simulated data) does
+/// not fit it — real logs are noisier, slower and start with a take-off the simulation does not
+/// have. Every key is optional; an absent key keeps the built-in value (docs/TUNING.md).
+#[derive(Debug, Clone, Copy, PartialEq, Default, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct FdiTuning {
+    /// Time after lift-off before decisions start, s.
+    pub liftoff_settle_s: Option<f64>,
+    /// Smallest health threshold δ_w (a motor's W must fall below 1 − δ_w).
+    pub floor_w: Option<f64>,
+    /// Smallest rate-residual threshold, rad/s.
+    pub floor_rate_radps: Option<f64>,
+    /// Persistence window, s.
+    pub persist_s: Option<f64>,
+    /// The slow path (CUSUM of small losses) on or off.
+    pub slow_path: Option<bool>,
+}
+
 /// A vehicle file.
 #[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
@@ -97,6 +115,9 @@ pub struct VehicleFile {
     pub thrust_trim: [f64; 4],
     /// The command map.
     pub command: CommandFile,
+    /// FDI tuning for this vehicle.
+    #[serde(default)]
+    pub fdi: FdiTuning,
     /// Provenance of identified values.
     #[serde(default)]
     pub identified: Identified,
@@ -139,6 +160,7 @@ impl VehicleFile {
                 kt_n_per_rpm2: p.kt_n_per_rpm2,
                 kd_nm_per_rpm2: p.kd_nm_per_rpm2,
             },
+            fdi: FdiTuning::default(),
             identified: Identified::default(),
         }
     }
@@ -215,7 +237,29 @@ impl VehicleFile {
             }
         }
         self.validate_rotors(file)?;
-        self.validate_command(file)
+        self.validate_command(file)?;
+        self.validate_fdi(file)
+    }
+
+    fn validate_fdi(&self, file: &str) -> Result<(), ScenarioError> {
+        let f = &self.fdi;
+        for (key, v, lo, hi) in [
+            ("fdi.liftoff_settle_s", f.liftoff_settle_s, 0.0, 10.0),
+            ("fdi.floor_w", f.floor_w, 0.0, 0.5),
+            ("fdi.floor_rate_radps", f.floor_rate_radps, 0.0, 5.0),
+            ("fdi.persist_s", f.persist_s, 0.0, 5.0),
+        ] {
+            if let Some(v) = v
+                && !(v.is_finite() && (lo..=hi).contains(&v))
+            {
+                return Err(ScenarioError::Invalid {
+                    file: file.to_string(),
+                    key: key.to_string(),
+                    reason: format!("{v} is not in {lo}–{hi}"),
+                });
+            }
+        }
+        Ok(())
     }
 
     /// The FDI's tables are for the X layout: four rotors at the same distance from the centre

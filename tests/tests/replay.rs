@@ -22,6 +22,7 @@ fn vehicle_of(s: &Scenario) -> ReplayVehicle {
         model: s.autopilot_params(),
         rate_hz: 1.0 / TICK_S,
         source: "test".into(),
+        cfg: Default::default(),
     }
 }
 
@@ -52,7 +53,11 @@ fn an_in_process_run_replays_into_its_own_health_samples() {
     };
     let rows = flightlog::read(&log, &v).unwrap();
     assert_eq!(rows.len(), flown.healths.len());
-    let (replayed, rejected) = replay::fdi_over(
+    let replay::Replayed {
+        healths: replayed,
+        rejected,
+        ..
+    } = replay::fdi_over(
         &rows,
         s.autopilot_params(),
         fdi_proc::rate::Rate::THESIS,

@@ -1,0 +1,143 @@
+//! Tuning study for real flights: replay every converted CrazyPAD log of a folder through the
+//! FDI with a vehicle file's tuning, plus overrides given as `key=value` (FdiConfig fields at
+//! 1 kHz, e.g. `liftoff_settle_s=1.0 floor_w=0.1 persist_ticks=100`), and print each flight's
+//! declared motors and learned centre-of-mass offset, then the verdicts per class (the class is
+//! the log's folder, CrazyPAD's naming; its Crazyflie motors renumbered to the project's).
+//!
+//!     cargo run --release -p monitor-proc --example crazypad_tune -- VEHICLE.toml LOGDIR [key=value ...]
+
+use fdi_proc::FdiConfig;
+use fdi_proc::rate::Rate;
+use monitor_proc::flightlog::{self, LogVehicle};
+use monitor_proc::replay;
+use shared_types::vehicle::VehicleFile;
+use std::collections::BTreeMap;
+use std::path::Path;
+
+fn apply(cfg: &mut FdiConfig, kv: &str) {
+    let (k, v) = kv.split_once('=').expect("key=value");
+    let x: f64 = v.parse().expect("a number");
+    match k {
+        "liftoff_settle_s" => cfg.liftoff_settle_s = x,
+        "floor_w" => cfg.floor_w = x,
+        "k_sigma_w" => cfg.k_sigma_w = x,
+        "floor_rate_radps" => cfg.floor_rate_radps = x,
+        "k_sigma_rate" => cfg.k_sigma_rate = x,
+        "persist_ticks" => cfg.persist_ticks = x as u32,
+        "cusum_ref_w" => cfg.cusum_ref_w = x,
+        "cusum_limit_w" => cfg.cusum_limit_w = x,
+        "residual_tau_s" => cfg.residual_tau_s = x,
+        "filter_settle_ticks" => cfg.filter_settle_ticks = x as u64,
+        "trim_tau_s" => cfg.trim_tau_s = x,
+        _ => panic!("unknown key {k}"),
+    }
+}
+
+/// Project motor of a Crazyflie motor name (M1..M4 → 2, 3, 4, 1).
+fn project_motor(cf: char) -> char {
+    match cf {
+        '1' => '2',
+        '2' => '3',
+        '3' => '4',
+        '4' => '1',
+        _ => '?',
+    }
+}
+
+/// What a CrazyPAD class folder holds, in the project's motor numbers.
+fn truth(class: &str) -> String {
+    let motors: Vec<char> = class
+        .match_indices('M')
+        .filter_map(|(i, _)| class[i + 1..].chars().next())
+        .filter(char::is_ascii_digit)
+        .map(project_motor)
+        .collect();
+    let mut m: Vec<String> = motors.iter().map(char::to_string).collect();
+    m.sort();
+    m.dedup();
+    let kind = if class.starts_with("normal") {
+        return "healthy".into();
+    } else if class.contains("weight") {
+        "load"
+    } else {
+        "damage"
+    };
+    format!("{kind} {}", m.join("+"))
+}
+
+fn main() {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let vf = VehicleFile::load(Path::new(&args[0])).expect("vehicle");
+    let vf0 = VehicleFile::load(Path::new(&args[0])).expect("vehicle");
+    let mut cfg = FdiConfig::default().tuned(&vf0.fdi);
+    for kv in &args[2..] {
+        apply(&mut cfg, kv);
+    }
+    let model = vf.params();
+    let lv = LogVehicle {
+        model,
+        rate_hz: vf.rate_hz,
+    };
+    let rate = Rate::new(vf.rate_hz).expect("rate");
+    let logs = replay::logs_in(Path::new(&args[1])).expect("logs");
+    let mut per_class: BTreeMap<String, Vec<String>> = BTreeMap::new();
+    for log in &logs {
+        let rows = flightlog::read(log, &lv).expect("log");
+        let rp = replay::fdi_over(&rows, model, rate, cfg);
+        let healths = rp.healths;
+        let up: Vec<[f64; 2]> = rows
+            .iter()
+            .zip(&rp.com_m)
+            .filter(|(r, _)| -r.sensor.pos_ned_m[2] > 0.3)
+            .map(|(_, c)| *c)
+            .collect();
+        let med = |k: usize| {
+            let mut v: Vec<f64> = up.iter().map(|c| c[k]).collect();
+            v.sort_by(f64::total_cmp);
+            v.get(v.len() / 2).copied().unwrap_or(0.0) * 1000.0
+        };
+        let com = (med(0), med(1));
+        let decl = replay::declarations(&healths, 1.0 / vf.rate_hz);
+        let mut first: Vec<(u8, f64)> = Vec::new();
+        for d in &decl {
+            if !first.iter().any(|(m, _)| *m == d.motor) {
+                first.push((d.motor, d.t_s));
+            }
+        }
+        let end = healths.last().unwrap();
+        let class = log
+            .parent()
+            .and_then(|p| p.file_name())
+            .map(|n| n.to_string_lossy().to_string())
+            .unwrap_or_default();
+        let verdict = replay::Verdict::of(&decl, [com.0 / 1000.0, com.1 / 1000.0], model.arm_m);
+        let motors: Vec<String> = verdict.motors.iter().map(u8::to_string).collect();
+        let verdict = format!("{} {}", verdict.class, motors.join("+"));
+        let found = if first.is_empty() {
+            "-".to_string()
+        } else {
+            first
+                .iter()
+                .map(|(m, t)| format!("m{m}@{t:.2}"))
+                .collect::<Vec<_>>()
+                .join(",")
+        };
+        println!(
+            "{:<45} {:<30} com {:+5.1} {:+5.1} mm γ̂ {:.2} {:.2} {:.2} {:.2}",
+            log.file_name().unwrap().to_string_lossy(),
+            found,
+            com.0,
+            com.1,
+            end.gamma[0],
+            end.gamma[1],
+            end.gamma[2],
+            end.gamma[3]
+        );
+        per_class.entry(class).or_default().push(verdict);
+    }
+    println!();
+    println!("{:<50} {:<12} verdicts", "class", "truth");
+    for (class, v) in &per_class {
+        println!("{class:<50} {:<12} {}", truth(class), v.join(" | "));
+    }
+}

@@ -1,0 +1,204 @@
+//! Real flights: CrazyPAD's Crazyflie 2.1 logs (../shared/data/crazypad beside the repository),
+//! converted to the project's flight-log layout and replayed through the FDI with the shipped
+//! vehicle files. What is asserted is what README "Real flights" reports.
+
+use monitor_proc::crazypad;
+use monitor_proc::flightlog::{self, LogVehicle};
+use monitor_proc::identify;
+use monitor_proc::replay::{self, ReplayReport, ReplayVehicle};
+use quadfdi_tests::procs::out_dir;
+use shared_types::vehicle::VehicleFile;
+use std::path::{Path, PathBuf};
+
+fn repo(p: &str) -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..").join(p)
+}
+
+fn dataset() -> PathBuf {
+    let p = repo("../shared/data/crazypad");
+    assert!(
+        p.is_dir(),
+        "the CrazyPAD flights are expected at {} (the shared data beside the repository)",
+        p.display()
+    );
+    p
+}
+
+fn vehicle(name: &str) -> VehicleFile {
+    VehicleFile::load(&repo(&format!("vehicles/{name}.toml"))).unwrap()
+}
+
+/// Convert `class/ctrl_<log>.csv.gz` into `dir`; returns the converted log.
+fn converted(dir: &Path, class: &str, log: &str, v: &VehicleFile) -> PathBuf {
+    let from = dataset().join(class).join(format!("ctrl_{log}.csv.gz"));
+    let to = dir.join(class).join(format!("ctrl_{log}.csv"));
+    let n = crazypad::convert(&from, &to, v.rate_hz, &v.params()).unwrap();
+    assert!(n > 2000, "{n} rows");
+    to
+}
+
+fn replayed(dir: &Path, log: &Path, v: &VehicleFile, file: &str) -> ReplayReport {
+    let out = dir.join("replay").join(log.file_stem().unwrap());
+    let rv = ReplayVehicle::from_file(v, Path::new(file));
+    replay::replay_file(log, &rv, &out).unwrap()
+}
+
+/// Seconds from lift-off (first sample above 0.1 m) to the first declaration.
+fn after_liftoff(log: &Path, v: &VehicleFile, r: &ReplayReport) -> f64 {
+    let lv = LogVehicle {
+        model: v.params(),
+        rate_hz: v.rate_hz,
+    };
+    let rows = flightlog::read(log, &lv).unwrap();
+    let up = rows
+        .iter()
+        .find(|r| -r.sensor.pos_ned_m[2] > 0.1)
+        .expect("a take-off");
+    r.declarations[0].t_s - up.sensor.tick as f64 / v.rate_hz
+}
+
+#[test]
+fn the_shipped_airframe_files_are_what_identify_fits_on_their_healthy_flights() {
+    let dir = out_dir("crazypad-identify");
+    let base = vehicle("crazyflie21");
+    for (name, logs) in [
+        ("crazyflie21-e8", vec!["E8_log00", "E8_log01", "E8_log02"]),
+        ("crazyflie21-e9", vec!["E9_log00", "E9_log01"]),
+    ] {
+        let paths: Vec<PathBuf> = logs
+            .iter()
+            .map(|l| converted(&dir, "normal_flight", l, &base))
+            .collect();
+        let refs: Vec<&Path> = paths.iter().map(PathBuf::as_path).collect();
+        let (fitted, _) = identify::identify(&base, &refs, name).unwrap();
+        let shipped = vehicle(name);
+        for m in 0..4 {
+            let (a, b) = (fitted.thrust_trim[m], shipped.thrust_trim[m]);
+            assert!(
+                (a - b).abs() < 1e-9,
+                "{name} trim {m}: fitted {a}, shipped {b}"
+            );
+        }
+        assert_eq!(fitted.motor_tau_s, shipped.motor_tau_s, "{name}");
+        assert_eq!(fitted.fdi, shipped.fdi, "{name}");
+        assert_eq!(shipped.identified.from.len(), logs.len(), "{name}");
+    }
+}
+
+#[test]
+fn healthy_flights_declare_nothing() {
+    let dir = out_dir("crazypad-healthy");
+    for (log, name) in [
+        ("E8_log00", "crazyflie21-e8"),
+        ("E8_log01", "crazyflie21-e8"),
+        ("E8_log02", "crazyflie21-e8"),
+        ("E9_log00", "crazyflie21-e9"),
+        ("E9_log01", "crazyflie21-e9"),
+    ] {
+        let v = vehicle(name);
+        let path = converted(&dir, "normal_flight", log, &v);
+        let r = replayed(&dir, &path, &v, name);
+        assert!(r.declarations.is_empty(), "{log}: {}", r.summary);
+        assert_eq!(r.verdict.class, "healthy", "{log}: {:?}", r.verdict);
+        assert_eq!(r.rejected, 0, "{log}");
+    }
+}
+
+#[test]
+fn a_cut_propeller_is_declared_on_its_motor_and_its_loss_grows_with_the_cut() {
+    let dir = out_dir("crazypad-cut");
+    let v = vehicle("crazyflie21-e8");
+    let mut mean_loss = Vec::new();
+    for (class, logs) in [
+        (
+            "cut_propeller_M3_2.5mm_2.5mm_42mm",
+            ["E8_log00", "E8_log01", "E8_log02"],
+        ),
+        (
+            "cut_propeller_M3_3.5mm_3.5mm_40mm",
+            ["E8_log00", "E8_log01", "E8_log02"],
+        ),
+        (
+            "cut_propeller_M3_4mm_4mm_39mm",
+            ["E8_log00", "E8_log01", "E8_log02"],
+        ),
+    ] {
+        let mut losses = Vec::new();
+        for log in logs {
+            let path = converted(&dir, class, log, &v);
+            let r = replayed(&dir, &path, &v, "crazyflie21-e8");
+            // The Crazyflie's M3 (rear-left) is the project's motor 4; nothing else is declared.
+            assert!(
+                !r.declarations.is_empty(),
+                "{class} {log}: nothing declared"
+            );
+            assert!(
+                r.declarations.iter().all(|d| d.motor == 4),
+                "{class} {log}: {}",
+                r.summary
+            );
+            let dt = after_liftoff(&path, &v, &r);
+            assert!(
+                (1.0..=5.0).contains(&dt),
+                "{class} {log}: declared {dt:.2} s after lift-off"
+            );
+            let g = r.end.gamma_flying[3];
+            assert!((0.05..=0.6).contains(&g), "{class} {log}: γ̂ {g}");
+            losses.push(g);
+        }
+        mean_loss.push(losses.iter().sum::<f64>() / losses.len() as f64);
+    }
+    assert!(
+        mean_loss.windows(2).all(|w| w[0] < w[1]),
+        "mean γ̂ per cut 42, 40, 39 mm: {mean_loss:?}"
+    );
+}
+
+#[test]
+fn the_converter_mixes_renumbers_and_turns_the_frames() {
+    let dir = out_dir("crazypad-convert");
+    let v = vehicle("crazyflie21");
+    let path = converted(&dir, "normal_flight", "E8_log00", &v);
+    let lv = LogVehicle {
+        model: v.params(),
+        rate_hz: v.rate_hz,
+    };
+    let rows = flightlog::read(&path, &lv).unwrap();
+    // On the ground at the start: motors off, gravity along −z of FRD, level.
+    let first = &rows[1];
+    assert_eq!(
+        first.command.unwrap().flight_mode(),
+        Some(shared_types::FlightMode::Disarmed)
+    );
+    assert!((first.sensor.accel_mps2[2] + 9.8).abs() < 0.1);
+    // In hover the vehicle is up (NED d < 0) and every motor spins.
+    let hover = rows
+        .iter()
+        .find(|r| -r.sensor.pos_ned_m[2] > 0.45)
+        .expect("hover");
+    let c = hover.command.unwrap();
+    assert!(c.rpm_cmd.iter().all(|&w| w > 0.0));
+    // The mixer, renumbered: project motor 1 is the Crazyflie's M4.
+    let m = crazypad::cf_motors(40_000.0, 1_000.0, 500.0, 100.0);
+    assert_eq!(m[3], 40_000.0 + 500.0 + 250.0 - 100.0);
+    let e = replay::logs_in(&dir).unwrap();
+    assert_eq!(e.len(), 1);
+}
+
+#[test]
+fn weights_taped_near_a_motor_read_as_a_load_towards_it_not_as_damage() {
+    let dir = out_dir("crazypad-load");
+    let v = vehicle("crazyflie21-e8");
+    // The Crazyflie's M4 (front-left) is the project's motor 1, its M3 (rear-left) motor 4.
+    for (class, towards) in [
+        ("add_weight_W1_near_M4", vec![1u8]),
+        ("add_weight_W1_near_M3_M4", vec![1, 4]),
+    ] {
+        for log in ["E8_log00", "E8_log01", "E8_log02"] {
+            let path = converted(&dir, class, log, &v);
+            let r = replayed(&dir, &path, &v, "crazyflie21-e8");
+            assert_eq!(r.verdict.class, "load", "{class} {log}: {:?}", r.verdict);
+            assert_eq!(r.verdict.motors, towards, "{class} {log}: {:?}", r.verdict);
+        }
+    }
+}
