@@ -197,6 +197,9 @@ pub enum Command {
         /// A flight log, or a folder of them.
         #[arg(long)]
         log: PathBuf,
+        /// Of a folder, only the logs whose path contains this (e.g. `E8`, one airframe's).
+        #[arg(long)]
+        only: Option<String>,
         /// Vehicle file (docs/VEHICLE.md): what the FDI believes and the log's rate (default:
         /// the thesis vehicle at 1 kHz).
         #[arg(long)]

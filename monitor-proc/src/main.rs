@@ -107,10 +107,17 @@ fn dispatch(cli: Cli) -> Result<ExitCode> {
         } => montecarlo(flights, hours, seed, nominal, effects, threads, &out),
         Command::Replay {
             log,
+            only,
             vehicle,
             scenario,
             out,
-        } => replay(&log, vehicle.as_deref(), scenario.as_deref(), &out),
+        } => replay(
+            &log,
+            only.as_deref(),
+            vehicle.as_deref(),
+            scenario.as_deref(),
+            &out,
+        ),
         Command::Identify {
             vehicle,
             log,
@@ -144,6 +151,7 @@ fn dispatch(cli: Cli) -> Result<ExitCode> {
 /// `replay`: the FDI over one log or a folder of them; prints one line per log.
 fn replay(
     log: &Path,
+    only: Option<&str>,
     vehicle: Option<&Path>,
     scenario: Option<&Path>,
     out: &Path,
@@ -169,11 +177,17 @@ fn replay(
             cfg: fdi_proc::FdiConfig::default(),
         },
     };
-    let reports = replay::replay_all(log, &vehicle, out)?;
+    let reports = replay::replay_all(log, only, &vehicle, out)?;
     for r in &reports {
+        let motors: Vec<String> = r.verdict.motors.iter().map(u8::to_string).collect();
         println!(
-            "{}: {} samples, {} rejected: {}",
-            r.log, r.samples, r.rejected, r.summary
+            "{}: {} samples, {} rejected: {} {} — {}",
+            r.log,
+            r.samples,
+            r.rejected,
+            r.verdict.class,
+            motors.join("+"),
+            r.summary
         );
     }
     println!("wrote {}", out.display());

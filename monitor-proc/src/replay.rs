@@ -492,10 +492,23 @@ pub fn logs_in(path: &Path) -> Result<Vec<PathBuf>> {
     Ok(out)
 }
 
-/// Replay every log under `input` into `out` (one folder per log when there are several) and
-/// write the summary table.
-pub fn replay_all(input: &Path, v: &ReplayVehicle, out: &Path) -> Result<Vec<ReplayReport>> {
-    let logs = logs_in(input)?;
+/// Replay every log under `input` (whose path contains `only`, if given) into `out` (one
+/// folder per log when there are several) and write the summary table.
+pub fn replay_all(
+    input: &Path,
+    only: Option<&str>,
+    v: &ReplayVehicle,
+    out: &Path,
+) -> Result<Vec<ReplayReport>> {
+    let mut logs = logs_in(input)?;
+    if let Some(pat) = only {
+        logs.retain(|p| p.to_string_lossy().contains(pat));
+        anyhow::ensure!(
+            !logs.is_empty(),
+            "{}: no log's path contains '{pat}'",
+            input.display()
+        );
+    }
     if logs.len() == 1 {
         return Ok(vec![replay_file(&logs[0], v, out)?]);
     }

@@ -20,6 +20,9 @@ const RUN_HERE: &[(&str, &str)] = &[
     ("monitor-proc", "bench-payload"),
     ("monitor-proc", "bench-scaling"),
     ("plant-proc", "open-loop"),
+    ("monitor-proc", "convert-crazypad"),
+    ("monitor-proc", "identify"),
+    ("monitor-proc", "replay"),
 ];
 
 /// Run by other test files (see the module doc).
@@ -230,4 +233,53 @@ fn plant_open_loop_runs_as_the_readme_writes_it() {
     exits_0(c, "plant-proc open-loop", 60);
     let states = std::fs::read_to_string(dir.join("states.csv")).unwrap();
     assert!(states.lines().count() > 10, "{states}");
+}
+
+#[test]
+fn the_real_flight_commands_run_as_the_readme_writes_them() {
+    // convert-crazypad, identify on the healthy E8 flights, replay --only E8: as the README.
+    let dir = out_dir("readme-crazypad");
+    let repo = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    let data = repo.join("../shared/data/crazypad");
+    assert!(
+        data.is_dir(),
+        "the CrazyPAD flights are expected at {}",
+        data.display()
+    );
+    let conv = dir.join("crazypad");
+    let mut c = monitor(&["convert-crazypad", "--input"]);
+    c.arg(&data)
+        .arg("--vehicle")
+        .arg(repo.join("vehicles/crazyflie21.toml"))
+        .arg("--out")
+        .arg(&conv);
+    let out = exits_0(c, "monitor-proc convert-crazypad", 120);
+    assert!(out.contains("converted 65 logs"), "{out}");
+    let mut c = monitor(&["identify", "--vehicle"]);
+    c.arg(repo.join("vehicles/crazyflie21.toml"));
+    for k in 0..3 {
+        c.arg("--log")
+            .arg(conv.join(format!("normal_flight/ctrl_E8_log0{k}.csv")));
+    }
+    let fitted = dir.join("e8.toml");
+    c.args(["--name", "crazyflie21-e8", "--out"]).arg(&fitted);
+    exits_0(c, "monitor-proc identify", 60);
+    let mut c = monitor(&["replay", "--log"]);
+    c.arg(&conv)
+        .args(["--only", "E8", "--vehicle"])
+        .arg(&fitted)
+        .arg("--out")
+        .arg(dir.join("replay-e8"));
+    exits_0(c, "monitor-proc replay", 120);
+    wrote(&dir.join("replay-e8"), &["summary.txt", "summary.json"]);
+    let summary = std::fs::read_to_string(dir.join("replay-e8/summary.txt")).unwrap();
+    assert_eq!(
+        summary.lines().count(),
+        1 + 51,
+        "one line per E8 flight:\n{summary}"
+    );
+    wrote(
+        &dir.join("replay-e8/normal_flight__ctrl_E8_log00"),
+        &["report.json", "report.html", "replay.csv", "health.bin"],
+    );
 }

@@ -136,7 +136,7 @@ fn a_lockstep_runs_flight_log_replays_into_what_fdi_proc_published() {
     std::fs::create_dir_all(folder.join("b")).unwrap();
     std::fs::copy(dir.join("flight.csv"), folder.join("a.csv")).unwrap();
     std::fs::copy(dir.join("flight.csv"), folder.join("b/c.csv")).unwrap();
-    let many = replay::replay_all(&folder, &vehicle_of(&s), &dir.join("many")).unwrap();
+    let many = replay::replay_all(&folder, None, &vehicle_of(&s), &dir.join("many")).unwrap();
     assert_eq!(many.len(), 2);
     let summary = std::fs::read_to_string(dir.join("many/summary.txt")).unwrap();
     assert_eq!(
