@@ -127,16 +127,47 @@ pub fn identify(
         thrust_trim: [1.0; 4],
         ..base.params()
     };
+    let mut notes = Vec::new();
+    let (flights, hovers) = read_flights(logs, &model, base.rate_hz, &mut notes)?;
+    let mut v = base.clone();
+    v.name = name.to_string();
+    v.thrust_trim = fit_trims(base.mass_kg, &hovers);
+    notes.push(format!(
+        "thrust trim {:.3} {:.3} {:.3} {:.3}; hover thrust {:.4} N per motor at {} kg",
+        v.thrust_trim[0],
+        v.thrust_trim[1],
+        v.thrust_trim[2],
+        v.thrust_trim[3],
+        base.mass_kg * GRAVITY_MPS2 / 4.0,
+        base.mass_kg
+    ));
+    let trimmed = VehicleParams {
+        thrust_trim: v.thrust_trim,
+        ..model
+    };
+    fit_lag(&mut v, &flights, &trimmed, &mut notes);
+    v.identified.from = logs.iter().map(|p| p.display().to_string()).collect();
+    v.identified.by = format!("monitor-proc identify {}", env!("CARGO_PKG_VERSION"));
+    v.validate(name)?;
+    Ok((v, notes))
+}
+
+/// Read every log and its steady hover; a log without enough hover is an error.
+fn read_flights(
+    logs: &[&Path],
+    model: &VehicleParams,
+    rate_hz: f64,
+    notes: &mut Vec<String>,
+) -> Result<(Vec<Vec<Row>>, Vec<Hover>)> {
     let lv = LogVehicle {
-        model,
-        rate_hz: base.rate_hz,
+        model: *model,
+        rate_hz,
     };
     let mut flights = Vec::new();
     let mut hovers = Vec::new();
-    let mut notes = Vec::new();
     for log in logs {
         let rows = flightlog::read(log, &lv)?;
-        let h = hover(&rows, &model).ok_or_else(|| {
+        let h = hover(&rows, model).ok_or_else(|| {
             anyhow::anyhow!(
                 "{}: fewer than 100 samples of steady hover above {HOVER_ALT_M} m",
                 log.display()
@@ -155,59 +186,53 @@ pub fn identify(
         hovers.push(h);
         flights.push(rows);
     }
+    Ok((flights, hovers))
+}
+
+/// Each rotor's quarter of `m·a_z` over its mean thrust by the map, averaged over the flights.
+fn fit_trims(mass_kg: f64, hovers: &[Hover]) -> [f64; 4] {
     let n = hovers.len() as f64;
-    let mut trim = [0.0; 4];
-    for (m, t) in trim.iter_mut().enumerate() {
-        *t = hovers
+    core::array::from_fn(|m| {
+        hovers
             .iter()
-            .map(|h| base.mass_kg * h.accel / 4.0 / h.thrust[m])
+            .map(|h| mass_kg * h.accel / 4.0 / h.thrust[m])
             .sum::<f64>()
-            / n;
-    }
-    let mut v = base.clone();
-    v.name = name.to_string();
-    v.thrust_trim = trim;
-    let trimmed = VehicleParams {
-        thrust_trim: trim,
-        ..model
-    };
-    let fits: Vec<(f64, f64, [f64; 2])> = LAG_GRID_S
+            / n
+    })
+}
+
+/// The motor lag with the smallest residual on the grid, and the inertia scale when roll and
+/// pitch agree on it.
+fn fit_lag(
+    v: &mut VehicleFile,
+    flights: &[Vec<Row>],
+    model: &VehicleParams,
+    notes: &mut Vec<String>,
+) {
+    let best = LAG_GRID_S
         .iter()
         .map(|&tau| {
-            let (rss, scale) = lag_fit(&flights, &trimmed, base.rate_hz, tau);
+            let (rss, scale) = lag_fit(flights, model, v.rate_hz, tau);
             (tau, rss, scale)
         })
-        .collect();
-    if let Some(&(tau, _, scale)) = fits
-        .iter()
         .filter(|f| f.1.is_finite())
-        .min_by(|a, b| a.1.total_cmp(&b.1))
-    {
-        v.motor_tau_s = tau;
-        notes.push(format!(
-            "motor lag {tau} s (grid {:?} s), inertia scale roll {:.2} pitch {:.2} (kept as the literature's: {})",
-            LAG_GRID_S, scale[0], scale[1],
-            "a scale is only written when both axes agree within 30 %"
-        ));
-        if (scale[0] / scale[1] - 1.0).abs() < 0.3 && scale.iter().all(|s| (0.3..3.0).contains(s)) {
-            let s = 0.5 * (scale[0] + scale[1]);
-            for i in &mut v.inertia_kgm2 {
-                *i *= s;
-            }
-            notes.push(format!("inertia scaled by {s:.2}"));
-        }
-    }
+        .min_by(|a, b| a.1.total_cmp(&b.1));
+    let Some((tau, _, scale)) = best else {
+        notes.push("motor lag: no fit (kept the base file's)".into());
+        return;
+    };
+    v.motor_tau_s = tau;
     notes.push(format!(
-        "thrust trim {:.3} {:.3} {:.3} {:.3}; hover thrust {:.4} N per motor at {} kg",
-        trim[0],
-        trim[1],
-        trim[2],
-        trim[3],
-        base.mass_kg * GRAVITY_MPS2 / 4.0,
-        base.mass_kg
+        "motor lag {tau} s (grid {LAG_GRID_S:?} s); inertia scale roll {:.2}, pitch {:.2}",
+        scale[0], scale[1]
     ));
-    v.identified.from = logs.iter().map(|p| p.display().to_string()).collect();
-    v.identified.by = format!("monitor-proc identify {}", env!("CARGO_PKG_VERSION"));
-    v.validate(name)?;
-    Ok((v, notes))
+    if (scale[0] / scale[1] - 1.0).abs() < 0.3 && scale.iter().all(|s| (0.3..3.0).contains(s)) {
+        let s = 0.5 * (scale[0] + scale[1]);
+        for i in &mut v.inertia_kgm2 {
+            *i *= s;
+        }
+        notes.push(format!("inertia scaled by {s:.2}"));
+    } else {
+        notes.push("inertia kept: the axes disagree by more than 30 % or leave 0.3–3".into());
+    }
 }

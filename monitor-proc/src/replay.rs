@@ -384,6 +384,50 @@ fn write_csv(path: &Path, healths: &[HealthSample], tick_s: f64) -> Result<()> {
 
 fn write_html(path: &Path, r: &ReplayReport, healths: &[HealthSample], tick_s: f64) -> Result<()> {
     let t = |h: &HealthSample| h.tick as f64 * tick_s;
+    let markers: Vec<Marker> = r
+        .declarations
+        .iter()
+        .map(|d| Marker {
+            x: d.t_s,
+            color: DETECTION,
+            label: format!("motor {} {}", d.motor, d.kind),
+        })
+        .collect();
+    let x0 = healths.first().map_or(0.0, t);
+    let x1 = healths.last().map_or(1.0, t).max(x0 + tick_s);
+    let svg = stacked(&panels(healths, tick_s), &markers, x0, x1)?;
+    let rows: String = r
+        .declarations
+        .iter()
+        .map(|d| {
+            format!(
+                "<tr><td>{:.3}</td><td>{}</td><td class=l>{}</td><td>{:.1}</td></tr>",
+                d.t_s,
+                d.motor,
+                esc(&d.kind),
+                100.0 * d.gamma
+            )
+        })
+        .collect();
+    let html = format!(
+        "<!doctype html><html><head><meta charset=utf-8><title>replay {log}</title><style>{STYLE}</style></head><body>\
+<h1>Replay of {log}</h1><p>Vehicle: {veh}. {n} samples, {dur:.2} s, {rej} rejected. Verdict: <b>{verdict}</b>.</p>\
+<p><b>{summary}</b></p><table><tr><th>t, s</th><th>motor</th><th class=l>kind</th><th>γ̂, %</th></tr>{rows}</table>\
+<figure>{svg}<figcaption>W and γ̂ per motor; rate residuals against the adaptive thresholds; green lines: declarations.</figcaption></figure></body></html>\n",
+        log = esc(&r.log),
+        veh = esc(&r.vehicle),
+        n = r.samples,
+        dur = r.duration_s,
+        rej = r.rejected,
+        verdict = esc(&r.verdict.class),
+        summary = esc(&r.summary),
+    );
+    std::fs::write(path, html).with_context(|| format!("writing {}", path.display()))
+}
+
+/// The figure's panels: W and γ̂ per motor, each rate residual against its threshold.
+fn panels(healths: &[HealthSample], tick_s: f64) -> Vec<Panel> {
+    let t = |h: &HealthSample| h.tick as f64 * tick_s;
     let per_motor = |title: &str, label: &str, f: fn(&HealthSample, usize) -> f64| Panel {
         title: title.into(),
         y_label: label.into(),
@@ -422,46 +466,7 @@ fn write_html(path: &Path, r: &ReplayReport, healths: &[HealthSample], tick_s: f
             y_range: None,
         });
     }
-    let markers: Vec<Marker> = r
-        .declarations
-        .iter()
-        .map(|d| Marker {
-            x: d.t_s,
-            color: DETECTION,
-            label: format!("motor {} {}", d.motor, d.kind),
-        })
-        .collect();
-    let (x0, x1) = (
-        healths.first().map_or(0.0, t),
-        healths
-            .last()
-            .map_or(1.0, t)
-            .max(healths.first().map_or(0.0, t) + tick_s),
-    );
-    let svg = stacked(&panels, &markers, x0, x1)?;
-    let mut rows = String::new();
-    for d in &r.declarations {
-        rows += &format!(
-            "<tr><td>{:.3}</td><td>{}</td><td class=l>{}</td><td>{:.1}</td></tr>",
-            d.t_s,
-            d.motor,
-            esc(&d.kind),
-            100.0 * d.gamma
-        );
-    }
-    let html = format!(
-        "<!doctype html><html><head><meta charset=utf-8><title>replay {log}</title><style>{STYLE}</style></head><body>\
-<h1>Replay of {log}</h1><p>Vehicle: {veh}. {n} samples, {dur:.2} s, {rej} rejected.</p>\
-<p><b>{summary}</b></p><table><tr><th>t, s</th><th>motor</th><th class=l>kind</th><th>γ̂, %</th></tr>{rows}</table>\
-<figure>{svg}<figcaption>W and γ̂ per motor; rate residuals against the adaptive thresholds; green lines: declarations.</figcaption></figure></body></html>\n",
-        log = esc(&r.log),
-        veh = esc(&r.vehicle),
-        n = r.samples,
-        dur = r.duration_s,
-        rej = r.rejected,
-        summary = esc(&r.summary),
-    );
-    std::fs::write(path, html).with_context(|| format!("writing {}", path.display()))
+    panels
 }
 
 /// The logs to replay: `path` itself, or every `*.csv` under it (sorted, recursively).

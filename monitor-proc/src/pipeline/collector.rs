@@ -399,8 +399,12 @@ impl Collector {
                 }
                 return;
             }
-            let complete =
-                s.truth.is_some() && s.cmd.is_some() && (s.health.is_some() || !fdi_alive);
+            // The flight log needs the tick's sensor sample too (it may come after the answers).
+            let logged = s.sensor.is_some() || self.flight_log.is_none();
+            let complete = s.truth.is_some()
+                && s.cmd.is_some()
+                && (s.health.is_some() || !fdi_alive)
+                && logged;
             if !(complete || all || behind) {
                 return;
             }
