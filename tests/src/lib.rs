@@ -23,6 +23,26 @@ pub fn step_fault(motor: u8, loss: f64) -> String {
 }
 
 /// Multi-process helpers: build the real binaries once, run them with a hard timeout.
+/// The CrazyPAD flights (the shared data beside the repository): `$QUADFDI_CRAZYPAD`, else the
+/// first `shared/data/crazypad` found beside the repository or any folder above it. A missing
+/// dataset fails the test that needs it, with where it was looked for.
+pub fn crazypad_dir() -> std::path::PathBuf {
+    if let Some(p) = std::env::var_os("QUADFDI_CRAZYPAD") {
+        return std::path::PathBuf::from(p);
+    }
+    let repo = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    let repo = repo.canonicalize().unwrap_or(repo);
+    repo.ancestors()
+        .map(|a| a.join("shared/data/crazypad"))
+        .find(|p| p.is_dir())
+        .unwrap_or_else(|| {
+            panic!(
+                "the CrazyPAD flights were not found in shared/data/crazypad beside {} or above it; set QUADFDI_CRAZYPAD",
+                repo.display()
+            )
+        })
+}
+
 /// One machine, two cores: tests that start real processes take turns.
 pub mod machine {
     use std::sync::{Mutex, MutexGuard};

@@ -15,13 +15,7 @@ fn repo(p: &str) -> PathBuf {
 }
 
 fn dataset() -> PathBuf {
-    let p = repo("../shared/data/crazypad");
-    assert!(
-        p.is_dir(),
-        "the CrazyPAD flights are expected at {} (the shared data beside the repository)",
-        p.display()
-    );
-    p
+    quadfdi_tests::crazypad_dir()
 }
 
 fn vehicle(name: &str) -> VehicleFile {
