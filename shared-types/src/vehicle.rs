@@ -60,6 +60,54 @@ pub enum CommandFile {
     },
 }
 
+impl CommandFile {
+    /// The map's own checks: the key and the reason of the first that fails.
+    fn check(&self) -> Result<(), (&'static str, String)> {
+        let positive = |key: &'static str, v: f64| {
+            if v.is_finite() && v > 0.0 {
+                Ok(())
+            } else {
+                Err((key, format!("{v} must be greater than 0")))
+            }
+        };
+        match self {
+            Self::Throttle {
+                throttle_a0,
+                throttle_a1,
+                kt_n_per_rpm2,
+                kd_nm_per_rpm2,
+            } => {
+                positive("command.throttle_a1", *throttle_a1)?;
+                positive("command.kt_n_per_rpm2", *kt_n_per_rpm2)?;
+                positive("command.kd_nm_per_rpm2", *kd_nm_per_rpm2)?;
+                if !throttle_a0.is_finite() {
+                    return Err(("command.throttle_a0", "must be finite".into()));
+                }
+            }
+            Self::Polynomial {
+                thrust_n,
+                max,
+                yaw_torque_per_thrust_m,
+            } => {
+                positive("command.max", *max)?;
+                positive("command.yaw_torque_per_thrust_m", *yaw_torque_per_thrust_m)?;
+                if thrust_n.iter().any(|c| !c.is_finite()) {
+                    return Err(("command.thrust_n", "must be finite".into()));
+                }
+                // Thrust must rise with the command over [0, max]: T'(u) = c1 + 2 c2 u.
+                let [_, c1, c2] = *thrust_n;
+                if c1 < 0.0 || c1 + 2.0 * c2 * max <= 0.0 {
+                    return Err((
+                        "command.thrust_n",
+                        "thrust must rise with the command over 0..max".into(),
+                    ));
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
 /// Where a vehicle's identified values came from.
 #[derive(Debug, Clone, PartialEq, Default, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
@@ -312,56 +360,8 @@ impl VehicleFile {
             key: key.to_string(),
             reason,
         };
-        let p = self.params();
-        let max_thrust = match &self.command {
-            CommandFile::Throttle {
-                throttle_a0,
-                throttle_a1,
-                kt_n_per_rpm2,
-                kd_nm_per_rpm2,
-            } => {
-                for (k, v) in [
-                    ("command.throttle_a1", *throttle_a1),
-                    ("command.kt_n_per_rpm2", *kt_n_per_rpm2),
-                    ("command.kd_nm_per_rpm2", *kd_nm_per_rpm2),
-                ] {
-                    if !(v.is_finite() && v > 0.0) {
-                        return Err(bad(k, format!("{v} must be greater than 0")));
-                    }
-                }
-                if !throttle_a0.is_finite() {
-                    return Err(bad("command.throttle_a0", "must be finite".into()));
-                }
-                p.kt_n_per_rpm2 * p.rpm_from_throttle(100).powi(2)
-            }
-            CommandFile::Polynomial {
-                thrust_n,
-                max,
-                yaw_torque_per_thrust_m,
-            } => {
-                if !(max.is_finite() && *max > 0.0) {
-                    return Err(bad("command.max", format!("{max} must be greater than 0")));
-                }
-                if thrust_n.iter().any(|c| !c.is_finite()) {
-                    return Err(bad("command.thrust_n", "must be finite".into()));
-                }
-                // Thrust must rise with the command over [0, max]: T'(u) = c1 + 2 c2 u.
-                let [_, c1, c2] = *thrust_n;
-                if c1 < 0.0 || c1 + 2.0 * c2 * max <= 0.0 {
-                    return Err(bad(
-                        "command.thrust_n",
-                        "thrust must rise with the command over 0..max".into(),
-                    ));
-                }
-                if !(yaw_torque_per_thrust_m.is_finite() && *yaw_torque_per_thrust_m > 0.0) {
-                    return Err(bad(
-                        "command.yaw_torque_per_thrust_m",
-                        format!("{yaw_torque_per_thrust_m} must be greater than 0"),
-                    ));
-                }
-                p.command_map.polynomial_thrust_n(*max).unwrap_or(0.0)
-            }
-        };
+        self.command.check().map_err(|(k, r)| bad(k, r))?;
+        let max_thrust = self.full_command_thrust_n();
         let weight = self.mass_kg * crate::GRAVITY_MPS2;
         if 4.0 * max_thrust <= 1.2 * weight {
             return Err(bad(
@@ -373,6 +373,17 @@ impl VehicleFile {
             ));
         }
         Ok(())
+    }
+
+    /// One rotor's thrust at full command by the map, N.
+    fn full_command_thrust_n(&self) -> f64 {
+        let p = self.params();
+        match &self.command {
+            CommandFile::Throttle { .. } => p.kt_n_per_rpm2 * p.rpm_from_throttle(100).powi(2),
+            CommandFile::Polynomial { max, .. } => {
+                p.command_map.polynomial_thrust_n(*max).unwrap_or(0.0)
+            }
+        }
     }
 
     /// Moment arm of each rotor about roll and pitch, m (the mean |x|, |y| of the four).
@@ -463,5 +474,32 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(e.starts_with("v.toml"), "{e}");
+    }
+
+    #[test]
+    fn the_crazyflie_file_loads_and_its_polynomial_map_is_checked() {
+        let text = include_str!("../../vehicles/crazyflie21.toml");
+        let v = VehicleFile::from_toml_str(text, "cf.toml").unwrap();
+        let p = v.params();
+        // Förster's map at hover (≈ 40,000 PWM): ≈ 0.08 N per rotor.
+        let t = p.command_map.polynomial_thrust_n(40_000.0).unwrap();
+        assert!((0.07..0.09).contains(&t), "{t}");
+        let rpm = p.rpm_from_command(40_000.0).unwrap();
+        assert!((p.kt_n_per_rpm2 * rpm * rpm - t).abs() < 1e-12);
+        for (from, to, key) in [
+            ("max = 65535.0", "max = -1.0", "command.max"),
+            (
+                "thrust_n = [5.484560e-4, 1.032633e-6, 2.130295e-11]",
+                "thrust_n = [5.484560e-4, -1.0e-6, 0.0]",
+                "command.thrust_n",
+            ),
+            ("persist_s = 0.3", "persist_s = 9.0", "fdi.persist_s"),
+        ] {
+            assert!(text.contains(from), "{from}");
+            let e = VehicleFile::from_toml_str(&text.replacen(from, to, 1), "cf.toml")
+                .unwrap_err()
+                .to_string();
+            assert!(e.contains(key), "{e} (want {key})");
+        }
     }
 }
