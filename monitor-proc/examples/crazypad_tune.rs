@@ -6,7 +6,6 @@
 //!
 //!     cargo run --release -p monitor-proc --example crazypad_tune -- VEHICLE.toml LOGDIR [key=value ...]
 
-use fdi_proc::FdiConfig;
 use fdi_proc::rate::Rate;
 use monitor_proc::flightlog::{self, LogVehicle};
 use monitor_proc::replay;
@@ -14,7 +13,7 @@ use shared_types::vehicle::VehicleFile;
 use std::collections::BTreeMap;
 use std::path::Path;
 
-fn apply(cfg: &mut FdiConfig, kv: &str) {
+fn apply(cfg: &mut fdi_proc::FdiConfig, kv: &str) {
     let (k, v) = kv.split_once('=').expect("key=value");
     let x: f64 = v.parse().expect("a number");
     match k {
@@ -67,52 +66,29 @@ fn truth(class: &str) -> String {
 
 fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
-    let vf = VehicleFile::load(Path::new(&args[0])).expect("vehicle");
-    let vf0 = VehicleFile::load(Path::new(&args[0])).expect("vehicle");
-    let mut cfg = FdiConfig::default().tuned(&vf0.fdi);
+    let path = Path::new(&args[0]);
+    let vf = VehicleFile::load(path).expect("vehicle");
+    let mut v = replay::ReplayVehicle::from_file(&vf, path);
     for kv in &args[2..] {
-        apply(&mut cfg, kv);
+        apply(&mut v.cfg, kv);
     }
-    let model = vf.params();
     let lv = LogVehicle {
-        model,
-        rate_hz: vf.rate_hz,
+        model: v.model,
+        rate_hz: v.rate_hz,
     };
-    let rate = Rate::new(vf.rate_hz).expect("rate");
+    let rate = Rate::new(v.rate_hz).expect("rate");
     let logs = replay::logs_in(Path::new(&args[1])).expect("logs");
     let mut per_class: BTreeMap<String, Vec<String>> = BTreeMap::new();
     for log in &logs {
         let rows = flightlog::read(log, &lv).expect("log");
-        let rp = replay::fdi_over(&rows, model, rate, cfg);
-        let healths = rp.healths;
-        let up: Vec<[f64; 2]> = rows
-            .iter()
-            .zip(&rp.com_m)
-            .filter(|(r, _)| -r.sensor.pos_ned_m[2] > 0.3)
-            .map(|(_, c)| *c)
-            .collect();
-        let med = |k: usize| {
-            let mut v: Vec<f64> = up.iter().map(|c| c[k]).collect();
-            v.sort_by(f64::total_cmp);
-            v.get(v.len() / 2).copied().unwrap_or(0.0) * 1000.0
-        };
-        let com = (med(0), med(1));
-        let decl = replay::declarations(&healths, 1.0 / vf.rate_hz);
+        let rp = replay::fdi_over(&rows, v.model, rate, v.cfg);
+        let r = replay::report(log, &v, &rows, &rp, 1.0 / v.rate_hz);
         let mut first: Vec<(u8, f64)> = Vec::new();
-        for d in &decl {
+        for d in &r.declarations {
             if !first.iter().any(|(m, _)| *m == d.motor) {
                 first.push((d.motor, d.t_s));
             }
         }
-        let end = healths.last().unwrap();
-        let class = log
-            .parent()
-            .and_then(|p| p.file_name())
-            .map(|n| n.to_string_lossy().to_string())
-            .unwrap_or_default();
-        let verdict = replay::Verdict::of(&decl, [com.0 / 1000.0, com.1 / 1000.0], model.arm_m);
-        let motors: Vec<String> = verdict.motors.iter().map(u8::to_string).collect();
-        let verdict = format!("{} {}", verdict.class, motors.join("+"));
         let found = if first.is_empty() {
             "-".to_string()
         } else {
@@ -122,18 +98,28 @@ fn main() {
                 .collect::<Vec<_>>()
                 .join(",")
         };
+        let [cx, cy] = r.verdict.com_offset_mm;
+        let g = r.end.gamma_flying;
         println!(
-            "{:<45} {:<30} com {:+5.1} {:+5.1} mm γ̂ {:.2} {:.2} {:.2} {:.2}",
+            "{:<45} {:<30} com {cx:+5.1} {cy:+5.1} mm γ̂ in flight {:.2} {:.2} {:.2} {:.2}",
             log.file_name().unwrap().to_string_lossy(),
             found,
-            com.0,
-            com.1,
-            end.gamma[0],
-            end.gamma[1],
-            end.gamma[2],
-            end.gamma[3]
+            g[0],
+            g[1],
+            g[2],
+            g[3]
         );
-        per_class.entry(class).or_default().push(verdict);
+        let motors: Vec<String> = r.verdict.motors.iter().map(u8::to_string).collect();
+        let class = log
+            .parent()
+            .and_then(|p| p.file_name())
+            .map(|n| n.to_string_lossy().to_string())
+            .unwrap_or_default();
+        per_class.entry(class).or_default().push(format!(
+            "{} {}",
+            r.verdict.class,
+            motors.join("+")
+        ));
     }
     println!();
     println!("{:<50} {:<12} verdicts", "class", "truth");

@@ -46,37 +46,7 @@ impl ProcessFlags {
 #[derive(Subcommand, Debug)]
 pub enum Command {
     /// Fly one scenario and write DIR/report.json.
-    Run {
-        /// Scenario file (default: the built-in 60 s square, 20 % loss on motor 1 at 20 s, disturbed).
-        #[arg(long)]
-        scenario: Option<PathBuf>,
-        #[arg(long, value_enum, default_value_t = RunMode::Realtime)]
-        mode: RunMode,
-        /// Output folder.
-        #[arg(long, default_value = "runs/latest")]
-        out: PathBuf,
-        /// iceoryx2 domain of the run (default: unique to this monitor process).
-        #[arg(long)]
-        domain: Option<String>,
-        #[command(flatten)]
-        process: ProcessFlags,
-        /// Also write every command and health sample to commands.bin / health.bin.
-        #[arg(long)]
-        record_streams: bool,
-        /// Also write flight.csv, the flight log `replay` takes (docs/LOG.md; ~0.3 MB per
-        /// simulated second).
-        #[arg(long)]
-        flight_log: bool,
-        /// No status line while running.
-        #[arg(long)]
-        quiet: bool,
-        /// Extra argument passed to plant-proc (repeatable), e.g. `--plant-arg=--glitch-ticks=5000`.
-        #[arg(long, allow_hyphen_values = true)]
-        plant_arg: Vec<String>,
-        /// Do not write timeseries.csv (one row per tick, ~0.4 MB per simulated second).
-        #[arg(long)]
-        no_timeseries: bool,
-    },
+    Run(RunArgs),
     /// Latency bench: the default disturbed scenario through all four processes in realtime, once
     /// per wake-up strategy, with and without --rt; then once in lockstep for its speed. Prints a
     /// table; each run's report and histograms go to DIR/<config>/.
@@ -193,25 +163,7 @@ pub enum Command {
     /// Run the FDI over recorded flight logs (docs/LOG.md): one log, or every *.csv under a
     /// folder. Writes DIR/report.json, report.html, replay.csv and health.bin per log, and
     /// DIR/summary.txt / summary.json for a folder.
-    Replay {
-        /// A flight log, or a folder of them.
-        #[arg(long)]
-        log: PathBuf,
-        /// Of a folder, only the logs whose path contains this (e.g. `E8`, one airframe's).
-        #[arg(long)]
-        only: Option<String>,
-        /// Vehicle file (docs/VEHICLE.md): what the FDI believes and the log's rate (default:
-        /// the thesis vehicle at 1 kHz).
-        #[arg(long)]
-        vehicle: Option<PathBuf>,
-        /// Instead of a vehicle file, a scenario file whose [vehicle] and model errors give what
-        /// the FDI believes (a simulated run's own scenario.toml).
-        #[arg(long, conflicts_with = "vehicle")]
-        scenario: Option<PathBuf>,
-        /// Output folder.
-        #[arg(long, default_value = "runs/replay")]
-        out: PathBuf,
-    },
+    Replay(ReplayArgs),
     /// Fit a vehicle file on healthy flights of one airframe (docs/VEHICLE.md): per-motor thrust
     /// trim from steady hover, motor lag and inertia scale from the roll and pitch dynamics.
     /// Never give it a faulty flight.
@@ -244,25 +196,85 @@ pub enum Command {
         out: PathBuf,
     },
     /// Fly many scenarios; write DIR/summary.json, DIR/summary.txt and DIR/<scenario>/report.json.
-    Campaign {
-        /// Folder of scenario files (*.toml).
-        #[arg(long, conflicts_with = "thesis", required_unless_present = "thesis")]
-        scenarios: Option<PathBuf>,
-        /// The thesis matrix: nominal + sudden LoE ×4 + gradual LoE (ramp, staged) ×4, normal and disturbed.
-        #[arg(long)]
-        thesis: bool,
-        /// inprocess (fast, the default), lockstep (four processes as fast as they go) or
-        /// realtime (four processes at 1 kHz wall clock).
-        #[arg(long, value_enum, default_value_t = RunMode::Inprocess)]
-        mode: RunMode,
-        /// Output folder.
-        #[arg(long, default_value = "runs/campaign")]
-        out: PathBuf,
-        /// Also write each run's timeseries.csv (~0.4 MB per simulated second).
-        #[arg(long)]
-        timeseries: bool,
-        /// Wake-up strategy of the processes (lockstep and realtime).
-        #[arg(long, default_value = "event", value_parser = Wake::parse)]
-        wake: Wake,
-    },
+    Campaign(CampaignArgs),
+}
+
+/// `monitor-proc run`.
+#[derive(Args, Debug)]
+pub struct RunArgs {
+    /// Scenario file (default: the built-in 60 s square, 20 % loss on motor 1 at 20 s, disturbed).
+    #[arg(long)]
+    pub scenario: Option<PathBuf>,
+    #[arg(long, value_enum, default_value_t = RunMode::Realtime)]
+    pub mode: RunMode,
+    /// Output folder.
+    #[arg(long, default_value = "runs/latest")]
+    pub out: PathBuf,
+    /// iceoryx2 domain of the run (default: unique to this monitor process).
+    #[arg(long)]
+    pub domain: Option<String>,
+    #[command(flatten)]
+    pub process: ProcessFlags,
+    /// Also write every command and health sample to commands.bin / health.bin.
+    #[arg(long)]
+    pub record_streams: bool,
+    /// Also write flight.csv, the flight log `replay` takes (docs/LOG.md; ~0.3 MB per
+    /// simulated second).
+    #[arg(long)]
+    pub flight_log: bool,
+    /// No status line while running.
+    #[arg(long)]
+    pub quiet: bool,
+    /// Extra argument passed to plant-proc (repeatable), e.g. `--plant-arg=--glitch-ticks=5000`.
+    #[arg(long, allow_hyphen_values = true)]
+    pub plant_arg: Vec<String>,
+    /// Do not write timeseries.csv (one row per tick, ~0.4 MB per simulated second).
+    #[arg(long)]
+    pub no_timeseries: bool,
+}
+
+/// `monitor-proc replay`.
+#[derive(Args, Debug)]
+pub struct ReplayArgs {
+    /// A flight log, or a folder of them.
+    #[arg(long)]
+    pub log: PathBuf,
+    /// Of a folder, only the logs whose path contains this (e.g. `E8`, one airframe's).
+    #[arg(long)]
+    pub only: Option<String>,
+    /// Vehicle file (docs/VEHICLE.md): what the FDI believes and the log's rate (default:
+    /// the thesis vehicle at 1 kHz).
+    #[arg(long)]
+    pub vehicle: Option<PathBuf>,
+    /// Instead of a vehicle file, a scenario file whose [vehicle] and model errors give what
+    /// the FDI believes (a simulated run's own scenario.toml).
+    #[arg(long, conflicts_with = "vehicle")]
+    pub scenario: Option<PathBuf>,
+    /// Output folder.
+    #[arg(long, default_value = "runs/replay")]
+    pub out: PathBuf,
+}
+
+/// `monitor-proc campaign`.
+#[derive(Args, Debug)]
+pub struct CampaignArgs {
+    /// Folder of scenario files (*.toml).
+    #[arg(long, conflicts_with = "thesis", required_unless_present = "thesis")]
+    pub scenarios: Option<PathBuf>,
+    /// The thesis matrix: nominal + sudden LoE ×4 + gradual LoE (ramp, staged) ×4, normal and disturbed.
+    #[arg(long)]
+    pub thesis: bool,
+    /// inprocess (fast, the default), lockstep (four processes as fast as they go) or
+    /// realtime (four processes at 1 kHz wall clock).
+    #[arg(long, value_enum, default_value_t = RunMode::Inprocess)]
+    pub mode: RunMode,
+    /// Output folder.
+    #[arg(long, default_value = "runs/campaign")]
+    pub out: PathBuf,
+    /// Also write each run's timeseries.csv (~0.4 MB per simulated second).
+    #[arg(long)]
+    pub timeseries: bool,
+    /// Wake-up strategy of the processes (lockstep and realtime).
+    #[arg(long, default_value = "event", value_parser = Wake::parse)]
+    pub wake: Wake,
 }

@@ -130,8 +130,7 @@ fn read_source(path: &Path) -> Result<Vec<Source>> {
 /// Median sample rate of the source, Hz.
 fn median_rate(src: &[Source]) -> f64 {
     let mut dt: Vec<f64> = src.windows(2).map(|w| w[1].t - w[0].t).collect();
-    dt.sort_by(f64::total_cmp);
-    1.0 / dt[dt.len() / 2]
+    1.0 / shared_types::num::median(&mut dt).unwrap_or(f64::NAN)
 }
 
 /// Attitude from the gyro: ZYX Euler rates integrated over `h`.
@@ -291,21 +290,17 @@ pub fn plan(input: &Path, out: &Path) -> Result<Vec<(PathBuf, PathBuf)>> {
         };
         return Ok(vec![(input.to_path_buf(), target)]);
     }
-    let mut found = Vec::new();
-    let mut stack = vec![input.to_path_buf()];
-    while let Some(dir) = stack.pop() {
-        for e in std::fs::read_dir(&dir).with_context(|| format!("reading {}", dir.display()))? {
-            let p = e?.path();
-            let name = p.to_string_lossy();
-            if p.is_dir() {
-                stack.push(p);
-            } else if (name.ends_with(".csv") || name.ends_with(".csv.gz")) && is_ctrl_log(&p) {
-                let rel = p.strip_prefix(input).unwrap_or(&p).to_path_buf();
-                found.push((p.clone(), out.join(strip(&rel))));
-            }
-        }
-    }
-    found.sort();
+    let found: Vec<(PathBuf, PathBuf)> = crate::replay::files_under(input, |p| {
+        let name = p.to_string_lossy();
+        (name.ends_with(".csv") || name.ends_with(".csv.gz")) && is_ctrl_log(p)
+    })?
+    .into_iter()
+    .map(|p| {
+        let rel = p.strip_prefix(input).unwrap_or(&p).to_path_buf();
+        let to = out.join(strip(&rel));
+        (p, to)
+    })
+    .collect();
     ensure!(
         !found.is_empty(),
         "{}: no .csv or .csv.gz logs in it",

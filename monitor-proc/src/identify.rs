@@ -92,8 +92,8 @@ fn lag_fit(flights: &[Vec<Row>], model: &VehicleParams, rate_hz: f64, tau: f64) 
                 let torque: f64 = (0..MOTORS).map(|m| a[axis + 1][m] * omega_sq[m]).sum();
                 let wdot = (r2.sensor.gyro_radps[axis] - r0.sensor.gyro_radps[axis]) / (2.0 * h);
                 let y = model.inertia_kgm2[axis] * wdot;
-                // Torques about their flight means are what the dynamics test; the means are
-                // the centre of mass, which the trims already took.
+                // The torques as the trimmed map gives them: the trims balance them in steady
+                // hover (the centre of mass the flights flew with), so what remains is dynamics.
                 sxy[axis] += torque * y;
                 sxx[axis] += torque * torque;
                 syy[axis] += y * y;

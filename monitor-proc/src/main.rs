@@ -5,7 +5,7 @@ mod cli;
 
 use anyhow::Result;
 use clap::Parser;
-use cli::{Cli, Command};
+use cli::{CampaignArgs, Cli, Command, ReplayArgs, RunArgs};
 use monitor_proc::bench::{self, machine};
 use monitor_proc::campaign;
 use monitor_proc::replay;
@@ -13,6 +13,7 @@ use monitor_proc::run::{self, RunRequest};
 use shared_types::cli::PipelineMode;
 use std::path::Path;
 use std::process::ExitCode;
+use std::sync::atomic::AtomicBool;
 
 fn main() -> ExitCode {
     match dispatch(Cli::parse()) {
@@ -35,35 +36,7 @@ fn exit(ok: bool) -> ExitCode {
 fn dispatch(cli: Cli) -> Result<ExitCode> {
     let stop = shared_types::cli::stop_flag();
     match cli.command {
-        Command::Run {
-            scenario,
-            mode,
-            out,
-            domain,
-            process,
-            record_streams,
-            flight_log,
-            quiet,
-            plant_arg,
-            no_timeseries,
-        } => {
-            let domain = domain.unwrap_or_else(|| format!("run{}", std::process::id()));
-            shared_types::services::validate_domain(&domain).map_err(anyhow::Error::msg)?;
-            let mut launch = process.launch(PipelineMode::Realtime, domain, out.clone());
-            launch.record_streams = record_streams;
-            launch.flight_log = flight_log;
-            launch.status = !quiet;
-            launch.plant_args = plant_arg;
-            let req = RunRequest {
-                scenario,
-                mode,
-                launch,
-                timeseries: !no_timeseries,
-            };
-            let (report, verdict) = run::run(&req, &stop)?;
-            run::print_summary(&report, &out);
-            Ok(ExitCode::from(verdict.code()))
-        }
+        Command::Run(a) => run_one(a, &stop),
         Command::Bench {
             duration_s,
             wake,
@@ -105,19 +78,7 @@ fn dispatch(cli: Cli) -> Result<ExitCode> {
             threads,
             out,
         } => montecarlo(flights, hours, seed, nominal, effects, threads, &out),
-        Command::Replay {
-            log,
-            only,
-            vehicle,
-            scenario,
-            out,
-        } => replay(
-            &log,
-            only.as_deref(),
-            vehicle.as_deref(),
-            scenario.as_deref(),
-            &out,
-        ),
+        Command::Replay(a) => replay(&a),
         Command::Identify {
             vehicle,
             log,
@@ -129,34 +90,49 @@ fn dispatch(cli: Cli) -> Result<ExitCode> {
             vehicle,
             out,
         } => convert_crazypad(&input, &vehicle, &out),
-        Command::Campaign {
-            scenarios,
-            thesis,
-            mode,
-            out,
-            timeseries,
-            wake,
-        } => {
-            let list = if thesis {
-                campaign::thesis_scenarios()
-            } else {
-                campaign::load_dir(scenarios.as_deref().unwrap_or(Path::new("scenarios")))?
-            };
-            campaign::run_campaign(&list, mode, &out, timeseries, wake, &stop)
-                .map(|v| ExitCode::from(v.code()))
-        }
+        Command::Campaign(a) => campaign(a, &stop),
     }
 }
 
+/// `run`: one flight, its summary printed, its verdict the exit code.
+fn run_one(a: RunArgs, stop: &AtomicBool) -> Result<ExitCode> {
+    let domain = a
+        .domain
+        .unwrap_or_else(|| format!("run{}", std::process::id()));
+    shared_types::services::validate_domain(&domain).map_err(anyhow::Error::msg)?;
+    let mut launch = a
+        .process
+        .launch(PipelineMode::Realtime, domain, a.out.clone());
+    launch.record_streams = a.record_streams;
+    launch.flight_log = a.flight_log;
+    launch.status = !a.quiet;
+    launch.plant_args = a.plant_arg;
+    let req = RunRequest {
+        scenario: a.scenario,
+        mode: a.mode,
+        launch,
+        timeseries: !a.no_timeseries,
+    };
+    let (report, verdict) = run::run(&req, stop)?;
+    run::print_summary(&report, &a.out);
+    Ok(ExitCode::from(verdict.code()))
+}
+
+/// `campaign`: the thesis matrix or a folder of scenarios.
+fn campaign(a: CampaignArgs, stop: &AtomicBool) -> Result<ExitCode> {
+    let list = if a.thesis {
+        campaign::thesis_scenarios()
+    } else {
+        campaign::load_dir(a.scenarios.as_deref().unwrap_or(Path::new("scenarios")))?
+    };
+    campaign::run_campaign(&list, a.mode, &a.out, a.timeseries, a.wake, stop)
+        .map(|v| ExitCode::from(v.code()))
+}
+
 /// `replay`: the FDI over one log or a folder of them; prints one line per log.
-fn replay(
-    log: &Path,
-    only: Option<&str>,
-    vehicle: Option<&Path>,
-    scenario: Option<&Path>,
-    out: &Path,
-) -> Result<ExitCode> {
-    let vehicle = match (vehicle, scenario) {
+fn replay(a: &ReplayArgs) -> Result<ExitCode> {
+    let (log, only, out) = (a.log.as_path(), a.only.as_deref(), a.out.as_path());
+    let vehicle = match (a.vehicle.as_deref(), a.scenario.as_deref()) {
         (Some(p), _) => {
             let v = shared_types::vehicle::VehicleFile::load(p)?;
             replay::ReplayVehicle::from_file(&v, p)

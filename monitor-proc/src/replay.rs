@@ -15,6 +15,7 @@ use fdi_proc::rate::Rate;
 use fdi_proc::{Fdi, FdiConfig};
 use serde::Serialize;
 use shared_types::encode::encode_all;
+use shared_types::num::median;
 use shared_types::vehicle::VehicleFile;
 use shared_types::{FaultKind, HealthSample, MOTORS, MotorSet, VehicleParams};
 use std::io::Write;
@@ -267,7 +268,14 @@ pub fn replay_file(log: &Path, v: &ReplayVehicle, out: &Path) -> Result<ReplayRe
     Ok(report)
 }
 
-fn report(log: &Path, v: &ReplayVehicle, rows: &[Row], rp: &Replayed, tick_s: f64) -> ReplayReport {
+/// The report of `rp`, what the FDI made of `rows` of `log` (sample period `tick_s`).
+pub fn report(
+    log: &Path,
+    v: &ReplayVehicle,
+    rows: &[Row],
+    rp: &Replayed,
+    tick_s: f64,
+) -> ReplayReport {
     let healths = &rp.healths;
     let first = rows.first().map_or(0, |r| r.sensor.tick);
     let last = rows.last().map_or(0, |r| r.sensor.tick);
@@ -325,11 +333,7 @@ fn flying_com(rows: &[Row], com_m: &[[f64; 2]]) -> [f64; 2] {
             .filter(|(r, _)| -r.sensor.pos_ned_m[2] > 0.3)
             .map(|(_, c)| c[k])
             .collect();
-        if v.is_empty() {
-            return 0.0;
-        }
-        v.sort_by(f64::total_cmp);
-        v[v.len() / 2]
+        median(&mut v).unwrap_or(0.0)
     })
 }
 
@@ -346,11 +350,7 @@ fn gamma_flying(rows: &[Row], healths: &[HealthSample]) -> [f64; 4] {
             })
             .map(|(_, h)| h.gamma[m])
             .collect();
-        if g.is_empty() {
-            return 0.0;
-        }
-        g.sort_by(f64::total_cmp);
-        g[g.len() / 2]
+        median(&mut g).unwrap_or(0.0)
     })
 }
 
@@ -474,26 +474,30 @@ pub fn logs_in(path: &Path) -> Result<Vec<PathBuf>> {
     if path.is_file() {
         return Ok(vec![path.to_path_buf()]);
     }
-    let mut out = Vec::new();
-    let mut stack = vec![path.to_path_buf()];
-    while let Some(dir) = stack.pop() {
-        let entries =
-            std::fs::read_dir(&dir).with_context(|| format!("reading {}", dir.display()))?;
-        for e in entries {
-            let p = e?.path();
-            if p.is_dir() {
-                stack.push(p);
-            } else if p.extension().is_some_and(|x| x == "csv") {
-                out.push(p);
-            }
-        }
-    }
-    out.sort();
+    let out = files_under(path, |p| p.extension().is_some_and(|x| x == "csv"))?;
     anyhow::ensure!(
         !out.is_empty(),
         "{}: no .csv flight logs in it",
         path.display()
     );
+    Ok(out)
+}
+
+/// Every file below `dir` (recursively) that `keep` accepts, sorted.
+pub fn files_under(dir: &Path, keep: impl Fn(&Path) -> bool) -> Result<Vec<PathBuf>> {
+    let mut out = Vec::new();
+    let mut stack = vec![dir.to_path_buf()];
+    while let Some(d) = stack.pop() {
+        for e in std::fs::read_dir(&d).with_context(|| format!("reading {}", d.display()))? {
+            let p = e?.path();
+            if p.is_dir() {
+                stack.push(p);
+            } else if keep(&p) {
+                out.push(p);
+            }
+        }
+    }
+    out.sort();
     Ok(out)
 }
 

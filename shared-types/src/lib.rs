@@ -82,6 +82,12 @@ pub mod num {
         x.max(lo).min(hi)
     }
 
+    /// Median of `v` (the upper middle for an even count), reordering it; `None` when empty.
+    pub fn median(v: &mut [f64]) -> Option<f64> {
+        v.sort_by(f64::total_cmp);
+        v.get(v.len() / 2).copied()
+    }
+
     /// `x` if finite, else `fallback`.
     pub fn finite_or(x: f64, fallback: f64) -> f64 {
         if x.is_finite() { x } else { fallback }

@@ -377,21 +377,14 @@ fn fault_key_error(text: &str, file: &str, e: &toml::de::Error) -> Option<Scenar
 impl Scenario {
     /// Read, parse and validate a scenario file.
     pub fn from_file(path: &Path) -> Result<Self, ScenarioError> {
-        let file = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|e| ScenarioError::Io {
-            file: file.clone(),
-            reason: e.to_string(),
-        })?;
+        let (text, file) = read_text(path)?;
         Self::from_toml_str(&text, &file)
     }
 
     /// Parse and validate scenario text; `file` names the source in errors.
     pub fn from_toml_str(text: &str, file: &str) -> Result<Self, ScenarioError> {
         let s: Scenario = toml::from_str(text).map_err(|e| {
-            fault_key_error(text, file, &e).unwrap_or_else(|| ScenarioError::Parse {
-                file: file.to_string(),
-                reason: e.to_string().trim_end().replace('\n', " | "),
-            })
+            fault_key_error(text, file, &e).unwrap_or_else(|| parse_error(file, &e))
         })?;
         s.validate(file)?;
         Ok(s)
@@ -629,6 +622,24 @@ impl Scenario {
 }
 
 /// `v` must be a finite number in `[lo, hi]`; the error names `file` and `key`.
+/// The text of a TOML file and its name for errors (scenario and vehicle files alike).
+pub(crate) fn read_text(path: &Path) -> Result<(String, String), ScenarioError> {
+    let file = path.display().to_string();
+    let text = std::fs::read_to_string(path).map_err(|e| ScenarioError::Io {
+        file: file.clone(),
+        reason: e.to_string(),
+    })?;
+    Ok((text, file))
+}
+
+/// A TOML error on one line, naming the file.
+pub(crate) fn parse_error(file: &str, e: &toml::de::Error) -> ScenarioError {
+    ScenarioError::Parse {
+        file: file.to_string(),
+        reason: e.to_string().trim_end().replace('\n', " | "),
+    }
+}
+
 fn range(file: &str, key: &str, v: f64, lo: f64, hi: f64) -> Result<(), ScenarioError> {
     let reason = if !v.is_finite() {
         format!("{v} is not a finite number")

@@ -215,20 +215,13 @@ impl VehicleFile {
 
     /// Read and validate `path`.
     pub fn load(path: &std::path::Path) -> Result<Self, ScenarioError> {
-        let file = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|e| ScenarioError::Io {
-            file: file.clone(),
-            reason: e.to_string(),
-        })?;
+        let (text, file) = crate::scenario::read_text(path)?;
         Self::from_toml_str(&text, &file)
     }
 
     /// Parse and validate TOML text; `file` names it in errors.
     pub fn from_toml_str(text: &str, file: &str) -> Result<Self, ScenarioError> {
-        let v: Self = toml::from_str(text).map_err(|e| ScenarioError::Parse {
-            file: file.to_string(),
-            reason: e.to_string().trim_end().replace('\n', " | "),
-        })?;
+        let v: Self = toml::from_str(text).map_err(|e| crate::scenario::parse_error(file, &e))?;
         v.validate(file)?;
         Ok(v)
     }

@@ -130,29 +130,49 @@ pub fn run(
             eprintln!("monitor-proc: warning: {w}");
         }
     }
-    // A second run on a live domain would fight the first for its streams: refuse it before
-    // anything is created or opened. (Dead owners are cleaned up by Transport::new.)
-    // (Tools that only watch — a test's reader, the Python example — do not own the domain.)
-    let owners = ["plant", "controller", "fdi", "monitor"]
-        .map(|r| shared_types::transport::node_name(&o.domain, r));
-    let live: Vec<_> = shared_types::transport::live_nodes(&o.domain)
-        .into_iter()
-        .filter(|n| owners.contains(&n.name))
-        .collect();
-    if !live.is_empty() {
-        anyhow::bail!(
-            "domain '{}' is in use by a live run ({}): choose another --domain or stop that run",
-            o.domain,
-            shared_types::transport::describe_nodes(&live)
-        );
-    }
+    refuse_live_domain(&o.domain)?;
     let t = Transport::new("monitor", &o.domain)?;
     let inboxes = Inboxes::open(&t)?;
     let mut plant_extra = vec!["--wait-for", "controller,fdi,monitor"];
     plant_extra.extend(o.plant_args.iter().map(String::as_str));
     let mut procs = Supervisor::start(scenario_file, o, &plant_extra)?;
     std::fs::create_dir_all(&o.out).with_context(|| format!("creating {}", o.out.display()))?;
-    let mut col = Collector::new(
+    let (mut col, mut scorer) = open_records(scenario, o)?;
+    let state = supervise(
+        scenario,
+        o.status,
+        &mut procs,
+        &inboxes,
+        &mut col,
+        &mut scorer,
+        stop,
+    )?;
+    col.flush(&mut scorer, true, false);
+    outcome(scenario, o, procs, col, scorer, state, stop)
+}
+
+/// A second run on a live domain would fight the first for its streams: refuse it before
+/// anything is created or opened. (Dead owners are cleaned up by Transport::new; tools that only
+/// watch — a test's reader, the Python example — do not own the domain.)
+fn refuse_live_domain(domain: &str) -> Result<()> {
+    let owners = ["plant", "controller", "fdi", "monitor"]
+        .map(|r| shared_types::transport::node_name(domain, r));
+    let live: Vec<_> = shared_types::transport::live_nodes(domain)
+        .into_iter()
+        .filter(|n| owners.contains(&n.name))
+        .collect();
+    if !live.is_empty() {
+        anyhow::bail!(
+            "domain '{domain}' is in use by a live run ({}): choose another --domain or stop that run",
+            shared_types::transport::describe_nodes(&live)
+        );
+    }
+    Ok(())
+}
+
+/// The collector (with its logs in the run folder) and the scorer (with timeseries.csv if asked).
+fn open_records(scenario: &Scenario, o: &LaunchOptions) -> Result<(Collector, Scorer)> {
+    let col = Collector::new(
         scenario,
         &o.out,
         o.record_streams,
@@ -167,11 +187,25 @@ pub fn run(
             .with_timeseries(&p)
             .with_context(|| format!("creating {}", p.display()))?;
     }
+    Ok((col, scorer))
+}
+
+/// Receive and score until the flight ends and every process has left (or is stopped), noting
+/// how each process ended.
+fn supervise(
+    scenario: &Scenario,
+    status: bool,
+    procs: &mut Supervisor,
+    inboxes: &Inboxes,
+    col: &mut Collector,
+    scorer: &mut Scorer,
+    stop: &AtomicBool,
+) -> Result<RunState> {
     let mut state = RunState {
         ok: true,
         ..RunState::default()
     };
-    let mut live = Live::new(o.status);
+    let mut live = Live::new(status);
     let mut events = Events::default();
     let mut last_poll = 0u64;
 
@@ -181,8 +215,8 @@ pub fn run(
             state.note(format!("interrupted by the user at t = {:.3} s", col.t_s()));
             procs.terminate();
         }
-        col.receive(&inboxes)?;
-        col.flush(&mut scorer, false, procs.alive(Role::Fdi));
+        col.receive(inboxes)?;
+        col.flush(scorer, false, procs.alive(Role::Fdi));
         let now = now_ns();
         if now - last_poll > POLL_NS {
             last_poll = now;
@@ -198,11 +232,11 @@ pub fn run(
             events.follow(r);
         }
         if live.due(now) {
-            live.show(now, &snapshot(scenario, &col, &scorer, &events));
+            live.show(now, &snapshot(scenario, col, scorer, &events));
         }
         if procs.all_exited() {
             // What they sent before they left is still queued: the end marker may be among it.
-            col.drain(&inboxes)?;
+            col.drain(inboxes)?;
             if !(col.end_seen() || state.interrupted) {
                 state.note("every process ended before the run finished".into());
                 state.ok = false;
@@ -219,9 +253,19 @@ pub fn run(
             }
         }
     }
-    drop(live);
-    col.flush(&mut scorer, true, false);
+    Ok(state)
+}
 
+/// The report and the outcome once every process has left.
+fn outcome(
+    scenario: &Scenario,
+    o: &LaunchOptions,
+    procs: Supervisor,
+    mut col: Collector,
+    mut scorer: Scorer,
+    state: RunState,
+    stop: &AtomicBool,
+) -> Result<Outcome> {
     // Complete: the flight ran to its end. A process that died is still reported (notes,
     // processes) and makes the launcher exit non-zero.
     let complete = col.end_seen() && !state.interrupted;
