@@ -16,7 +16,7 @@ use shared_types::feed::{Feed, Intake, ProcessStats, SensorFeed};
 use shared_types::latency::LatencyRecorder;
 use shared_types::rt::now_ns;
 use shared_types::services::Stream;
-use shared_types::transport::Transport;
+use shared_types::transport::{Transport, Wakes};
 use shared_types::{CommandSample, HealthSample};
 use std::sync::atomic::AtomicBool;
 
@@ -60,7 +60,12 @@ fn run(cli: &Cli, stop: &AtomicBool) -> Result<u64> {
     );
     let t = Transport::new("controller", &args.domain)?;
     let realtime = args.mode == PipelineMode::Realtime;
-    let mut sensor = SensorFeed::new(&t, args.wake, args.startup_timeout_s, realtime)?;
+    let mut sensor = SensorFeed::new(
+        &t,
+        args.wake_or(Wakes::DEFAULT.controller),
+        args.startup_timeout_s,
+        realtime,
+    )?;
     let mut health = Intake::<HealthSample>::new(&t, Stream::Health)?;
     let mut command = t.outbox::<CommandSample>(Stream::Command, args.mode.delivery())?;
 
@@ -106,6 +111,7 @@ fn run(cli: &Cli, stop: &AtomicBool) -> Result<u64> {
         previous = Some(s.tick);
         compute.record(cmd.stamp_ns.saturating_sub(s.stamp_ns));
     }
+    stats.timing(sensor.first_sample_ns(), sensor.polled_ns());
     stats.stream(Stream::Sensor, sensor.rejected(), sensor.lost());
     stats.stream(Stream::Health, health.rejected(), health.lost());
     stats.guarded = u64::from(ctrl.guarded());

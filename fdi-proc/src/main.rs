@@ -12,7 +12,7 @@ use shared_types::latency::LatencyRecorder;
 use shared_types::rt::now_ns;
 use shared_types::samples::NO_TICK;
 use shared_types::services::Stream;
-use shared_types::transport::Transport;
+use shared_types::transport::{Transport, Wakes};
 use shared_types::{CommandSample, HealthSample};
 use std::sync::atomic::AtomicBool;
 
@@ -48,7 +48,12 @@ fn run(args: &ProcessArgs, stop: &AtomicBool) -> Result<u64> {
     args.apply_rt("fdi-proc", shared_types::rt::priority::FDI, Some(1));
     let t = Transport::new("fdi", &args.domain)?;
     let realtime = args.mode == PipelineMode::Realtime;
-    let mut sensor = SensorFeed::new(&t, args.wake, args.startup_timeout_s, realtime)?;
+    let mut sensor = SensorFeed::new(
+        &t,
+        args.wake_or(Wakes::DEFAULT.fdi),
+        args.startup_timeout_s,
+        realtime,
+    )?;
     let mut commands = Intake::<CommandSample>::new(&t, Stream::Command)?;
     let mut health = t.outbox::<HealthSample>(Stream::Health, args.mode.delivery())?;
 
@@ -93,6 +98,7 @@ fn run(args: &ProcessArgs, stop: &AtomicBool) -> Result<u64> {
         health.send(h)?;
         compute.record(h.stamp_ns.saturating_sub(s.stamp_ns));
     }
+    stats.timing(sensor.first_sample_ns(), sensor.polled_ns());
     stats.stream(Stream::Sensor, sensor.rejected(), sensor.lost());
     stats.stream(Stream::Command, commands.rejected(), commands.lost());
     stats.guarded = u64::from(fdi.guarded());

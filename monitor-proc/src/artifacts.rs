@@ -370,12 +370,18 @@ pub fn write_report_html(
     if !report.processes.is_empty() {
         h.push_str(
             "<h2>Processes</h2><table><tr><th class=l>process</th><th>pid</th><th class=l>exit</th>\
-             <th>resident at start [kB]</th><th>at end [kB]</th></tr>",
+             <th>resident at start [kB]</th><th>at end [kB]</th><th>CPU [% of a core]</th>\
+             <th>of it polling [%]</th></tr>",
         );
         for p in &report.processes {
+            let (cpu, polling) = p
+                .stats
+                .as_ref()
+                .map_or((0.0, 0.0), |s| (s.cpu_pct(), s.polling_pct()));
             let _ = write!(
                 h,
-                "<tr><td class=l>{}</td><td>{}</td><td class=l>{}</td><td>{}</td><td>{}</td></tr>",
+                "<tr><td class=l>{}</td><td>{}</td><td class=l>{}</td><td>{}</td><td>{}</td>\
+                 <td>{cpu:.1}</td><td>{polling:.1}</td></tr>",
                 esc(&p.name),
                 p.pid,
                 esc(&p.exit),

@@ -15,7 +15,8 @@ use crate::run::{RunMode, Verdict};
 use anyhow::{Context, Result, bail};
 use serde::Serialize;
 use shared_types::Scenario;
-use shared_types::transport::Wake;
+use shared_types::cli::PipelineMode;
+use shared_types::transport::Wakes;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::AtomicBool;
 
@@ -282,7 +283,7 @@ fn fly_one(
     mode: RunMode,
     dir: &Path,
     timeseries: bool,
-    wake: Wake,
+    wake: Wakes,
     stop: &AtomicBool,
 ) -> Result<(Report, Verdict)> {
     match mode.pipeline() {
@@ -332,19 +333,114 @@ fn write_summary(out: &Path, reports: &[Report], wall: f64, mode: RunMode) -> Re
     Ok(bad)
 }
 
-/// Fly every scenario in `mode`; one folder per scenario (report.json, report.html, and
-/// timeseries.csv when asked), then summary.json, summary.txt and summary.html.
-pub fn run_campaign(
-    list: &[Scenario],
+/// How many scenarios a campaign flies at once when not told: one per core in-process and in
+/// lockstep (two lockstep pipelines on two cores flew the thesis campaign 1.25× faster than one:
+/// README, "Performance"); one realtime pipeline at a time, which wants the machine to itself.
+pub fn default_jobs(mode: RunMode) -> usize {
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    match mode.pipeline() {
+        Some(PipelineMode::Realtime) => 1,
+        _ => cores,
+    }
+}
+
+/// Fly scenario `i` of a campaign into its own folder of `out` (writing the scenario as flown
+/// first: the record, and the child processes' `--scenario`).
+fn fly_entry(
+    s: &Scenario,
+    i: usize,
     mode: RunMode,
     out: &Path,
     timeseries: bool,
-    wake: Wake,
+    wake: Wakes,
+    stop: &AtomicBool,
+) -> Result<(Report, Verdict)> {
+    let dir = out.join(&s.name);
+    std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
+    let file = dir.join("scenario.toml");
+    std::fs::write(&file, s.to_toml()).with_context(|| format!("writing {}", file.display()))?;
+    fly_one(s, i, mode, &dir, timeseries, wake, stop)
+}
+
+/// The progress line of one finished scenario.
+fn progress_line(done: usize, n: usize, report: &Report) -> String {
+    let row = SummaryRow::from_report(report);
+    format!(
+        "[{done:>3}/{n}] {:<28} detected {:<5} worst detection {:>7} false alarms {} flight {}{}",
+        report.scenario,
+        row.all_detected,
+        row.detection_time_s
+            .map_or("-".into(), |t| format!("{t:.3} s")),
+        row.false_alarms,
+        row.outcome,
+        if row.flight_ok {
+            ""
+        } else {
+            " (NOT as it should)"
+        }
+    )
+}
+
+/// What a campaign run asks for besides its scenarios.
+#[derive(Debug, Clone, Copy)]
+pub struct CampaignOptions {
+    /// inprocess, lockstep or realtime.
+    pub mode: RunMode,
+    /// Also write each run's timeseries.csv.
+    pub timeseries: bool,
+    /// Wake-ups of the answering processes (multi-process modes).
+    pub wake: Wakes,
+    /// Scenarios flown at once (each pipeline under its own domain).
+    pub jobs: usize,
+}
+
+/// Fly every scenario, `o.jobs` at a time; one folder per scenario (report.json, report.html,
+/// and timeseries.csv when asked), then summary.json, summary.txt and summary.html, in the
+/// scenarios' order whatever order they finished in.
+pub fn run_campaign(
+    list: &[Scenario],
+    out: &Path,
+    o: CampaignOptions,
     stop: &AtomicBool,
 ) -> Result<Verdict> {
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
     let n = list.len();
     let started = std::time::Instant::now();
+    let bar = progress_bar(n)?;
+    let mut verdict = Verdict::Clean;
+    let mut done = 0;
+    let flown = fly_all(list, out, o, stop, |report, v| {
+        done += 1;
+        verdict = verdict.worst(v);
+        bar.suspend(|| eprintln!("{}", progress_line(done, n, report)));
+        bar.set_message(report.scenario.clone());
+        bar.inc(1);
+    });
+    let reports = match flown {
+        Ok(r) => r,
+        Err(e) => {
+            bar.abandon();
+            return Err(e);
+        }
+    };
+    if reports.len() < n {
+        bar.abandon_with_message("interrupted");
+        eprintln!(
+            "campaign interrupted after {} of {n} scenarios; the summary covers those",
+            reports.len()
+        );
+        verdict = verdict.worst(Verdict::Interrupted);
+    } else {
+        bar.finish_and_clear();
+    }
+    let bad = write_summary(out, &reports, started.elapsed().as_secs_f64(), o.mode)?;
+    if bad > 0 {
+        verdict = verdict.worst(Verdict::FlightWrong);
+    }
+    Ok(verdict)
+}
+
+fn progress_bar(n: usize) -> Result<indicatif::ProgressBar> {
     let bar = indicatif::ProgressBar::new(n as u64);
     bar.set_style(
         indicatif::ProgressStyle::with_template(
@@ -352,52 +448,57 @@ pub fn run_campaign(
         )
         .map_err(|e| anyhow::anyhow!("progress bar template: {e}"))?,
     );
-    let mut reports = Vec::with_capacity(n);
-    let mut verdict = Verdict::Clean;
-    for (i, s) in list.iter().enumerate() {
-        bar.set_message(s.name.clone());
-        let dir = out.join(&s.name);
-        std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
-        // The scenario as flown, for the record (and the child processes' --scenario).
-        let file = dir.join("scenario.toml");
-        std::fs::write(&file, s.to_toml())
-            .with_context(|| format!("writing {}", file.display()))?;
-        let (report, v) = fly_one(s, i, mode, &dir, timeseries, wake, stop)?;
-        verdict = verdict.worst(v);
-        let row = SummaryRow::from_report(&report);
-        bar.suspend(|| {
-            eprintln!(
-                "[{:>3}/{n}] {:<28} detected {:<5} worst detection {:>7} false alarms {} flight {}{}",
-                i + 1,
-                report.scenario,
-                row.all_detected,
-                row.detection_time_s
-                    .map_or("-".into(), |t| format!("{t:.3} s")),
-                row.false_alarms,
-                row.outcome,
-                if row.flight_ok { "" } else { " (NOT as it should)" }
-            )
-        });
-        bar.inc(1);
-        reports.push(report);
-        if stop.load(std::sync::atomic::Ordering::Relaxed) {
-            bar.abandon_with_message("interrupted");
-            eprintln!(
-                "campaign interrupted after {} of {n} scenarios; the summary covers those",
-                i + 1
-            );
-            break;
+    Ok(bar)
+}
+
+/// Fly `list` on `o.jobs` workers, each taking the next scenario not yet taken; `on_done` sees
+/// each report as it finishes (on this thread). Returns the reports in the list's order (fewer
+/// when `stop` was set), or the first error — after which no worker starts another scenario.
+fn fly_all(
+    list: &[Scenario],
+    out: &Path,
+    o: CampaignOptions,
+    stop: &AtomicBool,
+    mut on_done: impl FnMut(&Report, Verdict),
+) -> Result<Vec<Report>> {
+    use std::sync::atomic::Ordering::Relaxed;
+    let n = list.len();
+    let mut slots: Vec<Option<Report>> = vec![None; n];
+    let mut first_error = None;
+    let next = std::sync::atomic::AtomicUsize::new(0);
+    let (tx, rx) = std::sync::mpsc::channel();
+    std::thread::scope(|scope| {
+        for _ in 0..o.jobs.clamp(1, n.max(1)) {
+            let (tx, next) = (tx.clone(), &next);
+            scope.spawn(move || {
+                while !stop.load(Relaxed) {
+                    let i = next.fetch_add(1, Relaxed);
+                    let Some(s) = list.get(i) else { break };
+                    let flown = fly_entry(s, i, o.mode, out, o.timeseries, o.wake, stop);
+                    if tx.send((i, flown)).is_err() {
+                        break;
+                    }
+                }
+            });
         }
+        drop(tx);
+        for (i, flown) in rx {
+            match flown {
+                Ok((report, v)) => {
+                    on_done(&report, v);
+                    slots[i] = Some(report);
+                }
+                Err(e) => {
+                    next.store(n, Relaxed);
+                    first_error.get_or_insert(e);
+                }
+            }
+        }
+    });
+    match first_error {
+        Some(e) => Err(e),
+        None => Ok(slots.into_iter().flatten().collect()),
     }
-    bar.finish_and_clear();
-    let bad = write_summary(out, &reports, started.elapsed().as_secs_f64(), mode)?;
-    if bad > 0 {
-        verdict = verdict.worst(Verdict::FlightWrong);
-    }
-    if reports.len() < n {
-        verdict = verdict.worst(Verdict::Interrupted);
-    }
-    Ok(verdict)
 }
 
 #[cfg(test)]

@@ -2,11 +2,11 @@
 
 use clap::{Args, Parser, Subcommand};
 use monitor_proc::bench::pipeline::RtChoice;
-use monitor_proc::bench::transport::Kind;
+use monitor_proc::bench::transport::{BenchWake, Kind};
 use monitor_proc::pipeline::LaunchOptions;
 use monitor_proc::run::RunMode;
 use shared_types::cli::PipelineMode;
-use shared_types::transport::Wake;
+use shared_types::transport::{Wake, Wakes};
 use std::path::PathBuf;
 
 #[derive(Parser, Debug)]
@@ -23,20 +23,32 @@ pub struct Cli {
 /// How the flight processes of a multi-process run are started.
 #[derive(Args, Debug, Clone)]
 pub struct ProcessFlags {
-    /// Wake-up strategy of every process: event (measured best, see README), spin, hybrid
-    /// or hybrid:LEAD_US:WINDOW_US.
-    #[arg(long, default_value = "event", value_parser = Wake::parse)]
+    /// Wake-up of the detection loop (fdi-proc): hybrid (polls around the sensor sample's
+    /// predicted arrival; measured best, docs/TUNING.md "Transport"), event, spin, or
+    /// hybrid:LEAD_US:WINDOW_US.
+    #[arg(long, default_value = "hybrid", value_parser = Wake::parse)]
     pub wake: Wake,
+    /// Wake-up of the control loop (controller-proc): event (default), spin, hybrid[:LEAD:WINDOW].
+    #[arg(long, default_value = "event", value_parser = Wake::parse)]
+    pub controller_wake: Wake,
     /// Real-time scheduling for every process (SCHED_FIFO, mlockall, CPU affinity).
     #[arg(long)]
     pub rt: bool,
 }
 
 impl ProcessFlags {
+    /// The answering processes' wake-ups.
+    pub fn wakes(&self) -> Wakes {
+        Wakes {
+            fdi: self.wake,
+            controller: self.controller_wake,
+        }
+    }
+
     /// Launch options for `domain` and `out` with these flags (quiet; the caller sets the rest).
     pub fn launch(&self, mode: PipelineMode, domain: String, out: PathBuf) -> LaunchOptions {
         LaunchOptions {
-            wake: self.wake,
+            wake: self.wakes(),
             rt: self.rt,
             ..LaunchOptions::new(mode, domain, out)
         }
@@ -54,9 +66,12 @@ pub enum Command {
         /// Realtime duration of each run, s.
         #[arg(long, default_value_t = 60.0)]
         duration_s: f64,
-        /// Wake-up strategies to compare.
+        /// Wake-ups of the detection loop (fdi-proc) to compare.
         #[arg(long, value_delimiter = ',', default_value = "event,hybrid,spin", value_parser = Wake::parse)]
         wake: Vec<Wake>,
+        /// Wake-up of the control loop (controller-proc) in every configuration.
+        #[arg(long, default_value = "event", value_parser = Wake::parse)]
+        controller_wake: Wake,
         /// Run without --rt, with --rt, or both.
         #[arg(long, value_enum, default_value_t = RtChoice::Both)]
         rt: RtChoice,
@@ -96,6 +111,24 @@ pub enum Command {
         #[arg(long)]
         n: u64,
     },
+    /// Campaign speed: the thesis campaign per mode, one and several scenarios at a time, in
+    /// one run; prints wall time, × real time and the speed-up against one at a time.
+    BenchCampaign {
+        /// Modes to fly the campaign in.
+        #[arg(
+            long,
+            value_enum,
+            value_delimiter = ',',
+            default_value = "inprocess,lockstep"
+        )]
+        mode: Vec<RunMode>,
+        /// Scenarios flown at once, compared against the first (1 is the reference).
+        #[arg(long, value_delimiter = ',', default_value = "1,2")]
+        jobs: Vec<usize>,
+        /// Output folder (one campaign folder per mode and jobs).
+        #[arg(long, default_value = "runs/bench-campaign")]
+        out: PathBuf,
+    },
     /// Scaling on this machine: N vehicles at once (N monitors, each with its own plant,
     /// controller and FDI under its own domain) in realtime, for N = 1..=MAX_N; prints the
     /// detection-loop percentiles (median of the vehicles' p50, worst p99.9 and max), deadline
@@ -124,8 +157,8 @@ pub enum Command {
         kind: Kind,
         #[arg(long, default_value = "")]
         domain: String,
-        #[arg(long)]
-        spin: bool,
+        #[arg(long, value_enum)]
+        wake: BenchWake,
         #[arg(long)]
         dir: PathBuf,
         #[arg(long)]
@@ -274,7 +307,11 @@ pub struct CampaignArgs {
     /// Also write each run's timeseries.csv (~0.4 MB per simulated second).
     #[arg(long)]
     pub timeseries: bool,
-    /// Wake-up strategy of the processes (lockstep and realtime).
-    #[arg(long, default_value = "event", value_parser = Wake::parse)]
+    /// Scenarios flown at once (default: one per core in-process and in lockstep, one in
+    /// realtime); each multi-process run gets its own domain.
+    #[arg(long, value_parser = clap::value_parser!(usize))]
+    pub jobs: Option<usize>,
+    /// Wake-up of fdi-proc in realtime campaigns (controller-proc: event).
+    #[arg(long, default_value = "hybrid", value_parser = Wake::parse)]
     pub wake: Wake,
 }

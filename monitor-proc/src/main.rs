@@ -11,6 +11,7 @@ use monitor_proc::campaign;
 use monitor_proc::replay;
 use monitor_proc::run::{self, RunRequest};
 use shared_types::cli::PipelineMode;
+use shared_types::transport::Wakes;
 use std::path::Path;
 use std::process::ExitCode;
 use std::sync::atomic::AtomicBool;
@@ -40,11 +41,19 @@ fn dispatch(cli: Cli) -> Result<ExitCode> {
         Command::Bench {
             duration_s,
             wake,
+            controller_wake,
             rt,
             scenario,
             out,
         } => {
-            bench::pipeline::run(duration_s, &wake, rt, scenario.as_deref(), &out, &stop).map(exit)
+            let wakes: Vec<Wakes> = wake
+                .iter()
+                .map(|&fdi| Wakes {
+                    fdi,
+                    controller: controller_wake,
+                })
+                .collect();
+            bench::pipeline::run(duration_s, &wakes, rt, scenario.as_deref(), &out, &stop).map(exit)
         }
         Command::BenchTransport { round_trips, out } => bench_transport(round_trips, &out),
         Command::BenchPayload { round_trips } => bench_payload(round_trips),
@@ -54,6 +63,9 @@ fn dispatch(cli: Cli) -> Result<ExitCode> {
             in_place,
             n,
         } => bench::payload::echo(&domain, pad, in_place, n).map(|()| ExitCode::SUCCESS),
+        Command::BenchCampaign { mode, jobs, out } => {
+            bench::campaign::run(&mode, &jobs, &out, &stop).map(exit)
+        }
         Command::BenchScaling {
             max_n,
             duration_s,
@@ -65,10 +77,10 @@ fn dispatch(cli: Cli) -> Result<ExitCode> {
         Command::TransportEcho {
             kind,
             domain,
-            spin,
+            wake,
             dir,
             n,
-        } => bench::transport::echo(kind, &domain, spin, &dir, n).map(|()| ExitCode::SUCCESS),
+        } => bench::transport::echo(kind, &domain, wake, &dir, n).map(|()| ExitCode::SUCCESS),
         Command::Montecarlo {
             flights,
             hours,
@@ -125,8 +137,17 @@ fn campaign(a: CampaignArgs, stop: &AtomicBool) -> Result<ExitCode> {
     } else {
         campaign::load_dir(a.scenarios.as_deref().unwrap_or(Path::new("scenarios")))?
     };
-    campaign::run_campaign(&list, a.mode, &a.out, a.timeseries, a.wake, stop)
-        .map(|v| ExitCode::from(v.code()))
+    let wakes = Wakes {
+        fdi: a.wake,
+        ..Wakes::DEFAULT
+    };
+    let o = campaign::CampaignOptions {
+        mode: a.mode,
+        timeseries: a.timeseries,
+        wake: wakes,
+        jobs: a.jobs.unwrap_or_else(|| campaign::default_jobs(a.mode)),
+    };
+    campaign::run_campaign(&list, &a.out, o, stop).map(|v| ExitCode::from(v.code()))
 }
 
 /// `replay`: the FDI over one log or a folder of them; prints one line per log.

@@ -221,8 +221,17 @@ pub fn print_summary(r: &Report, out: &Path) {
     }
     for p in &r.processes {
         println!(
-            "  {:<16} pid {:>7}  {:<20} resident {} kB -> {} kB",
-            p.name, p.pid, p.exit, p.rss_start_kb, p.rss_end_kb
+            "  {:<16} pid {:>7}  {:<20} resident {} kB -> {} kB{}",
+            p.name,
+            p.pid,
+            p.exit,
+            p.rss_start_kb,
+            p.rss_end_kb,
+            p.stats.as_ref().map_or(String::new(), |s| format!(
+                "  CPU {:.1} % of a core, polling {:.1} %",
+                s.cpu_pct(),
+                s.polling_pct()
+            ))
         );
     }
     println!(

@@ -374,6 +374,7 @@ pub fn run(
         let (c, h) = (&node.ports.command, &node.ports.health);
         stats.stream(Stream::Command, c.rejected(), c.lost());
         stats.stream(Stream::Health, h.rejected(), h.lost());
+        stats.timing(t0, 0);
         stats.write(dir)?;
     }
     Ok(node.sum)

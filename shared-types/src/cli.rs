@@ -47,11 +47,13 @@ pub struct ProcessArgs {
     /// realtime or lockstep.
     #[arg(long, value_enum, default_value_t = PipelineMode::Realtime)]
     pub mode: PipelineMode,
-    /// Wake-up strategy: event (measured best, see README), spin, hybrid or
-    /// hybrid:LEAD_US:WINDOW_US.
-    #[arg(long, default_value = "event", value_parser = Wake::parse)]
-    pub wake: Wake,
-    /// Real-time scheduling: SCHED_FIFO, mlockall, CPU affinity (warns and goes on if refused).
+    /// Wake-up strategy in realtime: event, spin, hybrid or hybrid:LEAD_US:WINDOW_US (default:
+    /// fdi-proc hybrid, controller-proc event; docs/TUNING.md, "Transport"). Lockstep always
+    /// polls, yielding the CPU.
+    #[arg(long, value_parser = Wake::parse)]
+    pub wake: Option<Wake>,
+    /// Real-time scheduling: SCHED_FIFO, mlockall, CPU affinity (warns and goes on if refused;
+    /// in lockstep memory locking and affinity only: its waits poll).
     #[arg(long)]
     pub rt: bool,
     /// CPU to pin to with --rt (default: the process's own choice).
@@ -69,6 +71,11 @@ pub struct ProcessArgs {
 }
 
 impl ProcessArgs {
+    /// The wake-up asked for, or this process's default.
+    pub fn wake_or(&self, default: Wake) -> Wake {
+        self.wake.unwrap_or(default)
+    }
+
     /// Load and validate the scenario (or the built-in default).
     pub fn load_scenario(&self) -> Result<Scenario, crate::ScenarioError> {
         match &self.scenario {
@@ -83,7 +90,8 @@ impl ProcessArgs {
             return;
         }
         let req = RtRequest {
-            priority: self.priority.unwrap_or(priority),
+            priority: (self.mode == PipelineMode::Realtime)
+                .then(|| self.priority.unwrap_or(priority)),
             cpu: self.cpu.or(cpu),
         };
         for w in crate::rt::apply_rt(req) {

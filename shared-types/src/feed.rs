@@ -260,10 +260,105 @@ impl Feed {
 /// as if current).
 pub const STALL_TICKS: u64 = 8;
 
+/// Ticks in each of the two blocks over which [`Arrival`] takes its minimum (0.5 s at 1 kHz).
+pub const ARRIVAL_BLOCK_TICKS: u64 = 512;
+
+/// When the plant's next sensor sample is due, from the plant's own schedule.
+///
+/// The plant publishes Sensor_k at t₀ + k·1 ms plus its own wake-up lateness (docs/ARCHITECTURE.md
+/// §3). The lateness varies from tick to tick, so the previous sample's stamp + 1 ms is a poor
+/// guess (it carries the previous lateness); the schedule itself is steady. `Arrival` keeps the
+/// plant's phase — the smallest `stamp − tick·1 ms` seen, i.e. t₀ plus the plant's best-case
+/// lateness — and predicts Sensor_k at phase + k·1 ms, the earliest instant it can come. The
+/// minimum is taken over the current and the previous block of [`ARRIVAL_BLOCK_TICKS`] ticks, so
+/// a plant that restarts on a later schedule is followed within a second; an earlier one at once.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct Arrival {
+    /// Minimum of `stamp − tick·TICK_NS` over the current block, and over the previous one.
+    current: Option<u64>,
+    previous: Option<u64>,
+    block: u64,
+}
+
+impl Arrival {
+    /// Note a sample of the stream (realtime stamps only: 0 is never a stamp).
+    pub fn note(&mut self, tick: u64, stamp_ns: u64) {
+        let Some(phase) = stamp_ns.checked_sub(tick.saturating_mul(TICK_NS)) else {
+            return;
+        };
+        let block = tick / ARRIVAL_BLOCK_TICKS;
+        if block != self.block {
+            self.previous = if block == self.block + 1 {
+                self.current
+            } else {
+                None
+            };
+            self.current = None;
+            self.block = block;
+        }
+        self.current = Some(self.current.map_or(phase, |c| c.min(phase)));
+    }
+
+    /// The earliest CLOCK_MONOTONIC instant Sensor_`tick` can arrive, ns; `None` before any sample.
+    pub fn due(&self, tick: u64) -> Option<u64> {
+        let phase = match (self.current, self.previous) {
+            (Some(a), Some(b)) => a.min(b),
+            (a, b) => a.or(b)?,
+        };
+        Some(phase + tick.saturating_mul(TICK_NS))
+    }
+}
+
+#[cfg(test)]
+mod arrival_tests {
+    use super::*;
+
+    #[test]
+    fn the_plant_schedule_is_its_earliest_phase_and_follows_a_later_one_within_two_blocks() {
+        let mut a = Arrival::default();
+        assert_eq!(a.due(5), None);
+        let t0 = 7_000_000_000u64;
+        // Lateness 20–60 µs, the smallest 20 µs: Sensor_k is due no earlier than t0 + k ms + 20 µs.
+        for k in 0..100u64 {
+            a.note(k, t0 + k * TICK_NS + 20_000 + (k * 7919 % 41) * 1_000);
+        }
+        assert_eq!(a.due(100), Some(t0 + 100 * TICK_NS + 20_000));
+        // The plant restarts on a schedule 3 ms later: followed once the old phase ages out.
+        let t1 = t0 + 3_000_000;
+        let mut k = 100;
+        while k < 100 + 2 * ARRIVAL_BLOCK_TICKS {
+            a.note(k, t1 + k * TICK_NS + 25_000);
+            k += 1;
+        }
+        assert_eq!(a.due(k), Some(t1 + k * TICK_NS + 25_000));
+        // An earlier schedule is taken at once.
+        a.note(k, t0 + k * TICK_NS);
+        assert_eq!(a.due(k + 1), Some(t0 + (k + 1) * TICK_NS));
+        // A gap of more than a block forgets the old minimum too.
+        let far = k + 5 * ARRIVAL_BLOCK_TICKS;
+        a.note(far, t1 + far * TICK_NS + 30_000);
+        assert_eq!(a.due(far + 1), Some(t1 + (far + 1) * TICK_NS + 30_000));
+    }
+
+    #[test]
+    fn polling_and_cpu_shares_are_of_the_wall_time() {
+        let mut s = ProcessStats::new("fdi");
+        assert_eq!(s.polling_pct(), 0.0);
+        s.wall_s = 10.0;
+        s.polling_s = 0.3;
+        s.cpu_s = 0.8;
+        assert!((s.polling_pct() - 3.0).abs() < 1e-9);
+        assert!((s.cpu_pct() - 8.0).abs() < 1e-9);
+    }
+}
+
 /// The plant's sensor stream as the controller and the FDI consume it.
 pub struct SensorFeed {
     inbox: Inbox<crate::SensorSample>,
     wake: Wake,
+    arrival: Arrival,
+    /// When the first sample of the stream was taken.
+    first_ns: Option<u64>,
     startup_timeout_s: f64,
     realtime: bool,
     seq: Sequence,
@@ -285,7 +380,11 @@ impl SensorFeed {
     ) -> Result<Self, TransportError> {
         Ok(Self {
             inbox: t.inbox(Stream::Sensor, FLIGHT_BUFFER)?,
-            wake,
+            wake: if realtime {
+                wake
+            } else {
+                timing::LOCKSTEP_WAKE
+            },
             startup_timeout_s,
             realtime,
             seq: Sequence::default(),
@@ -294,7 +393,19 @@ impl SensorFeed {
             last_stamp: 0,
             last_seen: now_ns(),
             ended: false,
+            arrival: Arrival::default(),
+            first_ns: None,
         })
+    }
+
+    /// When the first sample of the stream was taken (now, if none was).
+    pub fn first_sample_ns(&self) -> u64 {
+        self.first_ns.unwrap_or_else(now_ns)
+    }
+
+    /// Time spent polling for samples so far, ns (the CPU a polling wake-up burns; 0 for `event`).
+    pub fn polled_ns(&self) -> u64 {
+        self.inbox.polled_ns()
     }
 
     /// Refused samples by reason.
@@ -323,6 +434,7 @@ impl SensorFeed {
                 if let Accept::AfterGap { lost } = a {
                     self.lost = self.lost.saturating_add(lost);
                 }
+                self.first_ns.get_or_insert_with(now_ns);
                 Some(s)
             }
             Err(r) => {
@@ -369,6 +481,7 @@ impl SensorFeed {
             }
             self.lost = self.lost.saturating_add(dropped);
             self.last_stamp = s.stamp_ns;
+            self.arrival.note(s.tick, s.stamp_ns);
             return Ok(Some(Feed::Resumed {
                 sample: s,
                 dropped,
@@ -396,10 +509,9 @@ impl SensorFeed {
             if stop.load(Relaxed) || self.ended {
                 return Ok(None);
             }
-            let expected = if self.last_stamp == 0 {
-                0
-            } else {
-                self.last_stamp + TICK_NS
+            let expected = match self.seq.last_tick() {
+                Some(k) if self.realtime => self.arrival.due(k + 1).unwrap_or(0),
+                _ => 0,
             };
             let deadline = now_ns() + timing::ns(timing::SENSOR_QUIET);
             match self.inbox.recv_until(self.wake, expected, deadline, stop)? {
@@ -416,6 +528,7 @@ impl SensorFeed {
                         return self.drop_backlog(s, t, stop);
                     }
                     self.last_stamp = s.stamp_ns;
+                    self.arrival.note(s.tick, s.stamp_ns);
                     return Ok(Some(Feed::Sample(s)));
                 }
                 None if stop.load(Relaxed) => return Ok(None),
@@ -461,6 +574,16 @@ pub struct ProcessStats {
     pub guarded: u64,
     /// Times the FDI started its observers over in flight.
     pub resyncs: u64,
+    /// Wall time from the process's first sample to its exit, s.
+    #[serde(default)]
+    pub wall_s: f64,
+    /// CPU time the process used (user + system), s.
+    #[serde(default)]
+    pub cpu_s: f64,
+    /// Of that, time spent polling for samples (`spin`, `hybrid` inside its window), s: the CPU
+    /// a polling wake-up costs over blocking on the event.
+    #[serde(default)]
+    pub polling_s: f64,
 }
 
 impl ProcessStats {
@@ -476,6 +599,32 @@ impl ProcessStats {
     pub fn stream(&mut self, s: Stream, rejected: &Rejections, lost: u64) {
         self.rejected.insert(s.leaf().into(), *rejected);
         self.lost.insert(s.leaf().into(), lost);
+    }
+
+    /// Note the process's timing at exit: it took its first sample at `first_sample_ns` and
+    /// polled for `polled_ns`.
+    pub fn timing(&mut self, first_sample_ns: u64, polled_ns: u64) {
+        self.wall_s = now_ns().saturating_sub(first_sample_ns) as f64 * 1e-9;
+        self.cpu_s = crate::rt::cpu_time_s();
+        self.polling_s = polled_ns as f64 * 1e-9;
+    }
+
+    /// Polling time as a share of one core over the run, per cent (0 before [`Self::timing`]).
+    pub fn polling_pct(&self) -> f64 {
+        self.share_pct(self.polling_s)
+    }
+
+    /// CPU time as a share of one core over the run, per cent (0 before [`Self::timing`]).
+    pub fn cpu_pct(&self) -> f64 {
+        self.share_pct(self.cpu_s)
+    }
+
+    fn share_pct(&self, s: f64) -> f64 {
+        if self.wall_s > 0.0 {
+            100.0 * s / self.wall_s
+        } else {
+            0.0
+        }
     }
 
     /// Every rejection together.

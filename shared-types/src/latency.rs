@@ -169,8 +169,11 @@ impl LatencyRecorder {
 
     /// Write the `.hgrm` percentile distribution (values in µs, as HdrHistogram's tools expect
     /// with an output scaling ratio of 1000).
-    pub fn write_hgrm(&self, mut w: impl Write) -> std::io::Result<()> {
-        write_percentiles(&self.total, &mut w)
+    pub fn write_hgrm(&self, w: impl Write) -> std::io::Result<()> {
+        // Buffered: the table is written a few bytes at a time (one syscall each unbuffered).
+        let mut w = std::io::BufWriter::new(w);
+        write_percentiles(&self.total, &mut w)?;
+        w.flush()
     }
 }
 

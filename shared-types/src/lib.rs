@@ -30,6 +30,7 @@ pub mod params;
 pub mod rt;
 pub mod samples;
 pub mod scenario;
+pub mod semaphore;
 pub mod sequence;
 pub mod services;
 pub mod transport;

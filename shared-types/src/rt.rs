@@ -15,6 +15,12 @@ pub fn now_ns() -> u64 {
     }
 }
 
+/// CPU time this process has used (user + system, every thread), s.
+pub fn cpu_time_s() -> f64 {
+    clock_gettime(ClockId::CLOCK_PROCESS_CPUTIME_ID)
+        .map_or(0.0, |ts| ts.tv_sec() as f64 + ts.tv_nsec() as f64 * 1e-9)
+}
+
 /// Sleep until CLOCK_MONOTONIC reaches `deadline_ns` (absolute: no drift accumulates, an
 /// interrupted sleep resumes to the same deadline).
 pub fn sleep_until_ns(deadline_ns: u64) {
@@ -49,8 +55,9 @@ pub fn precise_timers() -> Option<String> {
 /// What `--rt` asks for.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct RtRequest {
-    /// SCHED_FIFO priority 1–99.
-    pub priority: i32,
+    /// SCHED_FIFO priority 1–99; `None`: stay SCHED_OTHER (lockstep, whose waits poll and
+    /// yield: under SCHED_FIFO a higher-priority poller never lets a lower one on its core run).
+    pub priority: Option<i32>,
     /// CPU to pin to, if any.
     pub cpu: Option<usize>,
 }
@@ -88,17 +95,19 @@ pub fn apply_rt(req: RtRequest) -> Vec<String> {
             Err(e) => warnings.push(format!("--rt: CPU {cpu} cannot be used ({e})")),
         }
     }
-    if let Err(e) = set_fifo(req.priority) {
+    if let Some(priority) = req.priority
+        && let Err(e) = set_fifo(priority)
+    {
         warnings.push(format!(
-            "--rt: SCHED_FIFO priority {} refused ({e}); running SCHED_OTHER",
-            req.priority
+            "--rt: SCHED_FIFO priority {priority} refused ({e}); running SCHED_OTHER"
         ));
     }
     warnings
 }
 
+/// Switch the calling thread to SCHED_FIFO at `priority` (clamped to 1–99).
 #[allow(unsafe_code)]
-fn set_fifo(priority: i32) -> Result<(), std::io::Error> {
+pub fn set_fifo(priority: i32) -> Result<(), std::io::Error> {
     let param = libc::sched_param {
         sched_priority: priority.clamp(1, 99),
     };

@@ -58,7 +58,7 @@ pub const MONITOR_BUFFER: usize = 256;
 pub enum Delivery {
     /// Drop the sample for that subscriber at once (realtime).
     Drop,
-    /// Wait for room, up to 2 s (lockstep).
+    /// Wait for room, up to 2 s, and send no wake-up events: receivers poll (lockstep).
     Lossless,
 }
 
@@ -73,6 +73,14 @@ pub enum Delivery {
 pub mod timing {
     use core::time::Duration;
 
+    /// How every lockstep wait waits: polling, yielding the CPU after each empty poll. Lockstep is
+    /// a batch mode that may burn CPU; a blocking wake-up would add two kernel wake-ups to every
+    /// tick (and its publishers send no events: [`super::Delivery::Lossless`]).
+    pub const LOCKSTEP_WAKE: super::Wake = super::Wake::Yield;
+    /// A `yield` wait polls and yields this long, then naps [`YIELD_NAP`] at a time.
+    pub const YIELD_POLL: Duration = Duration::from_micros(50);
+    /// A `yield` wait's nap once it has polled [`YIELD_POLL`].
+    pub const YIELD_NAP: Duration = Duration::from_micros(20);
     /// A lockstep wait for a peer's sample looks this often whether the peer still lives.
     pub const LOCKSTEP_POLL: Duration = Duration::from_millis(100);
     /// A lockstep wait gives up on a living but silent peer after this long.
@@ -118,8 +126,12 @@ pub enum PeerWait {
 pub enum Wake {
     /// Block on the iceoryx2 event until notified.
     Event,
-    /// Poll the queue continuously.
+    /// Poll the queue continuously (yielding the CPU every 4,096 empty polls).
     Spin,
+    /// Poll the queue, yielding the CPU after every empty poll, for [`timing::YIELD_POLL`]; then
+    /// nap [`timing::YIELD_NAP`] at a time: lockstep's wake-up ([`timing::LOCKSTEP_WAKE`]), where
+    /// four processes hand each tick round on two cores.
+    Yield,
     /// Event until `spin_lead_us` before the sample is due, then poll for up to
     /// `spin_window_us`, then event again.
     Hybrid {
@@ -144,6 +156,7 @@ impl Wake {
         match s {
             "event" => Ok(Self::Event),
             "spin" => Ok(Self::Spin),
+            "yield" => Ok(Self::Yield),
             "hybrid" => Ok(Self::HYBRID),
             _ => {
                 let p: Vec<&str> = s.split(':').collect();
@@ -160,7 +173,7 @@ impl Wake {
                     })
                 } else {
                     Err(format!(
-                        "--wake '{s}': expected event, spin, hybrid or hybrid:LEAD_US:WINDOW_US"
+                        "--wake '{s}': expected event, spin, yield, hybrid or hybrid:LEAD_US:WINDOW_US"
                     ))
                 }
             }
@@ -172,11 +185,91 @@ impl Wake {
         match self {
             Self::Event => "event".into(),
             Self::Spin => "spin".into(),
+            Self::Yield => "yield".into(),
             Self::Hybrid {
                 spin_lead_us,
                 spin_window_us,
             } => format!("hybrid:{spin_lead_us}:{spin_window_us}"),
         }
+    }
+}
+
+/// A polling loop's bookkeeping: how long it polled, and when to give the CPU away.
+///
+/// `spin` yields the CPU every 4,096 polls (it is meant to own a core), `yield` after every poll
+/// (lockstep: the peer it waits for may need this very core); `hybrid` every 8 polls
+/// (under a microsecond of added latency), so that on two cores the plant or the controller,
+/// woken on the poller's core, runs at once instead of waiting for the scheduler to preempt it.
+#[derive(Debug, Default)]
+struct Poll {
+    polls: u32,
+    since: Option<u64>,
+    spent: u64,
+}
+
+impl Poll {
+    /// One more poll found nothing at `now`.
+    fn step(&mut self, now: u64, wake: Wake) {
+        let since = *self.since.get_or_insert(now);
+        self.polls = self.polls.wrapping_add(1);
+        if wake == Wake::Yield && now.saturating_sub(since) > timing::ns(timing::YIELD_POLL) {
+            // The peer is not running: nap rather than yield, so that other work on the machine
+            // (a build, another pipeline) gives the CPU back within a nap instead of keeping it
+            // for its whole time slice.
+            std::thread::sleep(timing::YIELD_NAP);
+            return;
+        }
+        let every = match wake {
+            Wake::Spin => 4096,
+            Wake::Yield => 1,
+            Wake::Event | Wake::Hybrid { .. } => 8,
+        };
+        if self.polls.is_multiple_of(every) {
+            std::thread::yield_now();
+        } else {
+            core::hint::spin_loop();
+        }
+    }
+
+    /// Polling stops at `now` (the loop sleeps or returns).
+    fn pause(&mut self, now: u64) {
+        if let Some(t) = self.since.take() {
+            self.spent += now.saturating_sub(t);
+        }
+    }
+
+    /// Polling time, closing an open stretch now.
+    fn spent_ns(&mut self) -> u64 {
+        self.pause(now_ns());
+        self.spent
+    }
+}
+
+/// The wake-up of each answering process (docs/TUNING.md, "Transport").
+///
+/// The defaults were chosen by `monitor-proc bench` on the 2-core target: the FDI polls inside
+/// a short window around the sensor sample's predicted arrival (`hybrid`), which takes the
+/// detection loop's median under 10 µs for about 3 % of a core; the controller blocks on the
+/// event — a second poller on two cores would take the CPU the plant needs to publish.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Wakes {
+    /// fdi-proc: the detection loop.
+    pub fdi: Wake,
+    /// controller-proc: the control loop.
+    pub controller: Wake,
+}
+
+impl Wakes {
+    /// fdi-proc `hybrid`, controller-proc `event`.
+    pub const DEFAULT: Wakes = Wakes {
+        fdi: Wake::HYBRID,
+        controller: Wake::Event,
+    };
+}
+
+impl Default for Wakes {
+    fn default() -> Self {
+        Self::DEFAULT
     }
 }
 
@@ -251,13 +344,17 @@ pub fn describe_nodes(nodes: &[LiveNode]) -> String {
         .join(", ")
 }
 
-/// One process's iceoryx2 node in one domain.
-pub struct Transport {
-    node: Node<Svc>,
+/// One process's iceoryx2 node in one domain, of service variant `S` (the pipeline's
+/// [`Svc`]; `monitor-proc bench-transport` also builds one of [`crate::semaphore::Service`]).
+pub struct TransportOf<S: Service> {
+    node: Node<S>,
     domain: String,
 }
 
-impl Transport {
+/// The pipeline's transport: the default (Unix-socket event) variant.
+pub type Transport = TransportOf<Svc>;
+
+impl<S: Service> TransportOf<S> {
     /// Create the node `name` for `domain` and remove what dead processes of earlier runs left
     /// behind (iceoryx2's dead-node clean-up), so a run after a crash needs no manual clean-up.
     /// Refused, before anything is created or opened, when a live process already holds the
@@ -288,7 +385,7 @@ impl Transport {
         let node = NodeBuilder::new()
             .name(&node_name)
             .signal_handling_mode(SignalHandlingMode::Disabled)
-            .create::<Svc>()
+            .create::<S>()
             .map_err(|e| err(format!("creating iceoryx2 node {name}"), e))?;
         let t = Self {
             node,
@@ -306,7 +403,7 @@ impl Transport {
     fn pubsub<T: Debug + Copy + ZeroCopySend + 'static>(
         &self,
         stream: Stream,
-    ) -> Result<PubSubFactory<Svc, T, ()>, TransportError> {
+    ) -> Result<PubSubFactory<S, T, ()>, TransportError> {
         let name = service_name(&self.domain, stream);
         let sn: ServiceName = name.as_str().try_into().map_err(|e| err(&name, e))?;
         open_with_retry(&name, || {
@@ -337,7 +434,7 @@ impl Transport {
     fn event(
         &self,
         stream: Stream,
-    ) -> Result<iceoryx2::service::port_factory::event::PortFactory<Svc>, TransportError> {
+    ) -> Result<iceoryx2::service::port_factory::event::PortFactory<S>, TransportError> {
         let name = format!("{}/ready", service_name(&self.domain, stream));
         let sn: ServiceName = name.as_str().try_into().map_err(|e| err(&name, e))?;
         open_with_retry(&name, || {
@@ -365,7 +462,7 @@ impl Transport {
         &self,
         stream: Stream,
         delivery: Delivery,
-    ) -> Result<Outbox<T>, TransportError> {
+    ) -> Result<Outbox<T, S>, TransportError> {
         use iceoryx2::port::BackpressureAction;
         use iceoryx2::port::backpressure_strategy::BackpressureStrategy;
         let service = self.pubsub::<T>(stream)?;
@@ -408,7 +505,8 @@ impl Transport {
             notifier,
             service,
             sent: 0,
-            notify: true,
+            // Lockstep's receivers poll (timing::LOCKSTEP_WAKE): events would only cost syscalls.
+            notify: delivery == Delivery::Drop,
         })
     }
 
@@ -417,7 +515,7 @@ impl Transport {
         &self,
         stream: Stream,
         buffer: usize,
-    ) -> Result<Inbox<T>, TransportError> {
+    ) -> Result<Inbox<T, S>, TransportError> {
         let service = self.pubsub::<T>(stream)?;
         let subscriber = service
             .subscriber_builder()
@@ -433,26 +531,21 @@ impl Transport {
             subscriber,
             listener,
             service,
+            polled_ns: core::cell::Cell::new(0),
         })
     }
 }
 
 /// Sending side of one stream.
-pub struct Outbox<T: Debug + Copy + ZeroCopySend + 'static> {
-    publisher: Publisher<Svc, T, ()>,
-    notifier: Notifier<Svc>,
-    service: PubSubFactory<Svc, T, ()>,
+pub struct Outbox<T: Debug + Copy + ZeroCopySend + 'static, S: Service = Svc> {
+    publisher: Publisher<S, T, ()>,
+    notifier: Notifier<S>,
+    service: PubSubFactory<S, T, ()>,
     sent: u64,
     notify: bool,
 }
 
-impl<T: Debug + Copy + ZeroCopySend + 'static> Outbox<T> {
-    /// Do not send wake-up events (receivers spin).
-    pub fn without_events(mut self) -> Self {
-        self.notify = false;
-        self
-    }
-
+impl<T: Debug + Copy + ZeroCopySend + 'static, S: Service> Outbox<T, S> {
     /// Publish one sample (zero-copy loan, write, send) and notify its receivers.
     pub fn send(&mut self, value: T) -> Result<(), TransportError> {
         let sample = self.publisher.loan_uninit().map_err(|e| err("loan", e))?;
@@ -496,13 +589,15 @@ impl<T: Debug + Copy + ZeroCopySend + 'static> Outbox<T> {
 }
 
 /// Receiving side of one stream.
-pub struct Inbox<T: Debug + Copy + ZeroCopySend + 'static> {
-    subscriber: Subscriber<Svc, T, ()>,
-    listener: Listener<Svc>,
-    service: PubSubFactory<Svc, T, ()>,
+pub struct Inbox<T: Debug + Copy + ZeroCopySend + 'static, S: Service = Svc> {
+    subscriber: Subscriber<S, T, ()>,
+    listener: Listener<S>,
+    service: PubSubFactory<S, T, ()>,
+    /// Time spent in polling loops, ns.
+    polled_ns: core::cell::Cell<u64>,
 }
 
-impl<T: Debug + Copy + ZeroCopySend + 'static> Inbox<T> {
+impl<T: Debug + Copy + ZeroCopySend + 'static, S: Service> Inbox<T, S> {
     /// The next queued sample, if any (copied out: samples are small and `Copy`).
     pub fn try_recv(&self) -> Result<Option<T>, TransportError> {
         match self.subscriber.receive() {
@@ -529,12 +624,18 @@ impl<T: Debug + Copy + ZeroCopySend + 'static> Inbox<T> {
         self.service.dynamic_config().number_of_publishers()
     }
 
+    /// Time this inbox's waits spent polling (`spin`, or `hybrid` inside its window), ns: the
+    /// CPU a polling wake-up burns.
+    pub fn polled_ns(&self) -> u64 {
+        self.polled_ns.get()
+    }
+
     /// Lockstep: receive until `arrived` says the awaited sample came (every sample received is
     /// handed to it), the peer is gone, it stayed silent past the give-up, or `stop` is set —
     /// the one wait for a peer's tick every process uses ([`timing`]).
     pub fn await_peer(
         &self,
-        t: &Transport,
+        t: &TransportOf<S>,
         stop: &core::sync::atomic::AtomicBool,
         mut arrived: impl FnMut(T) -> bool,
     ) -> Result<PeerWait, TransportError> {
@@ -542,7 +643,7 @@ impl<T: Debug + Copy + ZeroCopySend + 'static> Inbox<T> {
         let give_up = now_ns() + timing::ns(timing::LOCKSTEP_GIVE_UP);
         loop {
             let slice = (now_ns() + timing::ns(timing::LOCKSTEP_POLL)).min(give_up);
-            match self.recv_until(Wake::Event, 0, slice, stop)? {
+            match self.recv_until(timing::LOCKSTEP_WAKE, 0, slice, stop)? {
                 Some(v) if arrived(v) => return Ok(PeerWait::Arrived),
                 Some(_) => {}
                 None if stop.load(Relaxed) => return Ok(PeerWait::Stopped),
@@ -566,8 +667,9 @@ impl<T: Debug + Copy + ZeroCopySend + 'static> Inbox<T> {
             .is_ok_and(|n| n > 0)
     }
 
-    /// Wait for a sample with strategy `wake`: `expected_ns` is when it is due (CLOCK_MONOTONIC),
-    /// `deadline_ns` when to give up. Returns `None` at the deadline or when `stop` is set.
+    /// Wait for a sample with strategy `wake`: `expected_ns` is the earliest instant it is due
+    /// (CLOCK_MONOTONIC, 0 if unknown), `deadline_ns` when to give up. Returns `None` at the
+    /// deadline or when `stop` is set. Time spent polling is added to [`Inbox::polled_ns`].
     pub fn recv_until(
         &self,
         wake: Wake,
@@ -575,8 +677,22 @@ impl<T: Debug + Copy + ZeroCopySend + 'static> Inbox<T> {
         deadline_ns: u64,
         stop: &core::sync::atomic::AtomicBool,
     ) -> Result<Option<T>, TransportError> {
+        let mut poll = Poll::default();
+        let got = self.wait(wake, expected_ns, deadline_ns, stop, &mut poll);
+        self.polled_ns
+            .set(self.polled_ns.get().saturating_add(poll.spent_ns()));
+        got
+    }
+
+    fn wait(
+        &self,
+        wake: Wake,
+        expected_ns: u64,
+        deadline_ns: u64,
+        stop: &core::sync::atomic::AtomicBool,
+        poll: &mut Poll,
+    ) -> Result<Option<T>, TransportError> {
         use core::sync::atomic::Ordering::Relaxed;
-        let mut spins: u32 = 0;
         loop {
             if let Some(v) = self.try_recv()? {
                 return Ok(Some(v));
@@ -586,7 +702,7 @@ impl<T: Debug + Copy + ZeroCopySend + 'static> Inbox<T> {
                 return Ok(None);
             }
             let spin = match wake {
-                Wake::Spin => true,
+                Wake::Spin | Wake::Yield => true,
                 Wake::Event => false,
                 Wake::Hybrid {
                     spin_lead_us,
@@ -598,6 +714,7 @@ impl<T: Debug + Copy + ZeroCopySend + 'static> Inbox<T> {
                         // Sleep on the clock, not on the event: the event's timeout is a socket
                         // SO_RCVTIMEO, which Linux rounds up to whole jiffies (1–4 ms) and would
                         // oversleep the window. Nothing is due before `from` anyway.
+                        poll.pause(now);
                         crate::rt::sleep_until_ns(from.min(deadline_ns));
                         continue;
                     }
@@ -605,17 +722,55 @@ impl<T: Debug + Copy + ZeroCopySend + 'static> Inbox<T> {
                 }
             };
             if spin {
-                core::hint::spin_loop();
-                spins = spins.wrapping_add(1);
-                if spins.is_multiple_of(4096) {
-                    std::thread::yield_now();
-                }
+                poll.step(now, wake);
             } else {
+                poll.pause(now);
                 let left = (deadline_ns - now).min(timing::ns(timing::EVENT_SLICE));
                 self.listener
                     .timed_wait(|_| {}, Duration::from_nanos(left))
                     .ok();
             }
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_wake_up_reads_back_from_its_own_text_and_a_bad_one_says_what_is_expected() {
+        for w in [
+            Wake::Event,
+            Wake::Spin,
+            Wake::Yield,
+            Wake::HYBRID,
+            Wake::Hybrid {
+                spin_lead_us: 60,
+                spin_window_us: 200,
+            },
+        ] {
+            assert_eq!(Wake::parse(&w.to_arg()), Ok(w));
+        }
+        assert_eq!(Wake::parse("hybrid"), Ok(Wake::HYBRID));
+        let e = Wake::parse("futex").unwrap_err();
+        assert!(
+            e.contains("yield") && e.contains("hybrid:LEAD_US:WINDOW_US"),
+            "{e}"
+        );
+        assert!(Wake::parse("hybrid:x:3").unwrap_err().contains("lead 'x'"));
+        assert_eq!(Wakes::default(), Wakes::DEFAULT);
+        assert_eq!(Wakes::DEFAULT.controller, Wake::Event);
+    }
+
+    #[test]
+    fn a_poll_counts_only_the_time_it_polled() {
+        let mut p = Poll::default();
+        p.step(1_000, Wake::Yield);
+        p.step(1_500, Wake::Yield);
+        p.pause(4_000);
+        assert_eq!(p.spent, 3_000);
+        p.pause(9_000); // not polling: nothing added
+        assert_eq!(p.spent, 3_000);
     }
 }

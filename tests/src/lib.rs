@@ -277,9 +277,10 @@ pub mod watch {
                     "the run never reached tick {tick} (at {})",
                     self.last
                 );
+                // Realtime notifies; lockstep sends no events, so look again every 10 ms.
                 if let Ok(Some(s)) =
                     self.inbox
-                        .recv_until(Wake::Event, 0, now_ns() + 100_000_000, &stop)
+                        .recv_until(Wake::Event, 0, now_ns() + 10_000_000, &stop)
                 {
                     self.last = self.last.max(s.tick);
                 }

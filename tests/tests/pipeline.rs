@@ -119,6 +119,30 @@ fn a_short_realtime_run_completes_with_zero_lost_samples() {
         );
         assert!(dir.join(format!("{name}.hlog")).exists());
     }
+    // The default wake-ups: the FDI polls inside its window (hybrid) and reports what that
+    // costs; the controller blocks on the event and polls not at all.
+    let stats = |name: &str| {
+        let p = r["processes"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|p| p["name"] == name)
+            .cloned();
+        p.unwrap_or_else(|| panic!("{name} missing: {r}"))["stats"].clone()
+    };
+    let (fdi, controller) = (stats("fdi-proc"), stats("controller-proc"));
+    let wall = fdi["wall_s"].as_f64().unwrap();
+    assert!(
+        (3.5..6.0).contains(&wall),
+        "fdi wall {wall} s for a 4 s run"
+    );
+    let polling = fdi["polling_s"].as_f64().unwrap();
+    assert!(
+        polling > 0.0 && polling < 0.5 * wall,
+        "fdi polled {polling} s of {wall} s"
+    );
+    assert!(fdi["cpu_s"].as_f64().unwrap() > 0.0);
+    assert_eq!(controller["polling_s"], 0.0, "{controller}");
 }
 
 #[test]

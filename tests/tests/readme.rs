@@ -19,6 +19,7 @@ const RUN_HERE: &[(&str, &str)] = &[
     ("monitor-proc", "bench-transport"),
     ("monitor-proc", "bench-payload"),
     ("monitor-proc", "bench-scaling"),
+    ("monitor-proc", "bench-campaign"),
     ("plant-proc", "open-loop"),
     ("monitor-proc", "convert-crazypad"),
     ("monitor-proc", "identify"),
@@ -195,9 +196,47 @@ fn the_benches_print_their_tables() {
     c.arg("--out").arg(dir.join("bench"));
     let t = exits_0(c, "monitor-proc bench", 120);
     assert!(t.contains("event"), "{t}");
+    // The platform's floor, before and after, and the configuration set against it.
+    for line in ["timer before", "timer after", "deadline misses"] {
+        assert!(t.contains(line), "{line}: {t}");
+    }
     let mut c = monitor(&["bench-transport", "--round-trips", "200", "--out"]);
     c.arg(dir.join("transport"));
-    assert!(!exits_0(c, "monitor-proc bench-transport", 120).is_empty());
+    let t = exits_0(c, "monitor-proc bench-transport", 120);
+    for wake in ["block", "hybrid", "spin"] {
+        for transport in [
+            "iceoryx2 pub/sub",
+            "iceoryx2, semaphore ev.",
+            "Unix datagram socket",
+        ] {
+            assert!(
+                t.lines()
+                    .any(|l| l.starts_with(transport) && l.contains(wake)),
+                "{transport} {wake}: {t}"
+            );
+        }
+    }
+    // Campaigns on every core: the same summary, whatever the number flown at once.
+    let mut c = monitor(&[
+        "bench-campaign",
+        "--mode",
+        "inprocess",
+        "--jobs",
+        "1,2",
+        "--out",
+    ]);
+    c.arg(dir.join("campaign"));
+    let t = exits_0(c, "monitor-proc bench-campaign", 300);
+    assert!(t.contains("speed-up"), "{t}");
+    let summary = |j: &str| {
+        std::fs::read_to_string(
+            dir.join("campaign")
+                .join(format!("inprocess-jobs{j}/summary.txt")),
+        )
+        .unwrap()
+    };
+    assert_eq!(summary("1"), summary("2"));
+    assert!(summary("1").contains("sudden-m1-disturbed"));
     let c = monitor(&["bench-payload", "--round-trips", "200"]);
     assert!(!exits_0(c, "monitor-proc bench-payload", 120).is_empty());
     let mut c = monitor(&[

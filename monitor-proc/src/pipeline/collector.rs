@@ -217,13 +217,17 @@ impl Collector {
         }
     }
 
-    /// Wait up to 2 ms for the health stream (the last of a tick), then drain every stream.
+    /// Wait up to 2 ms for the health stream (the last of a tick), on its event in realtime,
+    /// polling in lockstep ([`shared_types::transport::timing::LOCKSTEP_WAKE`]: lockstep sends
+    /// no events); then drain every stream.
     pub fn receive(&mut self, i: &Inboxes) -> Result<(), TransportError> {
         let never = core::sync::atomic::AtomicBool::new(false);
-        if let Some(h) = i
-            .health
-            .recv_until(Wake::Event, 0, now_ns() + WAKE_NS, &never)?
-        {
+        let wake = if self.realtime {
+            Wake::Event
+        } else {
+            shared_types::transport::timing::LOCKSTEP_WAKE
+        };
+        if let Some(h) = i.health.recv_until(wake, 0, now_ns() + WAKE_NS, &never)? {
             self.on_health(&h, now_ns());
         }
         self.drain(i)

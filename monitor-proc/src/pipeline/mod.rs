@@ -18,7 +18,7 @@ use collector::{Collector, Inboxes};
 use shared_types::cli::PipelineMode;
 use shared_types::latency::LatencyRecorder;
 use shared_types::rt::now_ns;
-use shared_types::transport::{Transport, Wake};
+use shared_types::transport::{Transport, Wakes};
 use shared_types::{FaultKinds, FlightMode, MotorSet, Scenario};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering::Relaxed};
@@ -31,8 +31,8 @@ pub struct LaunchOptions {
     pub mode: PipelineMode,
     /// iceoryx2 domain.
     pub domain: String,
-    /// Wake-up strategy of every process.
-    pub wake: Wake,
+    /// Wake-up strategies of the answering processes.
+    pub wake: Wakes,
     /// `--rt` for every process.
     pub rt: bool,
     /// Output folder.
@@ -56,7 +56,7 @@ impl LaunchOptions {
         Self {
             mode,
             domain: domain.into(),
-            wake: Wake::Event,
+            wake: Wakes::DEFAULT,
             rt: false,
             out: out.into(),
             record_streams: false,
@@ -123,7 +123,8 @@ pub fn run(
     if o.rt {
         // Low real-time priority: above ordinary processes, below every flight process.
         let req = shared_types::rt::RtRequest {
-            priority: shared_types::rt::priority::MONITOR,
+            priority: (o.mode == PipelineMode::Realtime)
+                .then_some(shared_types::rt::priority::MONITOR),
             cpu: None,
         };
         for w in shared_types::rt::apply_rt(req) {

@@ -123,9 +123,12 @@ impl Supervisor {
                 &o.domain,
                 "--mode",
                 o.mode.name(),
-                "--wake",
-                &o.wake.to_arg(),
             ]);
+            match role {
+                Role::Fdi => c.args(["--wake", &o.wake.fdi.to_arg()]),
+                Role::Controller => c.args(["--wake", &o.wake.controller.to_arg()]),
+                Role::Plant => &mut c,
+            };
             c.arg("--out").arg(&o.out);
             if o.rt {
                 c.arg("--rt");
