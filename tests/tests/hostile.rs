@@ -191,7 +191,14 @@ fn a_stalled_fdi_drops_its_backlog_and_the_report_times_the_detection_on_the_wal
         .iter()
         .find(|p| p["name"] == "fdi-proc")
         .unwrap();
-    assert_eq!(fdi_rep["stats"]["stalls"], 1, "{fdi_rep}");
+    // The 2 s stop is one stall whose backlog was dropped, not answered; a loaded machine may
+    // add a short stall of its own (seen with three compilers beside the suite), so at least one.
+    let stats = &fdi_rep["stats"];
+    assert!(stats["stalls"].as_u64().unwrap() >= 1, "{fdi_rep}");
+    assert!(
+        stats["lost"]["sensor"].as_u64().unwrap() >= 1500,
+        "the backlog dropped: {fdi_rep}"
+    );
     let max_ms = r["latency_ns"]["detection_loop"]["max"].as_u64().unwrap() as f64 * 1e-6;
     assert!(
         max_ms < 1000.0,
