@@ -3,6 +3,7 @@
 use clap::{Args, Parser, Subcommand};
 use monitor_proc::bench::pipeline::RtChoice;
 use monitor_proc::bench::transport::{BenchWake, Kind};
+use monitor_proc::montecarlo::Shard;
 use monitor_proc::pipeline::LaunchOptions;
 use monitor_proc::run::RunMode;
 use shared_types::cli::PipelineMode;
@@ -189,6 +190,22 @@ pub enum Command {
         /// Threads (default: every core).
         #[arg(long)]
         threads: Option<usize>,
+        /// Fly only shard INDEX of OF (0-based): the flights whose index is INDEX modulo OF.
+        /// `merge` puts the shards' folders back together (e.g. one per Slurm array task:
+        /// `--shard $SLURM_ARRAY_TASK_ID/$SLURM_ARRAY_TASK_COUNT`).
+        #[arg(long, value_parser = Shard::parse)]
+        shard: Option<Shard>,
+        /// Output folder.
+        #[arg(long, default_value = "runs/montecarlo")]
+        out: PathBuf,
+    },
+    /// Merge the folders of a Monte-Carlo study's shards (`montecarlo --shard I/N`, same seed and
+    /// draw) into the summary one machine would have written; refuses shards of other studies,
+    /// missing, doubled or unfinished shards.
+    Merge {
+        /// The shards' output folders.
+        #[arg(required = true)]
+        shards: Vec<PathBuf>,
         /// Output folder.
         #[arg(long, default_value = "runs/montecarlo")]
         out: PathBuf,
@@ -255,6 +272,10 @@ pub struct RunArgs {
     /// simulated second).
     #[arg(long)]
     pub flight_log: bool,
+    /// Also write run.mcap: every stream, the pose, declarations and mode changes for Foxglove
+    /// or PlotJuggler (docs/MCAP.md; ~0.1 MB per simulated second).
+    #[arg(long)]
+    pub mcap: bool,
     /// No status line while running.
     #[arg(long)]
     pub quiet: bool,
@@ -286,6 +307,9 @@ pub struct ReplayArgs {
     /// Output folder.
     #[arg(long, default_value = "runs/replay")]
     pub out: PathBuf,
+    /// Also write run.mcap per log (docs/MCAP.md), for Foxglove or PlotJuggler.
+    #[arg(long)]
+    pub mcap: bool,
 }
 
 /// `monitor-proc campaign`.

@@ -7,13 +7,14 @@
 //! with Command_k.
 
 use crate::flightlog::{LogWriter, Row};
+use crate::foxglove::{McapRecorder, TickSamples};
 use crate::report::{Memory, Report, RunFacts, Samples};
 use crate::score::Scorer;
 use controller_proc::Controller;
 use fdi_proc::Fdi;
 use plant_proc::Plant;
 use shared_types::samples::LAYOUT_VERSION;
-use shared_types::{CommandSample, HealthSample, Scenario, TruthSample};
+use shared_types::{CommandSample, HealthSample, Scenario, SensorSample, TruthSample};
 
 /// What stands in the FDI's place.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -42,6 +43,8 @@ pub struct RunOptions {
     pub timeseries: Option<std::path::PathBuf>,
     /// Write the flight log (docs/LOG.md) here as the run goes.
     pub flight_log: Option<std::path::PathBuf>,
+    /// Write run.mcap (docs/MCAP.md) here as the run goes.
+    pub mcap: Option<std::path::PathBuf>,
 }
 
 impl Default for RunOptions {
@@ -53,6 +56,7 @@ impl Default for RunOptions {
             fdi_config: None,
             timeseries: None,
             flight_log: None,
+            mcap: None,
         }
     }
 }
@@ -93,6 +97,73 @@ pub fn ideal_health(truth: &TruthSample, scenario: &Scenario) -> HealthSample {
     h
 }
 
+/// One tick of an in-process run, as the files get it.
+struct Tick<'a> {
+    sensor: &'a SensorSample,
+    /// The command the plant applied over the interval ending at `sensor`.
+    applied: Option<&'a CommandSample>,
+    /// The command answering `sensor`.
+    command: &'a CommandSample,
+    health: Option<&'a HealthSample>,
+    truth: &'a TruthSample,
+}
+
+/// The files an in-process run writes as it goes (beside timeseries.csv, which the scorer
+/// writes): flight.csv and run.mcap when asked. A write error stops that file and becomes a
+/// note of the report.
+struct Files {
+    log: Option<LogWriter<std::io::BufWriter<std::fs::File>>>,
+    mcap: Option<McapRecorder>,
+}
+
+impl Files {
+    fn open(opts: &RunOptions, notes: &mut Vec<String>) -> Self {
+        let log = opts.flight_log.as_deref().and_then(|p| {
+            LogWriter::create(p)
+                .map_err(|e| notes.push(format!("creating {}: {e}", p.display())))
+                .ok()
+        });
+        let mcap = opts.mcap.as_deref().and_then(|p| {
+            McapRecorder::create(p, shared_types::TICK_S)
+                .map_err(|e| notes.push(format!("{e:#}")))
+                .ok()
+        });
+        Self { log, mcap }
+    }
+
+    fn tick(&mut self, t: &Tick, scorer: &Scorer, notes: &mut Vec<String>) {
+        if let Some(w) = self.log.as_mut() {
+            let row = Row {
+                sensor: *t.sensor,
+                command: t.applied.copied(),
+            };
+            if let Err(e) = w.row(&row, shared_types::TICK_S) {
+                notes.push(format!("writing the flight log: {e}"));
+                self.log = None;
+            }
+        }
+        if let Some(m) = self.mcap.as_mut() {
+            let samples = TickSamples {
+                tick: t.sensor.tick,
+                sensor: Some(t.sensor),
+                command: Some(t.command),
+                health: t.health,
+                truth: Some(t.truth),
+            };
+            m.scored_tick(&samples, scorer.declarations());
+        }
+    }
+
+    fn finish(&mut self, notes: &mut Vec<String>) {
+        if let Some(Err(e)) = self.log.as_mut().map(LogWriter::finish) {
+            notes.push(format!("writing the flight log: {e}"));
+        }
+        if let Some(Err(e)) = self.mcap.as_mut().map(McapRecorder::finish) {
+            notes.push(e);
+        }
+    }
+}
+
 /// Fly `scenario` in one thread.
 pub fn run(scenario: &Scenario, opts: RunOptions) -> RunOutput {
     let mut plant = Plant::new(scenario);
@@ -114,11 +185,7 @@ pub fn run(scenario: &Scenario, opts: RunOptions) -> RunOutput {
     let (mut commands, mut healths) = (Vec::with_capacity(cap), Vec::with_capacity(cap));
     let mut prev_cmd: Option<CommandSample> = None;
     let mut prev_health: Option<HealthSample> = None;
-    let mut log = opts.flight_log.as_deref().and_then(|p| {
-        LogWriter::create(p)
-            .map_err(|e| notes.push(format!("creating {}: {e}", p.display())))
-            .ok()
-    });
+    let mut files = Files::open(&opts, &mut notes);
     for _ in 0..ticks {
         let sensor = plant.sense();
         let truth = plant.truth();
@@ -128,17 +195,15 @@ pub fn run(scenario: &Scenario, opts: RunOptions) -> RunOutput {
             FdiMode::Ideal => Some(ideal_health(&truth, scenario)),
             FdiMode::Off => None,
         };
-        if let Some(w) = log.as_mut() {
-            let row = Row {
-                sensor,
-                command: prev_cmd,
-            };
-            if let Err(e) = w.row(&row, shared_types::TICK_S) {
-                notes.push(format!("writing the flight log: {e}"));
-                log = None;
-            }
-        }
         scorer.record(&truth, &cmd, health.as_ref());
+        let tick = Tick {
+            sensor: &sensor,
+            applied: prev_cmd.as_ref(),
+            command: &cmd,
+            health: health.as_ref(),
+            truth: &truth,
+        };
+        files.tick(&tick, &scorer, &mut notes);
         if opts.keep_streams {
             commands.push(cmd);
             if let Some(h) = health {
@@ -150,9 +215,7 @@ pub fn run(scenario: &Scenario, opts: RunOptions) -> RunOutput {
         prev_cmd = Some(cmd);
         prev_health = health;
     }
-    if let Some(Err(e)) = log.as_mut().map(LogWriter::finish) {
-        notes.push(format!("writing the flight log: {e}"));
-    }
+    files.finish(&mut notes);
     let facts = RunFacts {
         mode: "inprocess".into(),
         samples: Samples {

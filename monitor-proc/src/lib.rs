@@ -22,6 +22,7 @@ pub mod bench;
 pub mod campaign;
 pub mod crazypad;
 pub mod flightlog;
+pub mod foxglove;
 pub mod identify;
 pub mod inprocess;
 pub mod live;

@@ -8,6 +8,7 @@ use clap::Parser;
 use cli::{CampaignArgs, Cli, Command, ReplayArgs, RunArgs};
 use monitor_proc::bench::{self, machine};
 use monitor_proc::campaign;
+use monitor_proc::montecarlo::Shard;
 use monitor_proc::replay;
 use monitor_proc::run::{self, RunRequest};
 use shared_types::cli::PipelineMode;
@@ -88,8 +89,19 @@ fn dispatch(cli: Cli) -> Result<ExitCode> {
             nominal,
             effects,
             threads,
+            shard,
             out,
-        } => montecarlo(flights, hours, seed, nominal, effects, threads, &out),
+        } => montecarlo(
+            flights,
+            hours,
+            seed,
+            nominal,
+            effects,
+            threads,
+            shard.unwrap_or(Shard::WHOLE),
+            &out,
+        ),
+        Command::Merge { shards, out } => monitor_proc::montecarlo::merge(&shards, &out).map(exit),
         Command::Replay(a) => replay(&a),
         Command::Identify {
             vehicle,
@@ -117,6 +129,7 @@ fn run_one(a: RunArgs, stop: &AtomicBool) -> Result<ExitCode> {
         .launch(PipelineMode::Realtime, domain, a.out.clone());
     launch.record_streams = a.record_streams;
     launch.flight_log = a.flight_log;
+    launch.mcap = a.mcap;
     launch.status = !a.quiet;
     launch.plant_args = a.plant_arg;
     let req = RunRequest {
@@ -174,7 +187,8 @@ fn replay(a: &ReplayArgs) -> Result<ExitCode> {
             cfg: fdi_proc::FdiConfig::default(),
         },
     };
-    let reports = replay::replay_all(log, only, &vehicle, out)?;
+    let extras = replay::Extras { mcap: a.mcap };
+    let reports = replay::replay_all(log, only, &vehicle, out, extras)?;
     for r in &reports {
         let motors: Vec<String> = r.verdict.motors.iter().map(u8::to_string).collect();
         println!(
@@ -259,6 +273,7 @@ fn montecarlo(
     nominal: bool,
     effects: bool,
     threads: Option<usize>,
+    shard: Shard,
     out: &Path,
 ) -> Result<ExitCode> {
     use monitor_proc::montecarlo::{DrawConfig, FaultClass, flights_for_hours, run_study};
@@ -278,5 +293,5 @@ fn montecarlo(
         Some(h) => anyhow::bail!("--hours {h}: must be a positive number of flight hours"),
         None => flights,
     };
-    run_study(seed, flights, &cfg, out, threads).map(exit)
+    run_study(seed, flights, shard, &cfg, out, threads).map(exit)
 }

@@ -252,8 +252,21 @@ pub fn declarations(healths: &[HealthSample], tick_s: f64) -> Vec<Declaration> {
     out
 }
 
+/// Files a replay writes beside report.json, report.html, replay.csv and health.bin.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct Extras {
+    /// run.mcap (docs/MCAP.md): the log's sensor and command samples, the FDI's health
+    /// samples, the pose from the log's attitude and position, the declarations.
+    pub mcap: bool,
+}
+
 /// Replay one log into `out`; returns its report.
-pub fn replay_file(log: &Path, v: &ReplayVehicle, out: &Path) -> Result<ReplayReport> {
+pub fn replay_file(
+    log: &Path,
+    v: &ReplayVehicle,
+    out: &Path,
+    extras: Extras,
+) -> Result<ReplayReport> {
     let rate = v.rate()?;
     let rows = flightlog::read(log, &v.log_vehicle())?;
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
@@ -265,7 +278,55 @@ pub fn replay_file(log: &Path, v: &ReplayVehicle, out: &Path) -> Result<ReplayRe
     write_health_bin(&out.join("health.bin"), &healths)?;
     write_csv(&out.join("replay.csv"), &healths, tick_s)?;
     write_html(&out.join("report.html"), &report, &healths, tick_s)?;
+    if extras.mcap {
+        write_mcap(
+            &out.join(crate::foxglove::FILE),
+            &rows,
+            &healths,
+            &report,
+            tick_s,
+        )?;
+    }
     Ok(report)
+}
+
+/// run.mcap of a replayed log: each row's samples at its tick, then the declarations.
+fn write_mcap(
+    path: &Path,
+    rows: &[Row],
+    healths: &[HealthSample],
+    r: &ReplayReport,
+    tick_s: f64,
+) -> Result<()> {
+    let mut m = crate::foxglove::McapRecorder::create(path, tick_s)?;
+    for (row, h) in rows.iter().zip(healths) {
+        m.tick(&crate::foxglove::TickSamples {
+            tick: row.sensor.tick,
+            sensor: Some(&row.sensor),
+            command: row.command.as_ref(),
+            health: Some(h),
+            truth: None,
+        });
+    }
+    let mut seen = [false; MOTORS];
+    let notes: Vec<_> = r
+        .declarations
+        .iter()
+        .map(|d| crate::foxglove::DeclarationNote {
+            tick: (d.t_s / tick_s).round() as u64,
+            motor: d.motor,
+            event: if std::mem::replace(&mut seen[usize::from(d.motor - 1)], true) {
+                "classified"
+            } else {
+                "declared"
+            },
+            kind: &d.kind,
+            gamma: Some(d.gamma),
+        })
+        .collect();
+    m.declarations(&notes);
+    m.finish().map_err(anyhow::Error::msg)?;
+    Ok(())
 }
 
 /// The report of `rp`, what the FDI made of `rows` of `log` (sample period `tick_s`).
@@ -508,6 +569,7 @@ pub fn replay_all(
     only: Option<&str>,
     v: &ReplayVehicle,
     out: &Path,
+    extras: Extras,
 ) -> Result<Vec<ReplayReport>> {
     let mut logs = logs_in(input)?;
     if let Some(pat) = only {
@@ -519,13 +581,13 @@ pub fn replay_all(
         );
     }
     if logs.len() == 1 {
-        return Ok(vec![replay_file(&logs[0], v, out)?]);
+        return Ok(vec![replay_file(&logs[0], v, out, extras)?]);
     }
     let mut reports = Vec::with_capacity(logs.len());
     for log in &logs {
         let rel = log.strip_prefix(input).unwrap_or(log).with_extension("");
         let name = rel.to_string_lossy().replace(['/', '\\'], "__");
-        reports.push(replay_file(log, v, &out.join(name))?);
+        reports.push(replay_file(log, v, &out.join(name), extras)?);
     }
     write_summary(out, &reports)?;
     Ok(reports)

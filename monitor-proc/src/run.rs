@@ -139,6 +139,7 @@ pub fn run(req: &RunRequest, stop: &AtomicBool) -> Result<(Report, Verdict)> {
             let opts = RunOptions {
                 timeseries: req.timeseries.then(|| out.join("timeseries.csv")),
                 flight_log: req.launch.flight_log.then(|| out.join("flight.csv")),
+                mcap: req.launch.mcap.then(|| out.join(crate::foxglove::FILE)),
                 ..RunOptions::default()
             };
             let o = inprocess::run(&s, opts);

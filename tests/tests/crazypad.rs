@@ -34,7 +34,7 @@ fn converted(dir: &Path, class: &str, log: &str, v: &VehicleFile) -> PathBuf {
 fn replayed(dir: &Path, log: &Path, v: &VehicleFile, file: &str) -> ReplayReport {
     let out = dir.join("replay").join(log.file_stem().unwrap());
     let rv = ReplayVehicle::from_file(v, Path::new(file));
-    replay::replay_file(log, &rv, &out).unwrap()
+    replay::replay_file(log, &rv, &out, replay::Extras::default()).unwrap()
 }
 
 /// Seconds from lift-off (first sample above 0.1 m) to the first declaration.

@@ -72,7 +72,7 @@ fn an_in_process_run_replays_into_its_own_health_samples() {
     }
     // And what replay reports is what the run scored.
     let out = dir.join("replay");
-    let r = replay::replay_file(&log, &vehicle_of(&s), &out).unwrap();
+    let r = replay::replay_file(&log, &vehicle_of(&s), &out, replay::Extras::default()).unwrap();
     let fault = &flown.report.faults[0];
     let first = &r.declarations[0];
     assert_eq!(first.motor, 4, "{r:?}");
@@ -136,7 +136,14 @@ fn a_lockstep_runs_flight_log_replays_into_what_fdi_proc_published() {
     std::fs::create_dir_all(folder.join("b")).unwrap();
     std::fs::copy(dir.join("flight.csv"), folder.join("a.csv")).unwrap();
     std::fs::copy(dir.join("flight.csv"), folder.join("b/c.csv")).unwrap();
-    let many = replay::replay_all(&folder, None, &vehicle_of(&s), &dir.join("many")).unwrap();
+    let many = replay::replay_all(
+        &folder,
+        None,
+        &vehicle_of(&s),
+        &dir.join("many"),
+        replay::Extras::default(),
+    )
+    .unwrap();
     assert_eq!(many.len(), 2);
     let summary = std::fs::read_to_string(dir.join("many/summary.txt")).unwrap();
     assert_eq!(

@@ -1,5 +1,5 @@
 //! Random flights: scenarios drawn across every key's range, flown in-process on every core,
-//! judged flight by flight and summed up in a table (docs/ARCHITECTURE.md §11).
+//! judged flight by flight and summed up in a table (docs/ARCHITECTURE.md §5).
 //!
 //! Each flight is drawn from its own generator, seeded by the master seed and the flight's index,
 //! so one flight of a study is reproduced without the others, and its scenario file (written for
@@ -17,19 +17,22 @@ use controller_proc::mission::Mission;
 use nalgebra::Vector3;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use shared_types::effects::Effects;
 use shared_types::scenario::{Disturbance, MissionConfig, MissionKind};
 use shared_types::{FaultProfile, FaultSpec, Scenario};
 use std::path::Path;
 
+pub mod shard;
 pub mod summary;
+
+pub use shard::{Shard, StudyInfo, merge};
 
 /// The largest magnitude error of a loss of effectiveness, percentage points.
 pub const MAGNITUDE_PP: f64 = 2.0;
 
 /// The fault classes a study draws from.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum FaultClass {
     /// No fault.
@@ -74,7 +77,7 @@ impl FaultClass {
 }
 
 /// What a study draws.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct DrawConfig {
     /// The fault classes drawn from, uniformly (`[None]`: nominal flights).
     pub classes: Vec<FaultClass>,
@@ -328,7 +331,7 @@ pub fn draw(master_seed: u64, index: u64, cfg: &DrawConfig) -> Drawn {
 }
 
 /// How one flight went.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Verdict {
     /// Index in the study.
     pub index: u64,
@@ -484,8 +487,30 @@ pub fn study(
     failures_dir: Option<&Path>,
     on_done: &(dyn Fn(&Verdict) + Sync),
 ) -> std::io::Result<Vec<Verdict>> {
+    study_shard(
+        master_seed,
+        n,
+        Shard::WHOLE,
+        cfg,
+        threads,
+        failures_dir,
+        on_done,
+    )
+}
+
+/// [`study`] of one shard's flights only.
+pub fn study_shard(
+    master_seed: u64,
+    n: u64,
+    shard: Shard,
+    cfg: &DrawConfig,
+    threads: usize,
+    failures_dir: Option<&Path>,
+    on_done: &(dyn Fn(&Verdict) + Sync),
+) -> std::io::Result<Vec<Verdict>> {
     let next = std::sync::atomic::AtomicU64::new(0);
-    let verdicts = std::sync::Mutex::new(Vec::with_capacity(n as usize));
+    let mine = shard.len(n);
+    let verdicts = std::sync::Mutex::new(Vec::with_capacity(mine as usize));
     if let Some(dir) = failures_dir {
         std::fs::create_dir_all(dir.join("running"))?;
     }
@@ -494,11 +519,11 @@ pub fn study(
         for _ in 0..threads.max(1) {
             s.spawn(|| {
                 loop {
-                    let i = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-                    if i >= n {
+                    let k = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                    if k >= mine {
                         break;
                     }
-                    let d = draw(master_seed, i, cfg);
+                    let d = draw(master_seed, shard.index + k * shard.of, cfg);
                     let file = format!("{}.toml", d.scenario.name);
                     let running = failures_dir.map(|dir| dir.join("running").join(&file));
                     if let Some(p) = &running
@@ -664,14 +689,6 @@ pub fn table(verdicts: &[Verdict]) -> String {
     s
 }
 
-/// Simulated flight time of flights `0..n` of study `master_seed`, h.
-pub fn flight_hours(master_seed: u64, n: u64, cfg: &DrawConfig) -> f64 {
-    (0..n)
-        .map(|i| draw(master_seed, i, cfg).scenario.duration_s)
-        .sum::<f64>()
-        / 3600.0
-}
-
 /// The fewest flights of study `master_seed` that add up to `hours` of flight.
 pub fn flights_for_hours(master_seed: u64, hours: f64, cfg: &DrawConfig) -> u64 {
     let mut total = 0.0;
@@ -683,14 +700,12 @@ pub fn flights_for_hours(master_seed: u64, hours: f64, cfg: &DrawConfig) -> u64 
     n
 }
 
-/// The `montecarlo` command: fly a study, show progress, print the table, and write
-/// `DIR/summary.txt` (false alarms per flight hour, the table by size, the outcome table),
-/// `DIR/summary.json` and `DIR/summary.html` ([`summary::Summary`]), `DIR/flights.json` (every
-/// verdict) and one reproducing
-/// scenario file per failing flight under `DIR/failures/`. Returns whether every flight passed.
+/// The `montecarlo` command: fly a study (or one shard of it), show progress, and write its
+/// results ([`write_results`]). Returns whether every flight passed.
 pub fn run_study(
     master_seed: u64,
     n: u64,
+    shard: Shard,
     cfg: &DrawConfig,
     out: &Path,
     threads: usize,
@@ -698,7 +713,7 @@ pub fn run_study(
     use anyhow::Context;
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
     let failures = out.join("failures");
-    let bar = indicatif::ProgressBar::new(n);
+    let bar = indicatif::ProgressBar::new(shard.len(n));
     bar.set_style(
         indicatif::ProgressStyle::with_template(
             "{spinner} [{elapsed_precise}] {bar:30} {pos}/{len} flights, {msg} (eta {eta})",
@@ -707,7 +722,7 @@ pub fn run_study(
     );
     let failed = std::sync::atomic::AtomicU64::new(0);
     let t0 = std::time::Instant::now();
-    let verdicts = study(master_seed, n, cfg, threads, Some(&failures), &|v| {
+    let on_done = |v: &Verdict| {
         if !v.passed() {
             let k = failed.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
             bar.suspend(|| {
@@ -721,26 +736,54 @@ pub fn run_study(
             bar.set_message(format!("{k} failed"));
         }
         bar.inc(1);
-    })
+    };
+    let verdicts = study_shard(
+        master_seed,
+        n,
+        shard,
+        cfg,
+        threads,
+        Some(&failures),
+        &on_done,
+    )
     .with_context(|| format!("writing under {}", failures.display()))?;
     bar.finish_and_clear();
-    let table = table(&verdicts);
-    let hours = flight_hours(master_seed, n, cfg);
-    let summary = summary::Summary::of(
-        &verdicts,
+    let info = StudyInfo {
         master_seed,
-        hours,
-        t0.elapsed().as_secs_f64(),
+        flights: n,
+        shard,
+        draw: cfg.clone(),
+        wall_s: t0.elapsed().as_secs_f64(),
         threads,
-        cfg.effects,
+    };
+    write_results(out, &info, &verdicts)
+}
+
+/// Write a study's (or a shard's) results into `out`, print them, and say whether every flight
+/// passed: `summary.txt` (false alarms per flight hour, the table by size, the outcome table),
+/// `summary.json` and `summary.html` ([`summary::Summary`]), `flights.json` (every verdict),
+/// `study.json` ([`StudyInfo`], what [`merge`] reads); the reproducing scenario file of each
+/// failing flight is already under `out/failures/`.
+pub fn write_results(out: &Path, info: &StudyInfo, verdicts: &[Verdict]) -> anyhow::Result<bool> {
+    let table = table(verdicts);
+    let hours = info.flight_hours();
+    let summary = summary::Summary::of(
+        verdicts,
+        info.master_seed,
+        hours,
+        info.wall_s,
+        info.threads,
+        info.draw.effects,
     );
     let text = format!("{}\n{}\n{table}", summary.head(), summary.size_table());
     std::fs::write(out.join("summary.txt"), &text)?;
     crate::artifacts::write_json(&out.join("summary.json"), &summary)?;
     std::fs::write(out.join("summary.html"), summary.html())?;
     crate::artifacts::write_json(&out.join("flights.json"), &verdicts)?;
+    crate::artifacts::write_json(&out.join(shard::STUDY_FILE), info)?;
     print!("{text}");
     println!("summary: {}", out.join("summary.html").display());
+    let failures = out.join("failures");
     let bad = verdicts.iter().filter(|v| !v.passed()).count();
     if bad > 0 {
         println!(

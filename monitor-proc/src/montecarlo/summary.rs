@@ -138,8 +138,9 @@ impl Summary {
     /// The head lines of summary.txt.
     pub fn head(&self) -> String {
         format!(
-            "{} random flights{}, master seed {}, {:.1} flight hours, {:.0} s wall time on {} thread(s)\n\
-             false alarms: {} in {:.1} flight hours ({:.2} per flight hour; {} flight(s) with one)\n",
+            "{} random flights{}, master seed {}, {:.1} flight hours\n\
+             false alarms: {} in {:.1} flight hours ({:.2} per flight hour; {} flight(s) with one)\n\
+             wall time: {:.0} s on {} thread(s)\n",
             self.flights,
             if self.effects {
                 " with every plant effect"
@@ -148,12 +149,12 @@ impl Summary {
             },
             self.master_seed,
             self.flight_hours,
-            self.wall_s,
-            self.threads,
             self.false_alarms,
             self.flight_hours,
             self.false_alarms_per_flight_hour,
-            self.flights_with_false_alarms
+            self.flights_with_false_alarms,
+            self.wall_s,
+            self.threads
         )
     }
 

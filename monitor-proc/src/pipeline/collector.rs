@@ -6,6 +6,7 @@
 //! Sensor_{k+1}.cmd_received − Sensor_k.stamp; end to end = Health_k received here − Sensor_k.stamp.
 
 use crate::flightlog::{LogWriter, Row};
+use crate::foxglove::{self, McapRecorder, TickSamples};
 use crate::report::{Latency, LatencySummary, Samples};
 use crate::score::{Scorer, Stamps};
 use shared_types::encode::Le;
@@ -16,7 +17,9 @@ use shared_types::samples::{NO_TICK, SENSOR_FLAG_END};
 use shared_types::sequence::{Accept, Reject, Rejections, Sequence};
 use shared_types::services::{PerStream, Stream};
 use shared_types::transport::{Inbox, MONITOR_BUFFER, Transport, TransportError, Wake};
-use shared_types::{CommandSample, HealthSample, Scenario, SensorSample, TICK_NS, TruthSample};
+use shared_types::{
+    CommandSample, HealthSample, Scenario, SensorSample, TICK_NS, TICK_S, TruthSample,
+};
 use std::io::Write;
 use std::path::Path;
 
@@ -89,7 +92,19 @@ pub struct Collector {
     end_seen: bool,
     streams: Option<Recording>,
     flight_log: Option<FlightLog>,
+    mcap: Option<McapRecorder>,
     realtime: bool,
+}
+
+/// What the collector writes into the run folder beside the latency logs.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct Keep {
+    /// Every command and health sample: `commands.bin`, `health.bin`.
+    pub streams: bool,
+    /// `flight.csv` (docs/LOG.md).
+    pub flight_log: bool,
+    /// `run.mcap` (docs/MCAP.md).
+    pub mcap: bool,
 }
 
 /// `flight.csv` (docs/LOG.md), a row per tick as ticks are handed on: the sensor sample and the
@@ -152,16 +167,9 @@ impl Recording {
 }
 
 impl Collector {
-    /// For `scenario`, writing its interval logs (with `record`, every command and health
-    /// sample; with `flight_log`, flight.csv) into `dir` as it goes; `realtime` counts late
-    /// health samples as deadline misses.
-    pub fn new(
-        s: &Scenario,
-        dir: &Path,
-        record: bool,
-        flight_log: bool,
-        realtime: bool,
-    ) -> std::io::Result<Self> {
+    /// For `scenario`, writing its interval logs and what `keep` asks for into `dir` as it
+    /// goes; `realtime` counts late health samples as deadline misses.
+    pub fn new(s: &Scenario, dir: &Path, keep: Keep, realtime: bool) -> anyhow::Result<Self> {
         let _ = s;
         let log = |name: &str| {
             LatencyRecorder::with_interval_log(&dir.join(format!("{name}.hlog")), name, 1000, 1.0)
@@ -183,12 +191,17 @@ impl Collector {
             plant_misses: 0,
             rejected_by: [0; 3],
             end_seen: false,
-            streams: if record {
+            streams: if keep.streams {
                 Some(Recording::create(dir)?)
             } else {
                 None
             },
-            flight_log: if flight_log {
+            mcap: if keep.mcap {
+                Some(McapRecorder::create(&dir.join(foxglove::FILE), TICK_S)?)
+            } else {
+                None
+            },
+            flight_log: if keep.flight_log {
                 Some(FlightLog {
                     writer: LogWriter::create(&dir.join("flight.csv"))?,
                     error: None,
@@ -198,6 +211,11 @@ impl Collector {
             },
             realtime,
         })
+    }
+
+    /// Close run.mcap: messages per topic, or the error that stopped it (None without).
+    pub fn finish_mcap(&mut self) -> Option<Result<foxglove::Counts, String>> {
+        self.mcap.as_mut().map(McapRecorder::finish)
     }
 
     /// Flush the interval logs and recordings; the first error met.
@@ -403,8 +421,9 @@ impl Collector {
                 }
                 return;
             }
-            // The flight log needs the tick's sensor sample too (it may come after the answers).
-            let logged = s.sensor.is_some() || self.flight_log.is_none();
+            // The flight log and run.mcap need the tick's sensor sample too (it may come after
+            // the answers).
+            let logged = s.sensor.is_some() || (self.flight_log.is_none() && self.mcap.is_none());
             let complete = s.truth.is_some()
                 && s.cmd.is_some()
                 && (s.health.is_some() || !fdi_alive)
@@ -421,6 +440,16 @@ impl Collector {
                 scorer.record_stamped(&t, &c, s.health.as_ref(), stamps);
             }
             self.log_flight(&s);
+            if let Some(m) = self.mcap.as_mut() {
+                let samples = TickSamples {
+                    tick: self.next,
+                    sensor: s.sensor.as_ref(),
+                    command: s.cmd.as_ref(),
+                    health: s.health.as_ref(),
+                    truth: s.truth.as_ref(),
+                };
+                m.scored_tick(&samples, scorer.declarations());
+            }
             self.next += 1;
         }
     }

@@ -14,7 +14,7 @@ use crate::live::{Live, Snapshot};
 use crate::report::{Report, RunFacts};
 use crate::score::{Scorer, TickRecord};
 use anyhow::{Context, Result};
-use collector::{Collector, Inboxes};
+use collector::{Collector, Inboxes, Keep};
 use shared_types::cli::PipelineMode;
 use shared_types::latency::LatencyRecorder;
 use shared_types::rt::now_ns;
@@ -47,6 +47,8 @@ pub struct LaunchOptions {
     pub plant_args: Vec<String>,
     /// Write `out/timeseries.csv` as the run goes.
     pub timeseries: bool,
+    /// Write `out/run.mcap` (docs/MCAP.md) as the run goes.
+    pub mcap: bool,
 }
 
 impl LaunchOptions {
@@ -64,6 +66,7 @@ impl LaunchOptions {
             status: false,
             plant_args: Vec::new(),
             timeseries: false,
+            mcap: false,
         }
     }
 }
@@ -173,14 +176,13 @@ fn refuse_live_domain(domain: &str) -> Result<()> {
 
 /// The collector (with its logs in the run folder) and the scorer (with timeseries.csv if asked).
 fn open_records(scenario: &Scenario, o: &LaunchOptions) -> Result<(Collector, Scorer)> {
-    let col = Collector::new(
-        scenario,
-        &o.out,
-        o.record_streams,
-        o.flight_log,
-        o.mode == PipelineMode::Realtime,
-    )
-    .with_context(|| format!("creating the logs in {}", o.out.display()))?;
+    let keep = Keep {
+        streams: o.record_streams,
+        flight_log: o.flight_log,
+        mcap: o.mcap,
+    };
+    let col = Collector::new(scenario, &o.out, keep, o.mode == PipelineMode::Realtime)
+        .with_context(|| format!("creating the logs in {}", o.out.display()))?;
     let mut scorer = Scorer::new(scenario);
     if o.timeseries {
         let p = o.out.join("timeseries.csv");
@@ -270,13 +272,17 @@ fn outcome(
     // Complete: the flight ran to its end. A process that died is still reported (notes,
     // processes) and makes the launcher exit non-zero.
     let complete = col.end_seen() && !state.interrupted;
+    let mut notes = state.notes;
+    if let Some(Err(e)) = col.finish_mcap() {
+        notes.push(e);
+    }
     let facts = RunFacts {
         mode: o.mode.name().into(),
         latency: col.latency(),
         deadline_misses: col.deadline_misses(),
         samples: col.samples(scenario.ticks(), complete, procs.succeeded(Role::Fdi)),
         complete,
-        notes: state.notes,
+        notes,
         processes: procs.report(&o.out),
         memory: crate::report::Memory::now(),
     };

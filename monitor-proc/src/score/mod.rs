@@ -43,6 +43,16 @@ pub enum DeclarationEvent {
     Classified,
 }
 
+impl DeclarationEvent {
+    /// As in report.json: `declared` or `classified`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Declared => "declared",
+            Self::Classified => "classified",
+        }
+    }
+}
+
 /// One declaration or classification of the FDI.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Declaration {
@@ -431,11 +441,7 @@ impl Scorer {
                 .map(|d| DeclarationReport {
                     t_s: d.tick as f64 * TICK_S,
                     motor: d.motor as u8 + 1,
-                    event: match d.event {
-                        DeclarationEvent::Declared => "declared",
-                        DeclarationEvent::Classified => "classified",
-                    }
-                    .into(),
+                    event: d.event.name().into(),
                     kind: d.kind.name().into(),
                     faulty: d.faulty,
                 })
