@@ -284,7 +284,7 @@ mod tests {
         let v = json_matches_schema(&h, 18);
         assert_eq!(v["health_w"][1], 0.8);
         assert_eq!(v["cmd_tick"].as_u64(), Some(u64::MAX));
-        json_matches_schema(&CommandSample::zeroed(), 17);
+        json_matches_schema(&CommandSample::zeroed(), 16);
         json_matches_schema(&TruthSample::zeroed(), 15);
         let mut schema = String::new();
         TruthSample::schema(&mut schema);

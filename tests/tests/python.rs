@@ -66,11 +66,24 @@ fn the_python_example_reads_the_same_detection_as_report_json() {
     let onset_tick = (f["onset_s"].as_f64().unwrap() * 1000.0).round() as u64;
     assert_eq!(last, 9999, "the run's last health sample read:\n{stdout}");
     assert!(first < onset_tick, "joined before the fault:\n{stdout}");
-    let want = format!("{}, missing ticks 0, wrong layout 0,", last - first + 1);
+    // Ticks the FDI itself never answered (a starved machine stalls it and it drops the stale
+    // samples: the monitor misses them too) are the only gaps allowed.
+    let unanswered = 10_000 - r["samples"]["health_received"].as_u64().unwrap();
+    let read = number_before(summary, ",");
+    let missing = number_before(summary.split("missing ticks ").nth(1).unwrap_or(""), ",");
+    assert_eq!(read + missing, last - first + 1, "{summary}");
     assert!(
-        summary.starts_with(&want),
-        "every health sample after joining read ({want}):\n{stdout}"
+        missing <= unanswered && summary.contains("wrong layout 0,"),
+        "every health sample the FDI published after joining read ({missing} missing, the FDI \
+         left {unanswered} ticks unanswered):\n{stdout}"
     );
+}
+
+/// The number at the start of `text`, up to `end`.
+fn number_before(text: &str, end: &str) -> u64 {
+    let v = text.split(end).next().unwrap_or("").trim();
+    v.parse()
+        .unwrap_or_else(|e| panic!("'{v}' in '{text}': {e}"))
 }
 
 /// The reader's `ticks A..B` from its summary line.

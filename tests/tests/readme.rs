@@ -15,6 +15,7 @@ const RUN_HERE: &[(&str, &str)] = &[
     ("monitor-proc", "run"),
     ("monitor-proc", "campaign"),
     ("monitor-proc", "montecarlo"),
+    ("monitor-proc", "merge"),
     ("monitor-proc", "bench"),
     ("monitor-proc", "bench-transport"),
     ("monitor-proc", "bench-payload"),
@@ -177,7 +178,24 @@ fn campaign_and_montecarlo_write_their_summaries() {
     c.arg(&mc);
     let table = exits_0(c, "monitor-proc montecarlo", 120);
     assert!(table.contains("| **all** |"), "{table}");
-    wrote(&mc, &["summary.txt", "flights.json"]);
+    wrote(&mc, &["summary.txt", "flights.json", "study.json"]);
+    // The same study in two shards, merged (tests/tests/shards.rs compares the summaries).
+    let mut shards = Vec::new();
+    for i in 0..2 {
+        let dir = mc.join(format!("shard{i}"));
+        let mut c = monitor(&["montecarlo", "--flights", "2", "--seed", "3", "--shard"]);
+        c.arg(format!("{i}/2")).arg("--out").arg(&dir);
+        exits_0(c, "monitor-proc montecarlo --shard", 120);
+        shards.push(dir);
+    }
+    let mut c = monitor(&["merge"]);
+    c.args(&shards).arg("--out").arg(mc.join("merged"));
+    let merged = exits_0(c, "monitor-proc merge", 60);
+    assert!(merged.contains("| **all** |"), "{merged}");
+    wrote(
+        &mc.join("merged"),
+        &["summary.txt", "summary.json", "flights.json"],
+    );
 }
 
 #[test]

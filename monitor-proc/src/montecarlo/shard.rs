@@ -117,22 +117,46 @@ impl StudyInfo {
     }
 }
 
+/// A shard folder as read: where, what it says it is, its verdicts.
+type Part = (PathBuf, StudyInfo, Vec<Verdict>);
+
 /// Merge the shard folders `dirs` of one study into `out`: the same summary.txt, summary.json
 /// and flights.json one machine would write for it (but for the wall time and thread count,
 /// which are the shards' sums), and every failing flight's scenario file. Refuses shards of
 /// different studies, a shard missing or given twice, and a shard that did not finish.
 pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<bool> {
     ensure!(!dirs.is_empty(), "merge: no shard folders given");
-    let mut parts = Vec::with_capacity(dirs.len());
+    let mut parts: Vec<Part> = Vec::with_capacity(dirs.len());
     for d in dirs {
         let (info, verdicts) = StudyInfo::read(d)?;
         info.check_complete(d, &verdicts)?;
-        parts.push((d, info, verdicts));
+        parts.push((d.clone(), info, verdicts));
     }
+    check_set(&parts)?;
+    std::fs::create_dir_all(out.join("failures"))
+        .with_context(|| format!("creating {}", out.display()))?;
     let first = &parts[0].1;
+    let mut verdicts: Vec<Verdict> = Vec::with_capacity(first.flights as usize);
+    for (d, _, v) in &parts {
+        copy_failures(&d.join("failures"), &out.join("failures"))?;
+        verdicts.extend(v.iter().cloned());
+    }
+    verdicts.sort_by_key(|v| v.index);
+    let info = StudyInfo {
+        shard: Shard::WHOLE,
+        wall_s: parts.iter().map(|p| p.1.wall_s).sum(),
+        threads: parts.iter().map(|p| p.1.threads).sum(),
+        ..first.clone()
+    };
+    write_results(out, &info, &verdicts)
+}
+
+/// The parts are the shards of one study, each once, none missing.
+fn check_set(parts: &[Part]) -> Result<()> {
+    let (first_dir, first) = (&parts[0].0, &parts[0].1);
     let of = first.shard.of;
-    let mut seen = vec![None; of as usize];
-    for (d, info, _) in &parts {
+    let mut seen: Vec<Option<&PathBuf>> = vec![None; of as usize];
+    for (d, info, _) in parts {
         let same = info.master_seed == first.master_seed
             && info.flights == first.flights
             && info.draw == first.draw
@@ -144,13 +168,20 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<bool> {
                 info.master_seed,
                 info.flights,
                 info.shard.of,
-                parts[0].0.display(),
+                first_dir.display(),
                 first.master_seed,
                 first.flights,
                 of
             );
         }
-        if let Some(other) = seen[info.shard.index as usize].replace(*d) {
+        let Some(slot) = seen.get_mut(info.shard.index as usize) else {
+            bail!(
+                "{}: shard {}/{of} is not a shard of {of}",
+                d.display(),
+                info.shard.index
+            );
+        };
+        if let Some(other) = slot.replace(d) {
             bail!(
                 "shard {}/{of} given twice: {} and {}",
                 info.shard.index,
@@ -168,21 +199,7 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<bool> {
         "merge: shard(s) {} missing",
         missing.join(", ")
     );
-    std::fs::create_dir_all(out.join("failures"))
-        .with_context(|| format!("creating {}", out.display()))?;
-    let mut verdicts: Vec<Verdict> = Vec::with_capacity(first.flights as usize);
-    for (d, _, v) in &parts {
-        copy_failures(&d.join("failures"), &out.join("failures"))?;
-        verdicts.extend(v.iter().cloned());
-    }
-    verdicts.sort_by_key(|v| v.index);
-    let info = StudyInfo {
-        shard: Shard::WHOLE,
-        wall_s: parts.iter().map(|p| p.1.wall_s).sum(),
-        threads: parts.iter().map(|p| p.1.threads).sum(),
-        ..first.clone()
-    };
-    write_results(out, &info, &verdicts)
+    Ok(())
 }
 
 /// Copy the scenario files of `from` (if it exists) into `to`.
