@@ -4,6 +4,7 @@
 //! The interpreter comes from [`quadfdi_tests::python::with`]: it installs the binding on first
 //! use, so the test always runs.
 
+use quadfdi_tests::machine;
 use quadfdi_tests::procs::{domain, out_dir, report};
 use quadfdi_tests::runs;
 use std::path::PathBuf;
@@ -12,6 +13,7 @@ use std::time::Duration;
 
 #[test]
 fn the_python_example_reads_the_same_detection_as_report_json() {
+    let _turn = machine::turn();
     let py = quadfdi_tests::python::with(&[("iceoryx2", "iceoryx2==0.10.0")]);
     let script =
         PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../examples/python/health_monitor.py");

@@ -1,6 +1,6 @@
 //! An FDI that (re)joins a vehicle already in flight learns from the flight, raises no
 //! false alarm, and detects a fault injected after it joined — in-process, deterministic, over
-//! several seeds and both conditions (the multi-process restart is in reliability.rs).
+//! several seeds and both conditions (the multi-process restart is in processes/reliability.rs).
 
 use controller_proc::Controller;
 use fdi_proc::Fdi;

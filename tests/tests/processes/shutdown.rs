@@ -1,7 +1,8 @@
-//! Ctrl-C and SIGTERM. In a test binary of its own, so that no other run creates
-//! shared-memory segments while it counts them.
+//! Ctrl-C and SIGTERM. The test holds the machine's turn, as every test of this binary that
+//! starts processes does, so no other run creates shared-memory segments while it counts them.
 
 use nix::sys::signal::Signal;
+use quadfdi_tests::machine;
 use quadfdi_tests::procs::{domain, out_dir, report};
 use quadfdi_tests::runs::{hover, start, wait, write};
 use quadfdi_tests::signals::{gone_within, send, wait_for};
@@ -22,6 +23,7 @@ fn shm_files() -> Vec<String> {
 
 #[test]
 fn sigint_or_sigterm_stops_all_four_within_a_second_and_leaves_nothing_behind() {
+    let _turn = machine::turn();
     for (i, sig) in [Signal::SIGINT, Signal::SIGTERM].into_iter().enumerate() {
         let before = shm_files();
         let dir = out_dir(&format!("sig{i}"));

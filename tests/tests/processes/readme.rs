@@ -1,8 +1,8 @@
 //! Every command line the README shows runs as it says: each is flown here with short durations,
 //! must exit 0, and must write what the README says it writes. The README's command blocks are
 //! read first, and a command they show that this file does not run fails the test, so the two
-//! cannot drift apart. (The Python reader and `iox2` lines are run by tests/tests/python.rs; the
-//! by-hand process lines by tests/tests/pipeline.rs.)
+//! cannot drift apart. (The Python reader and `iox2` lines are run by tests/tests/processes/python.rs; the
+//! by-hand process lines by tests/tests/processes/pipeline.rs.)
 
 use quadfdi_tests::procs::{bin, domain, out_dir, run_with_timeout};
 use std::collections::BTreeSet;
@@ -179,7 +179,7 @@ fn campaign_and_montecarlo_write_their_summaries() {
     let table = exits_0(c, "monitor-proc montecarlo", 120);
     assert!(table.contains("| **all** |"), "{table}");
     wrote(&mc, &["summary.txt", "flights.json", "study.json"]);
-    // The same study in two shards, merged (tests/tests/shards.rs compares the summaries).
+    // The same study in two shards, merged (tests/tests/processes/shards.rs compares the summaries).
     let mut shards = Vec::new();
     for i in 0..2 {
         let dir = mc.join(format!("shard{i}"));
