@@ -276,6 +276,12 @@ pub struct RunArgs {
     /// or PlotJuggler (docs/MCAP.md; ~0.1 MB per simulated second).
     #[arg(long)]
     pub mcap: bool,
+    /// Send the FDI's verdicts to a ground station over MAVLink 2 on UDP as the vehicle flies
+    /// (HEARTBEAT, STATUSTEXT on a declaration, W and γ̂ per motor, SYS_STATUS; README "Ground
+    /// station"); realtime and lockstep runs. Without a value: 127.0.0.1:14550.
+    #[arg(long, value_name = "HOST:PORT", num_args = 0..=1,
+          default_missing_value = monitor_proc::ground::DEFAULT_ADDR)]
+    pub mavlink: Option<String>,
     /// No status line while running.
     #[arg(long)]
     pub quiet: bool,

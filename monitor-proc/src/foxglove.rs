@@ -102,6 +102,17 @@ pub struct DeclarationNote<'a> {
     pub gamma: Option<f64>,
 }
 
+impl DeclarationNote<'_> {
+    /// What a person reads: "Motor 3 declared: loss, 16 % thrust lost" (the same words in
+    /// run.mcap's log and the ground station's STATUSTEXT, at most 50 characters).
+    pub fn message(&self) -> String {
+        let gamma = self.gamma.map_or(String::new(), |g| {
+            format!(", {:.0} % thrust lost", 100.0 * g.clamp(0.0, 1.0))
+        });
+        format!("Motor {} {}: {}{gamma}", self.motor, self.event, self.kind)
+    }
+}
+
 /// Channel ids.
 #[derive(Debug, Clone, Copy)]
 struct Channels {
@@ -262,10 +273,7 @@ impl McapRecorder {
     /// Record declarations (in tick order).
     pub fn declarations(&mut self, notes: &[DeclarationNote]) {
         for d in notes {
-            let gamma = d.gamma.map_or(String::new(), |g| {
-                format!(", {:.0} % thrust lost", 100.0 * g.clamp(0.0, 1.0))
-            });
-            let message = format!("Motor {} {}: {}{gamma}", d.motor, d.event, d.kind);
+            let message = d.message();
             let note = Note {
                 tick: d.tick,
                 level: Level::Error,

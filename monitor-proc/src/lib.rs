@@ -13,7 +13,9 @@
 //! - [`artifacts`] and [`plots`]: timeseries.csv, report.html and summary.html (inline SVG);
 //! - [`live`]: the dashboard or status line while a multi-process run flies;
 //! - [`montecarlo`]: random flights drawn across every key's range, judged and tabled;
-//! - [`bench`]: the bench commands (pipeline, scaling, transport, payload).
+//! - [`bench`]: the bench commands (pipeline, scaling, transport, payload);
+//! - [`foxglove`] and [`ground`]: run.mcap for Foxglove and PlotJuggler, MAVLink for a ground
+//!   station.
 
 #![forbid(unsafe_code)]
 
@@ -23,6 +25,7 @@ pub mod campaign;
 pub mod crazypad;
 pub mod flightlog;
 pub mod foxglove;
+pub mod ground;
 pub mod identify;
 pub mod inprocess;
 pub mod live;

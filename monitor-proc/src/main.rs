@@ -130,6 +130,7 @@ fn run_one(a: RunArgs, stop: &AtomicBool) -> Result<ExitCode> {
     launch.record_streams = a.record_streams;
     launch.flight_log = a.flight_log;
     launch.mcap = a.mcap;
+    launch.mavlink = a.mavlink;
     launch.status = !a.quiet;
     launch.plant_args = a.plant_arg;
     let req = RunRequest {

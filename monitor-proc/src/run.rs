@@ -5,7 +5,7 @@ use crate::artifacts;
 use crate::inprocess::{self, RunOptions};
 use crate::pipeline::{self, LaunchOptions};
 use crate::report::Report;
-use anyhow::{Context, Result};
+use anyhow::{Context, Result, bail};
 use shared_types::Scenario;
 use shared_types::cli::PipelineMode;
 use std::path::{Path, PathBuf};
@@ -136,6 +136,11 @@ pub fn run(req: &RunRequest, stop: &AtomicBool) -> Result<(Report, Verdict)> {
         .with_context(|| format!("writing {}", scenario_file.display()))?;
     match req.mode.pipeline() {
         None => {
+            if req.launch.mavlink.is_some() {
+                bail!(
+                    "--mavlink needs the four processes (--mode realtime or lockstep): a ground station follows a flight as it flies"
+                );
+            }
             let opts = RunOptions {
                 timeseries: req.timeseries.then(|| out.join("timeseries.csv")),
                 flight_log: req.launch.flight_log.then(|| out.join("flight.csv")),

@@ -7,6 +7,7 @@
 
 use crate::flightlog::{LogWriter, Row};
 use crate::foxglove::{self, McapRecorder, TickSamples};
+use crate::ground::GroundLink;
 use crate::report::{Latency, LatencySummary, Samples};
 use crate::score::{Scorer, Stamps};
 use shared_types::encode::Le;
@@ -93,6 +94,7 @@ pub struct Collector {
     streams: Option<Recording>,
     flight_log: Option<FlightLog>,
     mcap: Option<McapRecorder>,
+    ground: Option<GroundLink>,
     realtime: bool,
 }
 
@@ -209,8 +211,20 @@ impl Collector {
             } else {
                 None
             },
+            ground: None,
             realtime,
         })
+    }
+
+    /// Also send every health sample's verdict to a ground station, as it arrives.
+    pub fn with_ground(mut self, link: GroundLink) -> Self {
+        self.ground = Some(link);
+        self
+    }
+
+    /// The ground-station link, if any.
+    pub fn ground(&self) -> Option<&GroundLink> {
+        self.ground.as_ref()
     }
 
     /// Close run.mcap: messages per topic, or the error that stopped it (None without).
@@ -400,6 +414,9 @@ impl Collector {
         }
         if let Some(r) = self.streams.as_mut() {
             r.health(h);
+        }
+        if let Some(g) = self.ground.as_mut() {
+            g.on_health(h);
         }
         self.slot(h.tick).health = Some(*h);
     }

@@ -49,6 +49,8 @@ pub struct LaunchOptions {
     pub timeseries: bool,
     /// Write `out/run.mcap` (docs/MCAP.md) as the run goes.
     pub mcap: bool,
+    /// Send the verdicts to a ground station at this `HOST:PORT` ([`crate::ground`]).
+    pub mavlink: Option<String>,
 }
 
 impl LaunchOptions {
@@ -67,6 +69,7 @@ impl LaunchOptions {
             plant_args: Vec::new(),
             timeseries: false,
             mcap: false,
+            mavlink: None,
         }
     }
 }
@@ -181,8 +184,13 @@ fn open_records(scenario: &Scenario, o: &LaunchOptions) -> Result<(Collector, Sc
         flight_log: o.flight_log,
         mcap: o.mcap,
     };
-    let col = Collector::new(scenario, &o.out, keep, o.mode == PipelineMode::Realtime)
+    let mut col = Collector::new(scenario, &o.out, keep, o.mode == PipelineMode::Realtime)
         .with_context(|| format!("creating the logs in {}", o.out.display()))?;
+    if let Some(addr) = &o.mavlink {
+        let link = crate::ground::GroundLink::connect(addr)
+            .with_context(|| format!("--mavlink {addr}: opening the UDP link"))?;
+        col = col.with_ground(link);
+    }
     let mut scorer = Scorer::new(scenario);
     if o.timeseries {
         let p = o.out.join("timeseries.csv");
@@ -275,6 +283,16 @@ fn outcome(
     let mut notes = state.notes;
     if let Some(Err(e)) = col.finish_mcap() {
         notes.push(e);
+    }
+    if let Some(g) = col.ground() {
+        let c = g.counts();
+        notes.push(format!(
+            "MAVLink to {}: {} messages sent ({} STATUSTEXT), {} sends failed",
+            g.address(),
+            c.sent,
+            c.texts,
+            c.failed
+        ));
     }
     let facts = RunFacts {
         mode: o.mode.name().into(),

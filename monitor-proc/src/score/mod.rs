@@ -53,6 +53,27 @@ impl DeclarationEvent {
     }
 }
 
+/// What the FDI's verdict says anew from `before` to `now` (each the declared motors and their
+/// kinds): the rising edge of a mask bit is [`DeclarationEvent::Declared`], a declared motor's
+/// changed kind [`DeclarationEvent::Classified`]; lowest motor (0-based) first, at most one each.
+/// The scorer, run.mcap and the ground station's STATUSTEXT all read declarations this way.
+pub fn verdict_changes(
+    before: (MotorSet, FaultKinds),
+    now: (MotorSet, FaultKinds),
+) -> impl Iterator<Item = (usize, DeclarationEvent, shared_types::FaultKind)> {
+    let ((mask0, kinds0), (mask, kinds)) = (before, now);
+    mask.iter().filter_map(move |m| {
+        let event = if !mask0.contains(m) {
+            DeclarationEvent::Declared
+        } else if kinds.get(m) != kinds0.get(m) {
+            DeclarationEvent::Classified
+        } else {
+            return None;
+        };
+        Some((m, event, kinds.get(m)))
+    })
+}
+
 /// One declaration or classification of the FDI.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Declaration {
@@ -293,11 +314,10 @@ impl Scorer {
         self.records_seen += 1;
     }
 
-    /// The declarations the FDI made at `r`: the rising edge of a mask bit (naming the motor its
-    /// `isolated_motor` says), and every change of a declared motor's kind. At most one per
-    /// motor.
+    /// The declarations the FDI made at `r` ([`verdict_changes`] since the previous record), at
+    /// most one per motor.
     fn events_at(&self, r: &TickRecord) -> ([Declaration; 4], usize) {
-        let (mask, kinds) = self
+        let before = self
             .prev
             .map_or((MotorSet::EMPTY, FaultKinds::default()), |p| {
                 (p.mask, p.kinds)
@@ -310,19 +330,12 @@ impl Scorer {
             faulty: false,
         }; 4];
         let mut n = 0;
-        for m in r.mask.iter() {
-            let event = if !mask.contains(m) {
-                DeclarationEvent::Declared
-            } else if r.kinds.get(m) != kinds.get(m) {
-                DeclarationEvent::Classified
-            } else {
-                continue;
-            };
+        for (m, event, kind) in verdict_changes(before, (r.mask, r.kinds)) {
             out[n] = Declaration {
                 tick: r.tick,
                 motor: m,
                 event,
-                kind: r.kinds.get(m),
+                kind,
                 faulty: self.faulty(r, m),
             };
             n += 1;

@@ -4,6 +4,8 @@
 //! test counts them; the tests that only read files or fly in-process run beside them.
 //! One test binary for all of them (README "Tests" says why).
 
+mod deploy;
+mod ground;
 mod hostile;
 mod mcap;
 mod pipeline;
