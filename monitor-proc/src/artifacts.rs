@@ -90,124 +90,154 @@ fn residual_panels(
 }
 
 /// The figures of one run, each an inline SVG with its caption.
-fn figures(report: &Report, recs: &[TickRecord], curves: &Curves) -> Result<Vec<(String, String)>> {
-    let mut out = Vec::new();
-    if recs.is_empty() {
-        return Ok(out);
-    }
-    let (x0, x1) = (t_of(&recs[0]), t_of(&recs[recs.len() - 1]));
+/// One figure of report.html: its SVG and its caption.
+type Figure = (String, String);
+
+const POSITION_CAPTION: &str = "Position against the reference (thesis Figs. 5.2, 5.6, 5.10): \
+     NED, true position from the plant.";
+const ATTITUDE_CAPTION: &str =
+    "Attitude against the inner loop's reference (thesis Figs. 5.3, 5.7, 5.11).";
+const RESIDUAL_CAPTION: &str = "The three attitude residuals with their adaptive thresholds \
+     (thesis Figs. 5.4, 5.8, 5.12).";
+const RATE_RESIDUAL_CAPTION: &str = "Filtered rate residuals and their adaptive thresholds: the \
+     signals the decision votes on (Table 4.1).";
+const HEALTH_CAPTION: &str = "Motor health from the dynamic-inversion observer against the \
+     injected effectiveness, with the fault flag (1 = declared) (thesis Figs. 5.5, 5.9, \
+     5.13–5.18).";
+const MAGNITUDE_CAPTION: &str =
+    "Estimated fault magnitude γ̂ (fraction of thrust lost) against the truth.";
+const RPM_CAPTION: &str =
+    "Actual motor speeds (the fault-tolerant allocation raises the weak motor's command).";
+const LATENCY_CAPTION: &str = "Latency percentiles of the run (from the .hgrm histograms): \
+     detection loop = health published − sensor stamped; control loop = command received by the \
+     plant − sensor stamped; end to end = health received by the monitor − sensor stamped.";
+
+const AXES: [&str; 3] = ["north x", "east y", "down z"];
+const ANGLES: [&str; 3] = ["roll", "pitch", "yaw"];
+const RATES: [&str; 3] = ["p", "q", "r"];
+const DEG: f64 = 180.0 / std::f64::consts::PI;
+
+/// The thesis's figures for one run, in report order: position, attitude, then — when the FDI
+/// ran — residuals, rate residuals, health W and γ̂; motor speeds; latency when measured.
+fn figures(report: &Report, recs: &[TickRecord], curves: &Curves) -> Result<Vec<Figure>> {
+    let (Some(first), Some(last)) = (recs.first(), recs.last()) else {
+        return Ok(Vec::new());
+    };
     let mk = markers(report);
-    let axes = ["north x", "east y", "down z"];
-    let pos: Vec<Panel> = (0..3)
+    let stacked = |panels: Vec<Panel>, caption: &str| -> Result<Figure> {
+        Ok((
+            plots::stacked(&panels, &mk, t_of(first), t_of(last))?,
+            caption.into(),
+        ))
+    };
+    let mut out = vec![
+        stacked(position_panels(recs), POSITION_CAPTION)?,
+        stacked(attitude_panels(recs), ATTITUDE_CAPTION)?,
+    ];
+    if recs.iter().any(|r| r.phase != NO_HEALTH) {
+        out.push(stacked(attitude_residual_panels(recs), RESIDUAL_CAPTION)?);
+        out.push(stacked(rate_residual_panels(recs), RATE_RESIDUAL_CAPTION)?);
+        out.push(stacked(health_panels(recs), HEALTH_CAPTION)?);
+        out.push(stacked(magnitude_panels(recs), MAGNITUDE_CAPTION)?);
+    }
+    out.push(stacked(vec![rpm_panel(recs)], RPM_CAPTION)?);
+    if curves.iter().any(|(_, h)| !h.is_empty()) {
+        out.push((plots::percentiles(curves)?, LATENCY_CAPTION.into()));
+    }
+    Ok(out)
+}
+
+fn position_panels(recs: &[TickRecord]) -> Vec<Panel> {
+    (0..3)
         .map(|i| Panel {
-            title: format!("Position {} against the reference", axes[i]),
+            title: format!("Position {} against the reference", AXES[i]),
             y_label: "m".into(),
             y_range: None,
             series: vec![
-                series(recs, axes[i], MOTOR[0], |r| f64::from(r.pos[i])),
+                series(recs, AXES[i], MOTOR[0], |r| f64::from(r.pos[i])),
                 series(recs, "reference", REFERENCE, |r| f64::from(r.pos_ref[i])).dashed(),
             ],
         })
-        .collect();
-    out.push((
-        plots::stacked(&pos, &mk, x0, x1)?,
-        "Position against the reference (thesis Figs. 5.2, 5.6, 5.10): NED, true position from \
-         the plant."
-            .into(),
-    ));
-    let angles = ["roll", "pitch", "yaw"];
-    let deg = 180.0 / std::f64::consts::PI;
-    let att: Vec<Panel> = (0..3)
+        .collect()
+}
+
+fn attitude_panels(recs: &[TickRecord]) -> Vec<Panel> {
+    (0..3)
         .map(|i| Panel {
-            title: format!("Attitude: {}", angles[i]),
+            title: format!("Attitude: {}", ANGLES[i]),
             y_label: "deg".into(),
             y_range: None,
             series: vec![
-                series(recs, angles[i], MOTOR[0], |r| f64::from(r.att[i]) * deg),
+                series(recs, ANGLES[i], MOTOR[0], |r| f64::from(r.att[i]) * DEG),
                 series(recs, "reference", REFERENCE, |r| {
-                    f64::from(r.att_ref[i]) * deg
+                    f64::from(r.att_ref[i]) * DEG
                 })
                 .dashed(),
             ],
         })
-        .collect();
-    out.push((
-        plots::stacked(&att, &mk, x0, x1)?,
-        "Attitude against the inner loop's reference (thesis Figs. 5.3, 5.7, 5.11).".into(),
-    ));
-    let has_health = recs.iter().any(|r| r.phase != NO_HEALTH);
-    if has_health {
-        let res = residual_panels(
-            recs,
-            |i| format!("Thau attitude residual, {}", angles[i]),
-            "deg",
-            |r, i| (r.residual[i], r.threshold[i]),
-        );
-        out.push((
-            plots::stacked(&res, &mk, x0, x1)?,
-            "The three attitude residuals with their adaptive thresholds (thesis Figs. 5.4, 5.8, \
-             5.12)."
-                .into(),
-        ));
-        let rates = ["p", "q", "r"];
-        let rr = residual_panels(
-            recs,
-            |i| format!("Thau rate residual, {} (the detection signal)", rates[i]),
-            "deg/s",
-            |r, i| (r.residual_rate[i], r.threshold_rate[i]),
-        );
-        out.push((
-            plots::stacked(&rr, &mk, x0, x1)?,
-            "Filtered rate residuals and their adaptive thresholds: the signals the decision \
-             votes on (Table 4.1)."
-                .into(),
-        ));
-        let health: Vec<Panel> = (0..4)
-            .map(|m| Panel {
-                title: format!("Motor {} health W", m + 1),
-                y_label: "W".into(),
-                // The observer's W is meaningless on the ground; keep the axis on [0, 1].
-                y_range: Some((-0.05, 1.3)),
-                series: vec![
-                    series(recs, "estimated W", MOTOR[m], |r| f64::from(r.w_est[m])),
-                    series(recs, "true W", REFERENCE, |r| f64::from(r.w_true[m])).dashed(),
-                    series(recs, "fault flag", FLAG, |r| {
-                        f64::from(u8::from(r.mask.contains(m)))
-                    }),
-                ],
-            })
-            .collect();
-        out.push((
-            plots::stacked(&health, &mk, x0, x1)?,
-            "Motor health from the dynamic-inversion observer against the injected \
-             effectiveness, with the fault flag (1 = declared) (thesis Figs. 5.5, 5.9, 5.13–5.18)."
-                .into(),
-        ));
-        let gamma_max = recs
-            .iter()
-            .flat_map(|r| r.w_true.iter().map(|w| 1.0 - f64::from(*w)))
-            .fold(0.2_f64, f64::max);
-        let gamma_top = (gamma_max * 1.25).min(1.05);
-        let mag: Vec<Panel> = (0..4)
-            .map(|m| Panel {
-                title: format!("Motor {} estimated magnitude γ̂", m + 1),
-                y_label: "γ".into(),
-                y_range: Some((-0.02, gamma_top)),
-                series: vec![
-                    series(recs, "γ̂", MOTOR[m], |r| f64::from(r.gamma_est[m])),
-                    series(recs, "true γ = 1 − W", REFERENCE, |r| {
-                        1.0 - f64::from(r.w_true[m])
-                    })
-                    .dashed(),
-                ],
-            })
-            .collect();
-        out.push((
-            plots::stacked(&mag, &mk, x0, x1)?,
-            "Estimated fault magnitude γ̂ (fraction of thrust lost) against the truth.".into(),
-        ));
-    }
-    let rpm = vec![Panel {
+        .collect()
+}
+
+fn attitude_residual_panels(recs: &[TickRecord]) -> Vec<Panel> {
+    residual_panels(
+        recs,
+        |i| format!("Thau attitude residual, {}", ANGLES[i]),
+        "deg",
+        |r, i| (r.residual[i], r.threshold[i]),
+    )
+}
+
+fn rate_residual_panels(recs: &[TickRecord]) -> Vec<Panel> {
+    residual_panels(
+        recs,
+        |i| format!("Thau rate residual, {} (the detection signal)", RATES[i]),
+        "deg/s",
+        |r, i| (r.residual_rate[i], r.threshold_rate[i]),
+    )
+}
+
+fn health_panels(recs: &[TickRecord]) -> Vec<Panel> {
+    (0..4)
+        .map(|m| Panel {
+            title: format!("Motor {} health W", m + 1),
+            y_label: "W".into(),
+            // The observer's W is meaningless on the ground; keep the axis on [0, 1].
+            y_range: Some((-0.05, 1.3)),
+            series: vec![
+                series(recs, "estimated W", MOTOR[m], |r| f64::from(r.w_est[m])),
+                series(recs, "true W", REFERENCE, |r| f64::from(r.w_true[m])).dashed(),
+                series(recs, "fault flag", FLAG, |r| {
+                    f64::from(u8::from(r.mask.contains(m)))
+                }),
+            ],
+        })
+        .collect()
+}
+
+fn magnitude_panels(recs: &[TickRecord]) -> Vec<Panel> {
+    let gamma_max = recs
+        .iter()
+        .flat_map(|r| r.w_true.iter().map(|w| 1.0 - f64::from(*w)))
+        .fold(0.2_f64, f64::max);
+    let gamma_top = (gamma_max * 1.25).min(1.05);
+    (0..4)
+        .map(|m| Panel {
+            title: format!("Motor {} estimated magnitude γ̂", m + 1),
+            y_label: "γ".into(),
+            y_range: Some((-0.02, gamma_top)),
+            series: vec![
+                series(recs, "γ̂", MOTOR[m], |r| f64::from(r.gamma_est[m])),
+                series(recs, "true γ = 1 − W", REFERENCE, |r| {
+                    1.0 - f64::from(r.w_true[m])
+                })
+                .dashed(),
+            ],
+        })
+        .collect()
+}
+
+fn rpm_panel(recs: &[TickRecord]) -> Panel {
+    Panel {
         title: "Motor speeds".into(),
         y_label: "RPM".into(),
         y_range: None,
@@ -218,22 +248,7 @@ fn figures(report: &Report, recs: &[TickRecord], curves: &Curves) -> Result<Vec<
                 })
             })
             .collect(),
-    }];
-    out.push((
-        plots::stacked(&rpm, &mk, x0, x1)?,
-        "Actual motor speeds (the fault-tolerant allocation raises the weak motor's command)."
-            .into(),
-    ));
-    if curves.iter().any(|(_, h)| !h.is_empty()) {
-        out.push((
-            plots::percentiles(curves)?,
-            "Latency percentiles of the run (from the .hgrm histograms): detection loop = health \
-             published − sensor stamped; control loop = command received by the plant − sensor \
-             stamped; end to end = health received by the monitor − sensor stamped."
-                .into(),
-        ));
     }
-    Ok(out)
 }
 
 fn opt(v: Option<f64>, digits: usize) -> String {
@@ -252,6 +267,16 @@ fn latency_row(name: &str, l: &LatencySummary) -> String {
     )
 }
 
+/// The files report.html links to when they are in the run folder.
+const RUN_FILES: [&str; 6] = [
+    "report.json",
+    "scenario.toml",
+    "timeseries.csv",
+    "detection_loop.hgrm",
+    "control_loop.hgrm",
+    "end_to_end.hgrm",
+];
+
 /// Write `report.html` into `dir` (report.json, scenario.toml, timeseries.csv and any .hgrm
 /// files already there are linked).
 pub fn write_report_html(
@@ -261,6 +286,22 @@ pub fn write_report_html(
     curves: &Curves,
 ) -> Result<()> {
     let mut h = String::with_capacity(1 << 20);
+    html_head(&mut h, dir, report);
+    faults_table(&mut h, report);
+    outcome_line(&mut h, report);
+    if report.mode != "inprocess" {
+        latency_table(&mut h, report);
+    }
+    processes_table(&mut h, report);
+    notes_list(&mut h, report);
+    figures_section(&mut h, report, recs, curves)?;
+    h.push_str("</body></html>\n");
+    let p = dir.join("report.html");
+    std::fs::write(&p, h).with_context(|| format!("writing {}", p.display()))
+}
+
+/// Title, the run's mode and status, and links to the files beside it.
+fn html_head(h: &mut String, dir: &Path, report: &Report) {
     let _ = write!(
         h,
         "<!DOCTYPE html><html lang=en><head><meta charset=utf-8><title>quadfdi: {0}</title>\
@@ -279,20 +320,16 @@ pub fn write_report_html(
         report.seed,
         report.duration_s
     );
-    let mut links = Vec::new();
-    for f in [
-        "report.json",
-        "scenario.toml",
-        "timeseries.csv",
-        "detection_loop.hgrm",
-        "control_loop.hgrm",
-        "end_to_end.hgrm",
-    ] {
-        if dir.join(f).exists() {
-            links.push(format!("<a href=\"{f}\">{f}</a>"));
-        }
-    }
+    let links: Vec<String> = RUN_FILES
+        .iter()
+        .filter(|f| dir.join(f).exists())
+        .map(|f| format!("<a href=\"{f}\">{f}</a>"))
+        .collect();
     let _ = write!(h, "<p>Files: {}</p>", links.join(" · "));
+}
+
+/// One row per injected fault: detection, isolation, magnitude, kind.
+fn faults_table(h: &mut String, report: &Report) {
     h.push_str(
         "<h2>Faults</h2><table><tr><th>motor</th><th class=l>kind</th><th>onset [s]</th>\
          <th>detection time [s]</th><th>isolated motor</th><th>γ true</th><th>γ̂</th>\
@@ -330,6 +367,10 @@ pub fn write_report_html(
         h.push_str("<tr><td colspan=10 class=l>no fault injected</td></tr>");
     }
     h.push_str("</table>");
+}
+
+/// False alarms and how the mission went.
+fn outcome_line(h: &mut String, report: &Report) {
     let t = &report.tracking;
     let _ = write!(
         h,
@@ -350,54 +391,74 @@ pub fn write_report_html(
             ""
         }
     );
-    if report.mode != "inprocess" {
-        let l = &report.latency_ns;
+}
+
+/// The three loops' latency and the sample accounting (multi-process runs).
+fn latency_table(h: &mut String, report: &Report) {
+    let l = &report.latency_ns;
+    let _ = write!(
+        h,
+        "<h2>Latency</h2><table><tr><th class=l>stage</th><th>samples</th><th>p50 [µs]</th>\
+         <th>p99 [µs]</th><th>p99.9 [µs]</th><th>max [µs]</th></tr>{}{}{}</table>\
+         <p>Deadline misses {}; samples sent {}, health received {}, lost {}, rejected {}.</p>",
+        latency_row("detection loop", &l.detection_loop),
+        latency_row("control loop", &l.control_loop),
+        latency_row("end to end", &l.end_to_end),
+        report.deadline_misses,
+        report.samples.sensor_sent,
+        report.samples.health_received,
+        report.samples.lost,
+        report.samples.rejected
+    );
+}
+
+/// Each process of a multi-process run: exit, memory, CPU.
+fn processes_table(h: &mut String, report: &Report) {
+    if report.processes.is_empty() {
+        return;
+    }
+    h.push_str(
+        "<h2>Processes</h2><table><tr><th class=l>process</th><th>pid</th><th class=l>exit</th>\
+         <th>resident at start [kB]</th><th>at end [kB]</th><th>CPU [% of a core]</th>\
+         <th>of it polling [%]</th></tr>",
+    );
+    for p in &report.processes {
+        let (cpu, polling) = p
+            .stats
+            .as_ref()
+            .map_or((0.0, 0.0), |s| (s.cpu_pct(), s.polling_pct()));
         let _ = write!(
             h,
-            "<h2>Latency</h2><table><tr><th class=l>stage</th><th>samples</th><th>p50 [µs]</th>\
-             <th>p99 [µs]</th><th>p99.9 [µs]</th><th>max [µs]</th></tr>{}{}{}</table>\
-             <p>Deadline misses {}; samples sent {}, health received {}, lost {}, rejected {}.</p>",
-            latency_row("detection loop", &l.detection_loop),
-            latency_row("control loop", &l.control_loop),
-            latency_row("end to end", &l.end_to_end),
-            report.deadline_misses,
-            report.samples.sensor_sent,
-            report.samples.health_received,
-            report.samples.lost,
-            report.samples.rejected
+            "<tr><td class=l>{}</td><td>{}</td><td class=l>{}</td><td>{}</td><td>{}</td>\
+             <td>{cpu:.1}</td><td>{polling:.1}</td></tr>",
+            esc(&p.name),
+            p.pid,
+            esc(&p.exit),
+            p.rss_start_kb,
+            p.rss_end_kb
         );
     }
-    if !report.processes.is_empty() {
-        h.push_str(
-            "<h2>Processes</h2><table><tr><th class=l>process</th><th>pid</th><th class=l>exit</th>\
-             <th>resident at start [kB]</th><th>at end [kB]</th><th>CPU [% of a core]</th>\
-             <th>of it polling [%]</th></tr>",
-        );
-        for p in &report.processes {
-            let (cpu, polling) = p
-                .stats
-                .as_ref()
-                .map_or((0.0, 0.0), |s| (s.cpu_pct(), s.polling_pct()));
-            let _ = write!(
-                h,
-                "<tr><td class=l>{}</td><td>{}</td><td class=l>{}</td><td>{}</td><td>{}</td>\
-                 <td>{cpu:.1}</td><td>{polling:.1}</td></tr>",
-                esc(&p.name),
-                p.pid,
-                esc(&p.exit),
-                p.rss_start_kb,
-                p.rss_end_kb
-            );
-        }
-        h.push_str("</table>");
+    h.push_str("</table>");
+}
+
+fn notes_list(h: &mut String, report: &Report) {
+    if report.notes.is_empty() {
+        return;
     }
-    if !report.notes.is_empty() {
-        h.push_str("<h2>Notes</h2><ul>");
-        for n in &report.notes {
-            let _ = write!(h, "<li>{}</li>", esc(n));
-        }
-        h.push_str("</ul>");
+    h.push_str("<h2>Notes</h2><ul>");
+    for n in &report.notes {
+        let _ = write!(h, "<li>{}</li>", esc(n));
     }
+    h.push_str("</ul>");
+}
+
+/// The flight modes, then every figure with its number and caption.
+fn figures_section(
+    h: &mut String,
+    report: &Report,
+    recs: &[TickRecord],
+    curves: &Curves,
+) -> Result<()> {
     h.push_str("<h2>Figures</h2>");
     let mode_changes = mode_summary(recs);
     if !mode_changes.is_empty() {
@@ -412,9 +473,7 @@ pub fn write_report_html(
             esc(caption)
         );
     }
-    h.push_str("</body></html>\n");
-    let p = dir.join("report.html");
-    std::fs::write(&p, h).with_context(|| format!("writing {}", p.display()))
+    Ok(())
 }
 
 fn mode_summary(recs: &[TickRecord]) -> String {
