@@ -20,7 +20,7 @@
 //! is in report.json's notes.
 
 use crate::foxglove::DeclarationNote;
-use crate::score::verdict_changes;
+use crate::score::{DeclarationEvent, verdict_changes};
 use mavlink::dialects::common::{
     HEARTBEAT_DATA, MavAutopilot, MavMessage, MavModeFlag, MavSeverity, MavState,
     MavSysStatusSensor, MavType, NAMED_VALUE_FLOAT_DATA, STATUSTEXT_DATA, SYS_STATUS_DATA,
@@ -35,6 +35,10 @@ pub const DEFAULT_ADDR: &str = "127.0.0.1:14550";
 const SYSTEM_ID: u32 = 1;
 /// Our component id: `MAV_COMP_ID_AUTOPILOT1`, which ground stations list as the vehicle.
 const COMPONENT_ID: u8 = 1;
+
+/// NAMED_VALUE_FLOAT names per motor (constants: nothing is formatted per sample).
+const W_NAMES: [&str; 4] = ["W1", "W2", "W3", "W4"];
+const GAMMA_NAMES: [&str; 4] = ["gamma1", "gamma2", "gamma3", "gamma4"];
 
 /// Ticks between messages of each periodic kind.
 #[derive(Debug, Clone, Copy)]
@@ -120,8 +124,8 @@ impl GroundLink {
                 gamma: Some(h.gamma[m]),
             };
             let severity = match event {
-                crate::score::DeclarationEvent::Declared => MavSeverity::MAV_SEVERITY_CRITICAL,
-                crate::score::DeclarationEvent::Classified => MavSeverity::MAV_SEVERITY_WARNING,
+                DeclarationEvent::Declared => MavSeverity::MAV_SEVERITY_CRITICAL,
+                DeclarationEvent::Classified => MavSeverity::MAV_SEVERITY_WARNING,
             };
             let text = STATUSTEXT_DATA {
                 severity,
@@ -142,9 +146,9 @@ impl GroundLink {
         }
         if h.tick >= self.due.values {
             self.due.values = h.tick + CADENCE.values;
-            for (m, (w, g)) in h.health_w.iter().zip(&h.gamma).enumerate() {
-                self.send(&named_value(h.tick, &format!("W{}", m + 1), *w));
-                self.send(&named_value(h.tick, &format!("gamma{}", m + 1), *g));
+            for m in 0..4 {
+                self.send(&named_value(h.tick, W_NAMES[m], h.health_w[m]));
+                self.send(&named_value(h.tick, GAMMA_NAMES[m], h.gamma[m]));
             }
         }
         if h.tick >= self.due.status {

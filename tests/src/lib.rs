@@ -241,10 +241,10 @@ pub mod signals {
 
 /// Watching a live run from a test: its own subscriber on the run's sensor stream.
 pub mod watch {
-    use shared_types::SensorSample;
     use shared_types::rt::now_ns;
     use shared_types::services::Stream;
     use shared_types::transport::{Inbox, MONITOR_BUFFER, Transport, Wake};
+    use shared_types::{HealthSample, SensorSample};
 
     /// A subscriber on `domain`'s sensor stream.
     pub struct Ticks {
@@ -283,6 +283,42 @@ pub mod watch {
                         .recv_until(Wake::Event, 0, now_ns() + 10_000_000, &stop)
                 {
                     self.last = self.last.max(s.tick);
+                }
+            }
+        }
+    }
+
+    /// A subscriber on `domain`'s health stream that keeps the first sample declaring a motor.
+    pub struct Declarations {
+        _t: Transport,
+        inbox: Inbox<HealthSample>,
+        /// Health samples read so far.
+        pub samples: u64,
+        /// The first of them with a motor declared, as the FDI published it.
+        pub first: Option<HealthSample>,
+    }
+
+    impl Declarations {
+        /// Subscribe (before the run starts, or while it runs).
+        pub fn new(domain: &str) -> Self {
+            let t = Transport::new("test-health", domain).expect("test transport");
+            let inbox = t
+                .inbox(Stream::Health, MONITOR_BUFFER)
+                .expect("test subscriber");
+            Self {
+                _t: t,
+                inbox,
+                samples: 0,
+                first: None,
+            }
+        }
+
+        /// Read every queued health sample (call at least every 100 ms: the queue holds 256).
+        pub fn drain(&mut self) {
+            while let Ok(Some(h)) = self.inbox.try_recv() {
+                self.samples += 1;
+                if self.first.is_none() && h.fault_mask != 0 {
+                    self.first = Some(h);
                 }
             }
         }

@@ -8,9 +8,7 @@
 use quadfdi_tests::machine;
 use quadfdi_tests::procs::{bin_dir, domain, out_dir};
 use quadfdi_tests::runs::{hover, write};
-use shared_types::HealthSample;
-use shared_types::services::Stream;
-use shared_types::transport::{MONITOR_BUFFER, Transport};
+use quadfdi_tests::watch::Declarations;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
@@ -83,28 +81,13 @@ fn spawn(argv: &[String], log: &Path) -> Child {
         .unwrap_or_else(|e| panic!("starting {argv:?}: {e}"))
 }
 
-/// What the health stream said while the flight lasted.
-#[derive(Default)]
-struct Heard {
-    samples: u64,
-    first_declaration: Option<(u64, u8)>,
-}
-
-fn listen(domain: &str, procs: &mut [Child], limit: Duration) -> (Heard, Vec<i32>) {
-    let t = Transport::new("test-deploy", domain).unwrap();
-    let health = t
-        .inbox::<HealthSample>(Stream::Health, MONITOR_BUFFER)
-        .unwrap();
-    let mut heard = Heard::default();
+/// What the health stream said while the flight lasted, and the processes' exit codes.
+fn listen(domain: &str, procs: &mut [Child], limit: Duration) -> (Declarations, Vec<i32>) {
+    let mut heard = Declarations::new(domain);
     let mut codes = vec![None; procs.len()];
     let t0 = Instant::now();
     while codes.iter().any(Option::is_none) {
-        while let Some(h) = health.try_recv().unwrap() {
-            heard.samples += 1;
-            if h.isolated_motor != 0 && heard.first_declaration.is_none() {
-                heard.first_declaration = Some((h.tick, h.isolated_motor));
-            }
-        }
+        heard.drain();
         for (p, code) in procs.iter_mut().zip(codes.iter_mut()) {
             if code.is_none() {
                 *code = p.try_wait().unwrap().map(|s| s.code().unwrap_or(-1));
@@ -160,7 +143,8 @@ fn the_systemd_units_fly_the_three_processes_and_the_fdi_declares_the_loss() {
         "the FDI answered the flight: {} health samples heard\n{logs}",
         heard.samples
     );
-    let (tick, motor) = heard.first_declaration.expect("the FDI declared the loss");
+    let first = heard.first.expect("the FDI declared the loss");
+    let (tick, motor) = (first.tick, first.isolated_motor);
     assert_eq!(motor, 3, "declared on the faulty motor, at tick {tick}");
     let after_ms = tick as f64 - onset_s * 1000.0;
     eprintln!(

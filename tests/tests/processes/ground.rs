@@ -7,10 +7,8 @@
 use quadfdi_tests::machine;
 use quadfdi_tests::procs::{domain, out_dir, report};
 use quadfdi_tests::runs::{hover, start, wait, write};
+use quadfdi_tests::watch::Declarations;
 use serde_json::Value;
-use shared_types::HealthSample;
-use shared_types::services::Stream;
-use shared_types::transport::{MONITOR_BUFFER, Transport};
 use std::io::{BufRead, BufReader};
 use std::path::PathBuf;
 use std::process::{Command, Stdio};
@@ -29,13 +27,6 @@ fn free_udp_port() -> u16 {
         .and_then(|s| s.local_addr())
         .unwrap()
         .port()
-}
-
-/// The first health sample that declares a motor, as the FDI published it.
-fn first_declaration(
-    health: &shared_types::transport::Inbox<HealthSample>,
-) -> Option<HealthSample> {
-    std::iter::from_fn(|| health.try_recv().unwrap()).find(|h| h.fault_mask != 0)
 }
 
 #[test]
@@ -74,16 +65,10 @@ fn a_pymavlink_ground_station_hears_the_declaration_within_50_ms() {
     );
 
     let dom = domain("ground");
-    let t = Transport::new("test-ground", &dom).unwrap();
-    let health = t
-        .inbox::<HealthSample>(Stream::Health, MONITOR_BUFFER)
-        .unwrap();
+    let mut health = Declarations::new(&dom);
     let mut run = start("realtime", &file, &dir, &dom, &["--mavlink", &addr]);
-    let mut declared = None;
     while run.try_wait().unwrap().is_none() {
-        if declared.is_none() {
-            declared = first_declaration(&health);
-        }
+        health.drain();
         std::thread::sleep(Duration::from_micros(500));
     }
     let status = wait(&mut run, Duration::from_secs(1));
@@ -103,7 +88,7 @@ fn a_pymavlink_ground_station_hears_the_declaration_within_50_ms() {
     };
 
     // The declaration: report.json's first, the FDI's health sample, the STATUSTEXT.
-    let h = declared.expect("the FDI declared a motor");
+    let h = health.first.expect("the FDI declared a motor");
     let d = &r["declarations"][0];
     assert_eq!(d["motor"], 2, "{r}");
     let texts = of("STATUSTEXT");
