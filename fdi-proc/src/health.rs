@@ -271,6 +271,20 @@ impl HealthObserver {
         out
     }
 
+    /// Motor `m`'s loss as the roll and pitch torques alone see it: the torque deficit projected
+    /// on the torques a loss of `m` takes away (least squares over the two channels). A rotor
+    /// that stopped takes its torques with it; a collective that falls short of a trim (the
+    /// ground effect fading under a trim primed in it) or of a lagging motor model takes none.
+    pub fn torque_loss(&self, est: &HealthEstimate, m: usize, trim: f64) -> f64 {
+        let col = self.loss_column(est, m, trim);
+        let (mut num, mut den) = (0.0, 0.0);
+        for c in 1..3 {
+            num += col[c] * est.deficit[c] / self.channel_scale(c);
+            den += col[c] * col[c];
+        }
+        if den > 1e-12 { num / den } else { 0.0 }
+    }
+
     /// Row scale of channel `c` (thrust, roll, pitch): N of one rotor, so the channels weigh
     /// alike.
     fn channel_scale(&self, c: usize) -> f64 {

@@ -637,9 +637,15 @@ impl Fdi {
             let (sized, common) = self
                 .health
                 .losses_and_common(&obs.est, mask, self.trim.value);
-            let instant = self.health.losses(&obs.est, mask, self.trim.value);
+            let losses = tracking::Losses {
+                sized,
+                instant: self.health.losses(&obs.est, mask, self.trim.value),
+                torque: core::array::from_fn(|m| {
+                    self.health.torque_loss(&obs.est, m, self.trim.value)
+                }),
+            };
             self.declared
-                .track(tick, &sized, &instant, &obs.est, self.trim.value);
+                .track(tick, &losses, &obs.est, self.trim.value);
             // With motors declared the trim goes on learning what all four share, from the
             // joint fit, while nothing changes.
             let settled = !self.declared.mask().is_empty()

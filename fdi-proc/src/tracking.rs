@@ -46,6 +46,25 @@ impl Default for KindConfig {
 /// controller already raises its command, barely move it).
 const HEALTHY_LEVEL_TICKS: f64 = 200.0;
 
+/// A dead rotor must also show in the torques: its roll and pitch loss
+/// ([`crate::health::HealthObserver::torque_loss`]) at least this share of the fast total-loss
+/// level. The thrust channel alone puts any collective shortfall on a declared motor — after a
+/// false declaration at lift-off, the ground effect fading under a trim primed in it reads as
+/// that motor losing everything, and relaxed hover on two rotors would follow; a stopped rotor
+/// takes its torques with it at once.
+pub const TOTAL_TORQUE_SHARE: f64 = 0.5;
+
+/// What the health observer makes of the declared motors' losses in one tick.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Losses {
+    /// For the magnitude: the joint fit that also takes out what all four share.
+    pub sized: [f64; 4],
+    /// For the kinds: the thrust channel's, which sees a dead rotor within a tick.
+    pub instant: [f64; 4],
+    /// Each motor's loss by the roll and pitch torques alone.
+    pub torque: [f64; 4],
+}
+
 /// The declared motors and what is known of each.
 #[derive(Debug, Clone)]
 pub struct DeclaredMotors {
@@ -198,17 +217,14 @@ impl DeclaredMotors {
         self.mask.iter().any(|j| self.mag[j].unsettled())
     }
 
-    /// Follow every declared motor one tick: the losses `sized` for the magnitude (the joint fit
-    /// that also takes out what all four share) and `instant` for the kinds (the thrust
-    /// channel's, which sees a dead rotor within a tick), the observer's estimate and the trim.
-    pub fn track(
-        &mut self,
-        tick: u64,
-        sized: &[f64; 4],
-        instant: &[f64; 4],
-        est: &HealthEstimate,
-        trim: f64,
-    ) {
+    /// Follow every declared motor one tick with this tick's [`Losses`], the observer's
+    /// estimate and the trim.
+    pub fn track(&mut self, tick: u64, losses: &Losses, est: &HealthEstimate, trim: f64) {
+        let Losses {
+            sized,
+            instant,
+            torque,
+        } = losses;
         for m in self.mask.complement().iter() {
             let level = &mut self.healthy_level[m];
             let commanded = trim * est.omega_sq_cmd[m];
@@ -232,6 +248,7 @@ impl DeclaredMotors {
             let commanded = trim * est.omega_sq_cmd[m];
             self.total_ticks[m] = if g >= self.cfg.fast_total_loss
                 && delivered <= self.cfg.fast_total_delivered * self.declared_level[m]
+                && torque[m] >= TOTAL_TORQUE_SHARE * self.cfg.fast_total_loss
             {
                 self.total_ticks[m].saturating_add(1)
             } else {
@@ -297,3 +314,53 @@ impl DeclaredMotors {
 }
 
 const _: () = assert!(MOTORS == 4);
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Hover: every motor asked and modelled at the same ω².
+    fn hover() -> HealthEstimate {
+        HealthEstimate {
+            omega_sq_exp: [2.2e7; 4],
+            omega_sq_cmd: [2.2e7; 4],
+            ..HealthEstimate::default()
+        }
+    }
+
+    /// Motor 1 declared after a healthy while, then `ticks` ticks of `losses`; its kind.
+    fn kind_after(losses: &Losses, ticks: u64) -> FaultKind {
+        let mut d = DeclaredMotors::new(KindConfig::default(), Rate::THESIS);
+        let est = hover();
+        for t in 0..2000 {
+            d.track(t, &Losses::default(), &est, 1.0);
+        }
+        d.declare(0);
+        // What a dead rotor delivers: nothing of what the model still expects of it.
+        let est = HealthEstimate {
+            omega_sq_exp: [2.2e7 * (1.0 - losses.instant[0]), 2.2e7, 2.2e7, 2.2e7],
+            ..est
+        };
+        for t in 2000..2000 + ticks {
+            d.track(t, losses, &est, 1.0);
+        }
+        d.kinds().get(0)
+    }
+
+    #[test]
+    fn a_rotor_is_dead_only_when_the_torques_say_so_too() {
+        let dead = Losses {
+            sized: [1.0, 0.0, 0.0, 0.0],
+            instant: [1.0, 0.0, 0.0, 0.0],
+            torque: [1.0, 0.0, 0.0, 0.0],
+        };
+        assert_eq!(kind_after(&dead, 5), FaultKind::Total);
+        // The same collective shortfall with balanced torques (the ground effect fading under a
+        // trim primed in it, after a false declaration at lift-off): not a dead rotor.
+        let collective = Losses {
+            torque: [0.1, 0.0, 0.0, 0.0],
+            ..dead
+        };
+        assert_eq!(kind_after(&collective, 5), FaultKind::Loss);
+    }
+}
