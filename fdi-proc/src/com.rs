@@ -18,6 +18,14 @@
 //!   a step's first milliseconds, before the 2 Hz yaw channel shows its reaction torque, are
 //!   seen there at once.
 //!
+//! **Known or not.** Until the offset has been learned for [`KNOWN_AFTER_S`], or the W have
+//! shown no torque pattern for [`QUIET_S`], a loss must also show its yaw reaction torque
+//! ([`ComEstimate::yaw_shows`]) to be declared: an unlearned offset makes a weak motor's roll and
+//! pitch pattern but never its yaw. [`shared_scale`] is the same split used the other way: the
+//! scale all four motors share, which one motor's loss does not move (the trim follows it while
+//! the vehicle climbs out of the ground effect; docs/TUNING.md, "The lift-off with every plant
+//! effect at once").
+//!
 //! The estimate is an offset, not a torque: the torque it makes is recomputed from the modelled
 //! thrust every tick, so it follows a climb or a payload change at once. It is learned quickly
 //! ([`FAST_TAU_S`]) for the first second after the lift-off (the offset shows from the moment the
@@ -44,11 +52,31 @@ pub const SLOW_TAU_S: f64 = 10.0;
 /// 0.1475 m arm; a tenth of the arm is a vehicle badly out of balance).
 pub const MAX_OFFSET_ARMS: f64 = 0.1;
 
+/// Time after the lift-off before the common scale is taken from the W's pattern, s: the 2 Hz
+/// yaw channel needs it to show a weak motor's reaction torque (on the ground the feet hold the
+/// heading), and until it does a weak motor's W and a common shortfall look alike.
+pub const YAW_CATCH_UP_S: f64 = 0.15;
+/// Learning time after which the offset counts as known, s: three fast time constants (95 %).
+/// Until then a loss near the lift-off must show its reaction torque ([`ComEstimate::yaw_shows`]).
+pub const KNOWN_AFTER_S: f64 = 3.0 * FAST_TAU_S;
+/// The offset also counts as known once the roll and pitch parts of the W have stayed within
+/// this for [`QUIET_S`]: an offset too small to learn is too small to be taken for a loss (a
+/// W pattern with both parts at this size puts no motor below 1 − 0.04).
+pub const QUIET_PART: f64 = 0.01;
+/// See [`QUIET_PART`], s.
+pub const QUIET_S: f64 = 0.05;
+
 /// The learned centre-of-mass offset in the body x-y plane, m.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ComEstimate {
     offset_m: [f64; 2],
     limit_m: f64,
+    /// Time spent learning since the start, s.
+    learned_s: f64,
+    /// How long the W have shown no torque pattern, s.
+    quiet_s: f64,
+    /// The offset is known ([`ComEstimate::known`]); once set, for the rest of the flight.
+    known: bool,
 }
 
 impl ComEstimate {
@@ -57,6 +85,9 @@ impl ComEstimate {
         Self {
             offset_m: [0.0; 2],
             limit_m: MAX_OFFSET_ARMS * arm_m.abs(),
+            learned_s: 0.0,
+            quiet_s: 0.0,
+            known: false,
         }
     }
 
@@ -78,12 +109,42 @@ impl ComEstimate {
         if !usable || !residual.iter().all(|r| r.is_finite()) {
             return;
         }
+        self.learned_s += h;
+        self.known |= self.learned_s >= KNOWN_AFTER_S;
         let k = (h / tau_s).min(1.0);
         // The model lacks −residual: roll = Δc_y·T, pitch = −Δc_x·T.
         let step = [residual[1] / thrust_n, -residual[0] / thrust_n];
         for (c, d) in self.offset_m.iter_mut().zip(step) {
             *c = (*c + k * d).clamp(-self.limit_m, self.limit_m);
         }
+    }
+
+    /// True once the offset has been learned for [`KNOWN_AFTER_S`], or the W have shown no
+    /// torque pattern for [`QUIET_S`] ([`ComEstimate::watch`]).
+    pub fn known(&self) -> bool {
+        self.known
+    }
+
+    /// Watch the four W of one tick of free flight (`h` s) for a torque pattern.
+    pub fn watch(&mut self, w: &[f64; 4], h: f64) {
+        let [roll, pitch, _] = pattern_parts(w);
+        self.quiet_s = if roll.abs() <= QUIET_PART && pitch.abs() <= QUIET_PART {
+            self.quiet_s + h
+        } else {
+            0.0
+        };
+        self.known |= self.quiet_s >= QUIET_S;
+    }
+
+    /// True when the four W show motor `m`'s reaction torque: the yaw part of their deviation
+    /// has `m`'s sign and at least [`GATE_RATIO`] of the larger torque part — what a weak motor
+    /// does and an offset load cannot (the converse of [`ComEstimate::gate`] for one motor).
+    pub fn yaw_shows(w: &[f64; 4], m: usize) -> bool {
+        let [roll, pitch, yaw] = pattern_parts(w);
+        let torque = roll.abs().max(pitch.abs());
+        // One motor's loss γ makes every part −S[m]·γ/4.
+        let own = -f64::from(SIGN_TABLE[m][2]) * yaw;
+        own.is_finite() && torque.is_finite() && own >= GATE_RATIO * torque.max(GATE_FLOOR / 4.0)
     }
 
     /// The same test on the collective against the trim: `thrust_loss` (one rotor = 1, beyond
@@ -102,18 +163,34 @@ impl ComEstimate {
     /// loss after part of it was taken for an offset (common and yaw), so the offset cannot
     /// slowly swallow a wearing motor.
     pub fn gate(w: &[f64; 4]) -> bool {
-        let part = |axis: usize| -> f64 {
-            (0..4)
-                .map(|m| f64::from(SIGN_TABLE[m][axis]) * (w[m] - 1.0))
-                .sum::<f64>()
-                / 4.0
-        };
-        let (roll, pitch, yaw) = (part(0), part(1), part(2));
+        let [roll, pitch, yaw] = pattern_parts(w);
         let torque = roll.abs().max(pitch.abs());
         yaw.is_finite()
             && torque.is_finite()
             && yaw.abs() < GATE_RATIO * torque.max(GATE_FLOOR / 4.0)
     }
+}
+
+/// The scale all four motors share by the pattern of their W: 1 + the common part (their mean
+/// deviation) + the size of the yaw part. One motor's loss γ makes the common part −γ/4 and the
+/// yaw part ±γ/4 (it turns the vehicle against its reaction torque), so the two cancel once the
+/// 2 Hz yaw channel shows it; an offset load moves neither; a scale common to all four (the
+/// ground effect fading over the climb, a trim held while something is suspected) moves the
+/// common part alone.
+pub fn shared_scale(w: &[f64; 4]) -> f64 {
+    let common = w.iter().map(|x| x - 1.0).sum::<f64>() / 4.0;
+    1.0 + common + pattern_parts(w)[2].abs()
+}
+
+/// The roll, pitch and yaw parts of the four W's deviation from 1: `Σ_m S[m][axis]·(W_m − 1)/4`
+/// with `S` the signs of Table 4.1.
+fn pattern_parts(w: &[f64; 4]) -> [f64; 3] {
+    core::array::from_fn(|axis| {
+        (0..4)
+            .map(|m| f64::from(SIGN_TABLE[m][axis]) * (w[m] - 1.0))
+            .sum::<f64>()
+            / 4.0
+    })
 }
 
 #[cfg(test)]
@@ -126,6 +203,9 @@ mod tests {
         let truth = ComEstimate {
             offset_m: c,
             limit_m: 1.0,
+            learned_s: 0.0,
+            quiet_s: 0.0,
+            known: false,
         };
         let mut est = ComEstimate::new(0.225);
         for _ in 0..2000 {
@@ -177,6 +257,57 @@ mod tests {
             "step, yaw not yet caught up"
         );
         assert!(!ComEstimate::gate_on_trim(-0.2, 0.2), "stuck high: excess");
+    }
+
+    #[test]
+    fn a_weak_motor_shows_its_reaction_torque_and_an_offset_does_not() {
+        // Motor 3 (0-based 2) 20 % weak, yaw channel caught up: every part −S·γ/4.
+        let weak = [1.0, 1.0, 0.8, 1.0];
+        assert!(ComEstimate::yaw_shows(&weak, 2));
+        assert!(!ComEstimate::yaw_shows(&weak, 1), "the other yaw sign");
+        // The same roll and pitch with no yaw part: an offset load (or a weak motor whose yaw
+        // has not shown yet).
+        let offset = [0.9, 1.0, 1.1, 1.0];
+        assert!((0..4).all(|m| !ComEstimate::yaw_shows(&offset, m)));
+        assert!(!ComEstimate::yaw_shows(&[f64::NAN, 1.0, 1.0, 1.0], 0));
+    }
+
+    #[test]
+    fn the_shared_scale_ignores_one_motor_and_an_offset_but_not_a_common_change() {
+        let close = |a: f64, b: f64| (a - b).abs() < 1e-12;
+        assert!(
+            close(shared_scale(&[1.0, 1.0, 0.8, 1.0]), 1.0),
+            "weak motor"
+        );
+        assert!(close(shared_scale(&[0.9, 1.0, 1.1, 1.0]), 1.0), "offset");
+        assert!(
+            close(shared_scale(&[0.85; 4]), 0.85),
+            "ground effect fading"
+        );
+        assert!(close(shared_scale(&[0.72, 0.9, 0.9, 0.9]), 0.9), "both");
+    }
+
+    #[test]
+    fn the_offset_is_known_after_learning_or_a_quiet_while_and_stays_known() {
+        let h = 1e-3;
+        let mut quiet = ComEstimate::new(0.1475);
+        for _ in 0..49 {
+            quiet.watch(&[1.004, 0.998, 0.999, 1.001], h);
+        }
+        assert!(!quiet.known());
+        quiet.watch(&[1.0; 4], h);
+        assert!(quiet.known(), "50 ms without a torque pattern");
+        quiet.watch(&[0.9, 1.0, 1.1, 1.0], h);
+        assert!(quiet.known(), "latched");
+        let mut pattern = ComEstimate::new(0.1475);
+        for _ in 0..1000 {
+            pattern.watch(&[0.96, 1.0, 1.04, 1.0], h);
+        }
+        assert!(!pattern.known(), "a torque pattern never learned from");
+        for _ in 0..150 {
+            pattern.learn([0.0, 0.0], 22.6, FAST_TAU_S, h);
+        }
+        assert!(pattern.known(), "learned for three time constants");
     }
 
     #[test]

@@ -49,6 +49,11 @@ pub const POINTED_HOLD_TICKS: u32 = 500;
 /// and the transient of a loss elsewhere can mimic one for a few ticks).
 pub const EXCESS_PERSIST_FACTOR: u32 = 2;
 
+/// A loss candidate's thrust deficit must be at least this share of the loss its W shows. A weak
+/// motor takes its thrust with it (deficit ≈ loss); a centre-of-mass offset, or anything else
+/// that only turns the vehicle, makes the same roll and pitch pattern with no deficit at all.
+pub const THRUST_SHARE: f64 = 0.5;
+
 /// What the isolation looks at in one tick.
 #[derive(Debug, Clone, Copy)]
 pub struct IsolationInputs {
@@ -63,6 +68,10 @@ pub struct IsolationInputs {
     pub delta_w: f64,
     /// Motors already declared.
     pub excluded: MotorSet,
+    /// A loss must show its reaction torque about yaw ([`crate::com::ComEstimate::yaw_shows`]):
+    /// set while the centre-of-mass offset is not yet known, which makes the same roll and
+    /// pitch pattern as a weak motor.
+    pub yaw_required: bool,
     /// An excess may be declared (not in the first second of monitoring: the lift-off
     /// transient of a weak motor makes its diagonal look like one, with the trim still
     /// converging).
@@ -78,7 +87,8 @@ impl IsolationInputs {
         !self.excluded.contains(m)
             && consistent[m]
             && self.w[m] < 1.0 - self.delta_w
-            && self.thrust_loss[m] > 0.5 * self.delta_w
+            && self.thrust_loss[m] > THRUST_SHARE * (1.0 - self.w[m]).max(self.delta_w)
+            && (!self.yaw_required || crate::com::ComEstimate::yaw_shows(&self.w, m))
     }
 
     /// An excess on `m` (a motor giving more than it is asked: stuck above its command): the
@@ -227,7 +237,8 @@ impl Isolator {
         }
         let mut slow = None;
         for m in 0..4 {
-            let step = if consistent[m] && i.w[m].is_finite() && i.thrust_loss[m] > 0.0 {
+            let shows = !i.yaw_required || crate::com::ComEstimate::yaw_shows(&i.w, m);
+            let step = if consistent[m] && shows && i.w[m].is_finite() && i.thrust_loss[m] > 0.0 {
                 (1.0 - i.w[m]).clamp(-1.0, 1.0)
             } else {
                 0.0
@@ -270,6 +281,7 @@ mod tests {
             thrust_loss: w.map(|w| 1.0 - w),
             delta_w: 0.05,
             excluded,
+            yaw_required: false,
             excess_allowed: true,
         }
     }
@@ -302,6 +314,7 @@ mod tests {
             thrust_loss: [-0.4, -0.4, -0.4, -0.4],
             delta_w: 0.05,
             excluded: MotorSet::EMPTY,
+            yaw_required: false,
             excess_allowed: true,
         };
         let mut iso = Isolator::new(8);
@@ -328,6 +341,43 @@ mod tests {
                 excess: false
             })
         );
+    }
+
+    #[test]
+    fn a_loss_needs_its_thrust_and_before_the_offset_is_known_its_yaw() {
+        let declares = |i: &IsolationInputs| {
+            let mut iso = Isolator::new(8);
+            (0..100).find_map(|_| iso.update(i))
+        };
+        let loss = Some(Finding {
+            motor: 2,
+            excess: false,
+        });
+        // Motor 3 weak by 20 %, thrust short by as much, yaw caught up.
+        let weak = inp(&[1, 1, 0], &[1.0, 1.0, 0.8, 1.0], MotorSet::EMPTY);
+        assert_eq!(declares(&weak), loss);
+        assert_eq!(
+            declares(&IsolationInputs {
+                yaw_required: true,
+                ..weak
+            }),
+            loss
+        );
+        // An offset's roll and pitch pattern: W as low, the collective as commanded.
+        let offset = IsolationInputs {
+            w: [1.2, 1.0, 0.8, 1.0],
+            thrust_loss: [0.04; 4],
+            ..weak
+        };
+        assert_eq!(declares(&offset), None, "a deficit far short of the loss");
+        // With a deficit from a trim that lags (the ground effect fading), only the yaw part
+        // tells it from a weak motor.
+        let lagging = IsolationInputs {
+            thrust_loss: [0.2; 4],
+            yaw_required: true,
+            ..offset
+        };
+        assert_eq!(declares(&lagging), None, "no reaction torque");
     }
 
     #[test]

@@ -108,6 +108,12 @@ pub struct FdiConfig {
     /// W), which one motor's loss, sudden or slow, does not move; so it may be fast, and a heavier
     /// vehicle or a wrong k_t is learned within a second.
     pub trim_tau_s: f64,
+    /// Thrust-trim time constant while climbing out of the ground effect (below
+    /// [`FdiConfig::clear_alt_m`], nothing declared, once the yaw channel shows the lift-off
+    /// state, [`com::YAW_CATCH_UP_S`]), s: the ground effect fades by a quarter of the thrust
+    /// per throttle within the first rotor diameter, 0.25 % a tick in a brisk climb, and the
+    /// trim follows the scale the four W share ([`com::shared_scale`]) instead of their median.
+    pub trim_liftoff_tau_s: f64,
     /// Thrust-trim time constant with motors declared (from the joint fit's common scale), s.
     pub trim_declared_tau_s: f64,
     /// Fraction of the weight the commanded thrust must reach before the trim learns (below it
@@ -149,6 +155,7 @@ impl Default for FdiConfig {
             ground_alt_m: 0.1,
             learn_tau_s: 2.0,
             trim_tau_s: 0.3,
+            trim_liftoff_tau_s: 0.01,
             trim_declared_tau_s: 5.0,
             trim_min_thrust: 0.5,
             filter_settle_ticks: 200,
@@ -234,6 +241,22 @@ impl Trim {
     /// first sample takes it at once).
     fn learn(&mut self, est: &HealthEstimate, tau_s: f64, h: f64) {
         let common = median4(est.w_new);
+        if !common.is_finite() || common <= 0.0 {
+            return;
+        }
+        if self.primed {
+            self.value *= 1.0 + (h / tau_s) * (common - 1.0);
+        } else {
+            self.value *= common;
+            self.primed = true;
+        }
+    }
+
+    /// Move towards the scale all four motors share by the pattern of their W
+    /// ([`com::shared_scale`]), which one motor's loss does not move once the yaw channel shows
+    /// it, with time constant `tau_s`, stepped every `h` s.
+    fn learn_common(&mut self, est: &HealthEstimate, tau_s: f64, h: f64) {
+        let common = com::shared_scale(&est.w_new);
         if !common.is_finite() || common <= 0.0 {
             return;
         }
@@ -614,6 +637,7 @@ impl Fdi {
             }),
             delta_w,
             excluded: self.declared.mask(),
+            yaw_required: !self.com.known(),
             excess_allowed: tick >= self.monitoring_since + self.rate.ticks(EXCESS_AFTER_TICKS),
         };
         if let Some(finding) = self.isolator.update(&inputs) {
@@ -622,7 +646,10 @@ impl Fdi {
         let quiet = !self.isolator.suspicious()
             && self.declared.mask().is_empty()
             && tick >= self.resync_until;
-        if quiet && self.carries_weight(&obs.est) {
+        if self.lifting(obs, tick) && self.carries_weight(&obs.est) {
+            self.trim
+                .learn_common(&obs.est, self.cfg.trim_liftoff_tau_s, self.rate.h());
+        } else if quiet && self.carries_weight(&obs.est) {
             self.trim
                 .learn(&obs.est, self.cfg.trim_tau_s, self.rate.h());
         }
@@ -662,6 +689,17 @@ impl Fdi {
         self.phase = self.declared.phase();
     }
 
+    /// True while the vehicle climbs out of the ground effect (below [`FdiConfig::clear_alt_m`])
+    /// with nothing declared, once the yaw channel shows the lift-off state
+    /// ([`com::YAW_CATCH_UP_S`]): the common scale then changes faster than the trim of cruise
+    /// follows, while a centre-of-mass offset still being learned keeps something suspected.
+    fn lifting(&self, obs: &Observation, tick: u64) -> bool {
+        let yaw_caught_up = self.liftoff.is_some_and(|l| {
+            (tick.saturating_sub(l) as f64) * self.rate.h() >= com::YAW_CATCH_UP_S
+        });
+        !obs.clear && self.declared.mask().is_empty() && yaw_caught_up
+    }
+
     /// Learn the centre-of-mass offset from what the torques show and the thrust does not
     /// ([`com`]): quickly in the first second after the lift-off, slowly after; not while a
     /// declared motor's estimate or kind is changing, or with a motor stuck or dead (its torque
@@ -670,6 +708,7 @@ impl Fdi {
         let Some(liftoff) = self.liftoff else {
             return;
         };
+        self.com.watch(&est.w_new, self.rate.h());
         let d = &self.declared;
         if d.any_unsettled()
             || d.changing(tick)
