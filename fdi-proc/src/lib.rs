@@ -237,26 +237,23 @@ struct Trim {
 }
 
 impl Trim {
-    /// Move towards the common scale with time constant `tau_s`, stepped every `h` s (the
-    /// first sample takes it at once).
+    /// Move towards the common scale (the median of the four W) with time constant `tau_s`,
+    /// stepped every `h` s.
     fn learn(&mut self, est: &HealthEstimate, tau_s: f64, h: f64) {
-        let common = median4(est.w_new);
-        if !common.is_finite() || common <= 0.0 {
-            return;
-        }
-        if self.primed {
-            self.value *= 1.0 + (h / tau_s) * (common - 1.0);
-        } else {
-            self.value *= common;
-            self.primed = true;
-        }
+        self.follow(median4(est.w_new), tau_s, h);
     }
 
     /// Move towards the scale all four motors share by the pattern of their W
     /// ([`com::shared_scale`]), which one motor's loss does not move once the yaw channel shows
     /// it, with time constant `tau_s`, stepped every `h` s.
     fn learn_common(&mut self, est: &HealthEstimate, tau_s: f64, h: f64) {
-        let common = com::shared_scale(&est.w_new);
+        self.follow(com::shared_scale(&est.w_new), tau_s, h);
+    }
+
+    /// Move towards `common` (relative to the trim held now) with time constant `tau_s`,
+    /// stepped every `h` s; the first sample takes it at once. A non-finite or non-positive
+    /// scale is ignored.
+    fn follow(&mut self, common: f64, tau_s: f64, h: f64) {
         if !common.is_finite() || common <= 0.0 {
             return;
         }
