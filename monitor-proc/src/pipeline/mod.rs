@@ -231,9 +231,17 @@ fn supervise(
         let now = now_ns();
         if now - last_poll > POLL_NS {
             last_poll = now;
+            let exits = procs.poll(col.flying(), col.t_s());
+            if exits.iter().any(|e| e.success) && !col.end_seen() {
+                // A process that ended well may have ended with the run: when the monitor is
+                // behind (lockstep under load), the end marker is still queued behind samples
+                // it has not read yet.
+                col.drain(inboxes)?;
+                col.flush(scorer, false, procs.alive(Role::Fdi));
+            }
             let over = col.end_seen() || state.interrupted;
-            for exit in procs.poll(col.flying(), col.t_s(), over) {
-                on_exit(&exit, col.t_s(), &mut state, &mut events, &live);
+            for exit in exits {
+                on_exit(&exit, over, col.t_s(), &mut state, &mut events, &live);
             }
             if state.interrupted && !procs.all_exited() {
                 procs.terminate();
@@ -320,8 +328,15 @@ fn outcome(
 
 /// A process ended: note it unless it ended well; without a plant or a controller there is no
 /// flight, so the rest is stopped.
-fn on_exit(exit: &Exit, t_s: f64, state: &mut RunState, events: &mut Events, live: &Live) {
-    if exit.clean {
+fn on_exit(
+    exit: &Exit,
+    run_over: bool,
+    t_s: f64,
+    state: &mut RunState,
+    events: &mut Events,
+    live: &Live,
+) {
+    if exit.clean(run_over) {
         return;
     }
     let name = exit.role.binary();

@@ -65,8 +65,16 @@ pub struct Exit {
     pub role: Role,
     /// How it ended, in words (`exit code 1`, `killed by signal 6`).
     pub how: String,
+    /// It ended with exit code 0. Whether that was well depends on whether the run was over
+    /// by then, which the caller judges once it has read what the process sent before it left.
+    pub success: bool,
+}
+
+impl Exit {
     /// It ended well: exit code 0 after the run's end (or after it was asked to stop).
-    pub clean: bool,
+    pub fn clean(&self, run_over: bool) -> bool {
+        self.success && run_over
+    }
 }
 
 /// The flight processes of one run.
@@ -172,8 +180,8 @@ impl Supervisor {
 
     /// Look at every process: sample resident memory (the first reading once `flying`, the last
     /// while alive) and collect those that ended since the last look. `t_s` is the simulated time
-    /// reached; an exit is clean when it is a success after `run_over`.
-    pub fn poll(&mut self, flying: bool, t_s: f64, run_over: bool) -> Vec<Exit> {
+    /// reached.
+    pub fn poll(&mut self, flying: bool, t_s: f64) -> Vec<Exit> {
         let mut exits = Vec::new();
         for p in self.procs.iter_mut().filter(|p| p.exited.is_none()) {
             let rss = rss_kb(p.child.id());
@@ -189,7 +197,7 @@ impl Supervisor {
                 exits.push(Exit {
                     role: p.role,
                     how: describe(&st),
-                    clean: st.success() && run_over,
+                    success: st.success(),
                 });
             }
         }
