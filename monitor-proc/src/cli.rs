@@ -282,6 +282,12 @@ pub struct RunArgs {
     #[arg(long, value_name = "HOST:PORT", num_args = 0..=1,
           default_missing_value = monitor_proc::ground::DEFAULT_ADDR)]
     pub mavlink: Option<String>,
+    /// Serve the run live on Foxglove's WebSocket protocol (run.mcap's channels; in Foxglove:
+    /// Open connection → Foxglove WebSocket → ws://HOST:PORT; README "Live in Foxglove");
+    /// realtime and lockstep runs. Without a value: 127.0.0.1:8765.
+    #[arg(long, value_name = "HOST:PORT", num_args = 0..=1,
+          default_missing_value = monitor_proc::foxglove::server::DEFAULT_ADDR)]
+    pub foxglove: Option<String>,
     /// No status line while running.
     #[arg(long)]
     pub quiet: bool,

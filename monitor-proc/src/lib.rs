@@ -14,8 +14,8 @@
 //! - [`live`]: the dashboard or status line while a multi-process run flies;
 //! - [`montecarlo`]: random flights drawn across every key's range, judged and tabled;
 //! - [`bench`]: the bench commands (pipeline, scaling, transport, payload);
-//! - [`foxglove`] and [`ground`]: run.mcap for Foxglove and PlotJuggler, MAVLink for a ground
-//!   station.
+//! - [`foxglove`] and [`ground`]: run.mcap for Foxglove and PlotJuggler and the same channels
+//!   served live to Foxglove, MAVLink for a ground station.
 
 #![forbid(unsafe_code)]
 

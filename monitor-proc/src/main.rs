@@ -131,6 +131,7 @@ fn run_one(a: RunArgs, stop: &AtomicBool) -> Result<ExitCode> {
     launch.flight_log = a.flight_log;
     launch.mcap = a.mcap;
     launch.mavlink = a.mavlink;
+    launch.foxglove = a.foxglove;
     launch.status = !a.quiet;
     launch.plant_args = a.plant_arg;
     let req = RunRequest {

@@ -141,6 +141,11 @@ pub fn run(req: &RunRequest, stop: &AtomicBool) -> Result<(Report, Verdict)> {
                     "--mavlink needs the four processes (--mode realtime or lockstep): a ground station follows a flight as it flies"
                 );
             }
+            if req.launch.foxglove.is_some() {
+                bail!(
+                    "--foxglove needs the four processes (--mode realtime or lockstep): it serves a flight as it flies (use --mcap for a file to open afterwards)"
+                );
+            }
             let opts = RunOptions {
                 timeseries: req.timeseries.then(|| out.join("timeseries.csv")),
                 flight_log: req.launch.flight_log.then(|| out.join("flight.csv")),

@@ -6,7 +6,8 @@
 //! Sensor_{k+1}.cmd_received − Sensor_k.stamp; end to end = Health_k received here − Sensor_k.stamp.
 
 use crate::flightlog::{LogWriter, Row};
-use crate::foxglove::{self, McapRecorder, TickSamples};
+use crate::foxglove::server::{LiveFeed, ServerCounts};
+use crate::foxglove::{self, Encoder, McapRecorder, TickSamples};
 use crate::ground::GroundLink;
 use crate::report::{Latency, LatencySummary, Samples};
 use crate::score::{Scorer, Stamps};
@@ -95,6 +96,7 @@ pub struct Collector {
     flight_log: Option<FlightLog>,
     mcap: Option<McapRecorder>,
     ground: Option<GroundLink>,
+    foxglove: Option<Encoder<LiveFeed>>,
     realtime: bool,
 }
 
@@ -212,6 +214,7 @@ impl Collector {
                 None
             },
             ground: None,
+            foxglove: None,
             realtime,
         })
     }
@@ -220,6 +223,19 @@ impl Collector {
     pub fn with_ground(mut self, link: GroundLink) -> Self {
         self.ground = Some(link);
         self
+    }
+
+    /// Also serve every scored tick to Foxglove viewers, as it is scored.
+    pub fn with_foxglove(mut self, feed: LiveFeed) -> Self {
+        self.foxglove = Some(Encoder::new(feed, TICK_S));
+        self
+    }
+
+    /// Stop the Foxglove server, if any: its address and what it did.
+    pub fn finish_foxglove(&mut self) -> Option<(std::net::SocketAddr, ServerCounts)> {
+        let f = self.foxglove.as_mut()?;
+        let addr = f.sink().address();
+        Some((addr, f.sink_mut().finish()))
     }
 
     /// The ground-station link, if any.
@@ -440,7 +456,8 @@ impl Collector {
             }
             // The flight log and run.mcap need the tick's sensor sample too (it may come after
             // the answers).
-            let logged = s.sensor.is_some() || (self.flight_log.is_none() && self.mcap.is_none());
+            let logged = s.sensor.is_some()
+                || (self.flight_log.is_none() && self.mcap.is_none() && self.foxglove.is_none());
             let complete = s.truth.is_some()
                 && s.cmd.is_some()
                 && (s.health.is_some() || !fdi_alive)
@@ -457,15 +474,18 @@ impl Collector {
                 scorer.record_stamped(&t, &c, s.health.as_ref(), stamps);
             }
             self.log_flight(&s);
+            let samples = TickSamples {
+                tick: self.next,
+                sensor: s.sensor.as_ref(),
+                command: s.cmd.as_ref(),
+                health: s.health.as_ref(),
+                truth: s.truth.as_ref(),
+            };
             if let Some(m) = self.mcap.as_mut() {
-                let samples = TickSamples {
-                    tick: self.next,
-                    sensor: s.sensor.as_ref(),
-                    command: s.cmd.as_ref(),
-                    health: s.health.as_ref(),
-                    truth: s.truth.as_ref(),
-                };
                 m.scored_tick(&samples, scorer.declarations());
+            }
+            if let Some(f) = self.foxglove.as_mut() {
+                f.scored_tick(&samples, scorer.declarations());
             }
             self.next += 1;
         }

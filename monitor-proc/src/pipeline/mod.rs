@@ -10,6 +10,7 @@
 pub mod collector;
 pub mod supervisor;
 
+use crate::foxglove::server::{LiveFeed, ServerInfo};
 use crate::live::{Live, Snapshot};
 use crate::report::{Report, RunFacts};
 use crate::score::{Scorer, TickRecord};
@@ -51,6 +52,8 @@ pub struct LaunchOptions {
     pub mcap: bool,
     /// Send the verdicts to a ground station at this `HOST:PORT` ([`crate::ground`]).
     pub mavlink: Option<String>,
+    /// Serve the run live to Foxglove at this `HOST:PORT` ([`crate::foxglove::server`]).
+    pub foxglove: Option<String>,
 }
 
 impl LaunchOptions {
@@ -70,6 +73,7 @@ impl LaunchOptions {
             timeseries: false,
             mcap: false,
             mavlink: None,
+            foxglove: None,
         }
     }
 }
@@ -191,6 +195,19 @@ fn open_records(scenario: &Scenario, o: &LaunchOptions) -> Result<(Collector, Sc
             .with_context(|| format!("--mavlink {addr}: opening the UDP link"))?;
         col = col.with_ground(link);
     }
+    if let Some(addr) = &o.foxglove {
+        let info = ServerInfo {
+            scenario: scenario.name.clone(),
+            seed: scenario.seed,
+            mode: o.mode.name().into(),
+        };
+        let feed = LiveFeed::bind(addr, &info)?;
+        eprintln!(
+            "monitor-proc: Foxglove live on ws://{} (Open connection → Foxglove WebSocket)",
+            feed.address()
+        );
+        col = col.with_foxglove(feed);
+    }
     let mut scorer = Scorer::new(scenario);
     if o.timeseries {
         let p = o.out.join("timeseries.csv");
@@ -291,6 +308,12 @@ fn outcome(
     let mut notes = state.notes;
     if let Some(Err(e)) = col.finish_mcap() {
         notes.push(e);
+    }
+    if let Some((addr, c)) = col.finish_foxglove() {
+        notes.push(format!(
+            "Foxglove on ws://{addr}: {} viewers ({} refused), {} messages sent, {} dropped for slow viewers, {} dropped at the monitor",
+            c.viewers, c.refused, c.sent, c.dropped_slow, c.dropped_queue
+        ));
     }
     if let Some(g) = col.ground() {
         let c = g.counts();

@@ -5,6 +5,7 @@
 //! One test binary for all of them (README "Tests" says why).
 
 mod deploy;
+mod foxglove;
 mod ground;
 mod hostile;
 mod mcap;

@@ -1,4 +1,6 @@
-//! `run.mcap`: a run's streams in the MCAP container, for Foxglove and PlotJuggler
+//! A run's streams as Foxglove reads them: written to `run.mcap` ([`record`], for Foxglove and
+//! PlotJuggler) or served live on Foxglove's WebSocket protocol ([`server`]). Both take the
+//! same messages from one [`Encoder`], so the live view and the file cannot differ
 //! (docs/MCAP.md gives the topics, frames and what the layout file shows).
 //!
 //! Every stream is its own channel of JSON messages with a JSON Schema (`jsonschema` /
@@ -13,22 +15,19 @@
 //! in-process, lockstep, realtime and replayed runs line up); publish time is the stamp the
 //! publishing process put on it (the log time again in-process and in replay).
 //!
-//! The monitor writes the file: the flight processes never see it. A write error stops the
-//! recording, is kept for the report and never holds the flight up.
+//! The monitor encodes and writes: the flight processes never see either. A write error stops
+//! the recording, is kept for the report and never holds the flight up; a slow viewer loses
+//! messages, counted, and never holds the monitor up.
+
+pub mod record;
+pub mod server;
+
+pub use record::{Counts, FILE, McapRecorder};
 
 use crate::score::Declaration;
-use anyhow::{Context, Result};
-use mcap::records::MessageHeader;
-use mcap::{Compression, WriteOptions, Writer};
 use shared_types::encode::Json;
 use shared_types::{CommandSample, FlightMode, HealthSample, SensorSample, TruthSample};
-use std::collections::BTreeMap;
 use std::fmt::Write as _;
-use std::io::BufWriter;
-use std::path::{Path, PathBuf};
-
-/// File name in a run folder.
-pub const FILE: &str = "run.mcap";
 
 /// The topics of run.mcap.
 pub mod topic {
@@ -113,144 +112,175 @@ impl DeclarationNote<'_> {
     }
 }
 
-/// Channel ids.
-#[derive(Debug, Clone, Copy)]
-struct Channels {
-    sensor: u16,
-    command: u16,
-    health: u16,
-    truth: u16,
-    tf: u16,
-    declarations: u16,
-    mode: u16,
+/// The channels, in the order of their ids (run.mcap's and the live server's).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Channel {
+    /// [`topic::SENSOR`].
+    Sensor,
+    /// [`topic::COMMAND`].
+    Command,
+    /// [`topic::HEALTH`].
+    Health,
+    /// [`topic::TRUTH`].
+    Truth,
+    /// [`topic::TF`].
+    Tf,
+    /// [`topic::DECLARATIONS`].
+    Declarations,
+    /// [`topic::MODE`].
+    Mode,
 }
 
-/// Writes run.mcap as the ticks are handed on.
-pub struct McapRecorder {
-    path: PathBuf,
-    out: Option<Writer<BufWriter<std::fs::File>>>,
-    ch: Channels,
-    tick_ns: u64,
-    text: String,
-    sequence: u32,
-    mode: Option<u8>,
-    /// Scorer declarations already written.
-    scored: usize,
-    error: Option<String>,
-}
+impl Channel {
+    /// Every channel.
+    pub const ALL: [Self; 7] = [
+        Self::Sensor,
+        Self::Command,
+        Self::Health,
+        Self::Truth,
+        Self::Tf,
+        Self::Declarations,
+        Self::Mode,
+    ];
 
-impl std::fmt::Debug for McapRecorder {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("McapRecorder")
-            .field("path", &self.path)
-            .field("error", &self.error)
-            .finish_non_exhaustive()
+    /// Its place in [`Channel::ALL`].
+    pub fn index(self) -> usize {
+        self as usize
+    }
+
+    /// Its topic.
+    pub fn topic(self) -> &'static str {
+        match self {
+            Self::Sensor => topic::SENSOR,
+            Self::Command => topic::COMMAND,
+            Self::Health => topic::HEALTH,
+            Self::Truth => topic::TRUTH,
+            Self::Tf => topic::TF,
+            Self::Declarations => topic::DECLARATIONS,
+            Self::Mode => topic::MODE,
+        }
+    }
+
+    /// The name of its schema.
+    pub fn schema_name(self) -> &'static str {
+        match self {
+            Self::Sensor => "quadfdi.SensorSample",
+            Self::Command => "quadfdi.CommandSample",
+            Self::Health => "quadfdi.HealthSample",
+            Self::Truth => "quadfdi.TruthSample",
+            Self::Tf => "foxglove.FrameTransform",
+            Self::Declarations | Self::Mode => "foxglove.Log",
+        }
+    }
+
+    /// Its JSON Schema (`jsonschema`; the messages are `json`).
+    pub fn schema(self) -> String {
+        let mut s = String::new();
+        match self {
+            Self::Sensor => SensorSample::schema(&mut s),
+            Self::Command => CommandSample::schema(&mut s),
+            Self::Health => HealthSample::schema(&mut s),
+            Self::Truth => TruthSample::schema(&mut s),
+            Self::Tf => s.push_str(FRAME_TRANSFORM_SCHEMA),
+            Self::Declarations | Self::Mode => s.push_str(LOG_SCHEMA),
+        }
+        s
     }
 }
 
-/// Messages per topic, as the file's own statistics count them.
-pub type Counts = BTreeMap<String, u64>;
+/// Message encoding and schema encoding of every channel.
+pub const ENCODING: &str = "json";
+/// See [`ENCODING`].
+pub const SCHEMA_ENCODING: &str = "jsonschema";
 
-impl McapRecorder {
-    /// Create `path` for a vehicle sampled every `tick_s` seconds: schemas, channels and the
+/// Where the encoded messages go: run.mcap or the live server.
+pub trait Sink {
+    /// Whether anyone takes messages of `ch` now (an [`Encoder`] does not encode them if not).
+    fn wants(&self, _ch: Channel) -> bool {
+        true
+    }
+    /// Take one message: `log_ns` on the simulated clock, `publish_ns` its sender's stamp.
+    fn write(&mut self, ch: Channel, log_ns: u64, publish_ns: u64, payload: &str);
+    /// Take a message that stays true for the whole run (the `world` → `ned` transform): a
+    /// viewer that joins later must still get it.
+    fn write_static(&mut self, ch: Channel, log_ns: u64, payload: &str) {
+        self.write(ch, log_ns, log_ns, payload);
+    }
+    /// The simulated time reached.
+    fn time(&mut self, _log_ns: u64) {}
+}
+
+/// Turns ticks, declarations and mode changes into Foxglove messages for a [`Sink`].
+pub struct Encoder<S> {
+    sink: S,
+    tick_ns: u64,
+    text: String,
+    mode: Option<u8>,
+    /// Scorer declarations already written.
+    scored: usize,
+}
+
+impl<S: Sink> Encoder<S> {
+    /// Messages for `sink` of a vehicle sampled every `tick_s` seconds, starting with the
     /// static `world` → `ned` transform.
-    pub fn create(path: &Path, tick_s: f64) -> Result<Self> {
-        let file =
-            std::fs::File::create(path).with_context(|| format!("creating {}", path.display()))?;
-        // zstd level 1 in the monitor's own thread: the default (level 3 on a pool of one worker
-        // thread per core) took 4 s of CPU for a 60 s run and put threads beside the flight
-        // processes.
-        let mut w = WriteOptions::new()
-            .compression(Some(Compression::Zstd))
-            .compression_level(1)
-            .compression_threads(0)
-            .profile("")
-            .library(concat!("quadfdi ", env!("CARGO_PKG_VERSION")))
-            .create(BufWriter::with_capacity(1 << 20, file))
-            .with_context(|| format!("writing {}", path.display()))?;
-        let ch = Self::channels(&mut w).with_context(|| format!("writing {}", path.display()))?;
-        let mut r = Self {
-            path: path.to_path_buf(),
-            out: Some(w),
-            ch,
+    pub fn new(sink: S, tick_s: f64) -> Self {
+        let mut e = Self {
+            sink,
             tick_ns: (tick_s * 1e9).round() as u64,
             text: String::with_capacity(1024),
-            sequence: 0,
             mode: None,
             scored: 0,
-            error: None,
         };
-        r.transform(
-            0,
+        e.text.clear();
+        transform_json(
+            &mut e.text,
             0,
             frame::WORLD,
             frame::NED,
             [0.0; 3],
             [0.0, 1.0, 0.0, 0.0],
         );
-        Ok(r)
+        e.sink.write_static(Channel::Tf, 0, &e.text);
+        e
     }
 
-    fn channels(w: &mut Writer<BufWriter<std::fs::File>>) -> mcap::McapResult<Channels> {
-        let none = BTreeMap::new();
-        let mut sample = |topic: &str, name: &str, schema: &str| {
-            let id = w.add_schema(name, "jsonschema", schema.as_bytes())?;
-            w.add_channel(id, topic, "json", &none)
-        };
-        let schema_of = |f: fn(&mut String)| {
-            let mut s = String::new();
-            f(&mut s);
-            s
-        };
-        Ok(Channels {
-            sensor: sample(
-                topic::SENSOR,
-                "quadfdi.SensorSample",
-                &schema_of(SensorSample::schema),
-            )?,
-            command: sample(
-                topic::COMMAND,
-                "quadfdi.CommandSample",
-                &schema_of(CommandSample::schema),
-            )?,
-            health: sample(
-                topic::HEALTH,
-                "quadfdi.HealthSample",
-                &schema_of(HealthSample::schema),
-            )?,
-            truth: sample(
-                topic::TRUTH,
-                "quadfdi.TruthSample",
-                &schema_of(TruthSample::schema),
-            )?,
-            tf: sample(topic::TF, "foxglove.FrameTransform", FRAME_TRANSFORM_SCHEMA)?,
-            declarations: sample(topic::DECLARATIONS, "foxglove.Log", LOG_SCHEMA)?,
-            mode: sample(topic::MODE, "foxglove.Log", LOG_SCHEMA)?,
-        })
+    /// The sink.
+    pub fn sink(&self) -> &S {
+        &self.sink
     }
 
-    /// Record one tick: each sample present on its channel, the pose, a mode change.
+    /// The sink, to finish it.
+    pub fn sink_mut(&mut self) -> &mut S {
+        &mut self.sink
+    }
+
+    /// Encode one tick: the time, each sample present on its channel, the pose, a mode change.
     pub fn tick(&mut self, s: &TickSamples) {
         let t = s.tick * self.tick_ns;
+        self.sink.time(t);
         if let Some(x) = s.sensor {
-            self.sample(self.ch.sensor, t, x.stamp_ns, x);
+            self.sample(Channel::Sensor, t, x.stamp_ns, x);
         }
         if let Some(x) = s.command {
-            self.sample(self.ch.command, t, x.stamp_ns, x);
+            self.sample(Channel::Command, t, x.stamp_ns, x);
             self.mode_change(s.tick, x.mode);
         }
         if let Some(x) = s.health {
-            self.sample(self.ch.health, t, x.stamp_ns, x);
+            self.sample(Channel::Health, t, x.stamp_ns, x);
         }
         if let Some(x) = s.truth {
-            self.sample(self.ch.truth, t, x.stamp_ns, x);
+            self.sample(Channel::Truth, t, x.stamp_ns, x);
         }
-        if let Some((pos, q)) = pose(s) {
-            self.transform(t, t, frame::NED, frame::BODY, pos, q);
+        if self.sink.wants(Channel::Tf)
+            && let Some((pos, q)) = pose(s)
+        {
+            self.text.clear();
+            transform_json(&mut self.text, t, frame::NED, frame::BODY, pos, q);
+            self.sink.write(Channel::Tf, t, t, &self.text);
         }
     }
 
-    /// Record a scored tick: its samples, then the declarations the scorer found that are not
+    /// Encode a scored tick: its samples, then the declarations the scorer found that are not
     /// written yet (`all` is [`Scorer::declarations`](crate::score::Scorer::declarations), γ̂
     /// from the tick's health sample).
     pub fn scored_tick(&mut self, s: &TickSamples, all: &[Declaration]) {
@@ -270,7 +300,7 @@ impl McapRecorder {
         }
     }
 
-    /// Record declarations (in tick order).
+    /// Encode declarations (in tick order).
     pub fn declarations(&mut self, notes: &[DeclarationNote]) {
         for d in notes {
             let message = d.message();
@@ -283,7 +313,7 @@ impl McapRecorder {
                 kind: d.kind,
                 gamma: d.gamma,
             };
-            self.log(self.ch.declarations, &note);
+            self.log(Channel::Declarations, &note);
         }
     }
 
@@ -304,39 +334,20 @@ impl McapRecorder {
             kind: to,
             gamma: None,
         };
-        self.log(self.ch.mode, &note);
+        self.log(Channel::Mode, &note);
     }
 
-    fn sample<T: Json>(&mut self, channel: u16, log_ns: u64, stamp_ns: u64, v: &T) {
+    fn sample<T: Json>(&mut self, ch: Channel, log_ns: u64, stamp_ns: u64, v: &T) {
+        if !self.sink.wants(ch) {
+            return;
+        }
         self.text.clear();
         v.json(&mut self.text);
         let publish = if stamp_ns == 0 { log_ns } else { stamp_ns };
-        self.write(channel, log_ns, publish);
+        self.sink.write(ch, log_ns, publish, &self.text);
     }
 
-    fn transform(
-        &mut self,
-        log_ns: u64,
-        publish_ns: u64,
-        parent: &str,
-        child: &str,
-        p: [f64; 3],
-        q_wxyz: [f64; 4],
-    ) {
-        self.text.clear();
-        let [w, x, y, z] = q_wxyz;
-        let _ = write!(
-            self.text,
-            r#"{{"timestamp":{},"parent_frame_id":"{parent}","child_frame_id":"{child}","translation":{{"x":{},"y":{},"z":{}}},"rotation":{{"x":{x},"y":{y},"z":{z},"w":{w}}}}}"#,
-            Stamp(log_ns),
-            p[0],
-            p[1],
-            p[2]
-        );
-        self.write(self.ch.tf, log_ns, publish_ns);
-    }
-
-    fn log(&mut self, channel: u16, n: &Note) {
+    fn log(&mut self, ch: Channel, n: &Note) {
         let t = n.tick * self.tick_ns;
         self.text.clear();
         let gamma = n.gamma.filter(|g| g.is_finite());
@@ -352,48 +363,28 @@ impl McapRecorder {
             n.kind,
             gamma.map_or("null".to_string(), |g| g.to_string())
         );
-        self.write(channel, t, t);
+        self.sink.write(ch, t, t, &self.text);
     }
+}
 
-    fn write(&mut self, channel_id: u16, log_time: u64, publish_time: u64) {
-        let Some(w) = self.out.as_mut() else {
-            return;
-        };
-        let header = MessageHeader {
-            channel_id,
-            sequence: self.sequence,
-            log_time,
-            publish_time,
-        };
-        self.sequence = self.sequence.wrapping_add(1);
-        if let Err(e) = w.write_to_known_channel(&header, self.text.as_bytes()) {
-            self.error = Some(format!("writing {}: {e}", self.path.display()));
-            self.out = None;
-        }
-    }
-
-    /// Close the file: its summary, index and statistics. Messages per topic, or the first
-    /// error met.
-    pub fn finish(&mut self) -> std::result::Result<Counts, String> {
-        if let Some(e) = &self.error {
-            return Err(e.clone());
-        }
-        let Some(mut w) = self.out.take() else {
-            return Err(format!("{} already finished", self.path.display()));
-        };
-        let summary = w
-            .finish()
-            .map_err(|e| format!("finishing {}: {e}", self.path.display()))?;
-        let stats = summary.stats.unwrap_or_default();
-        Ok(summary
-            .channels
-            .values()
-            .map(|c| {
-                let n = stats.channel_message_counts.get(&c.id).copied();
-                (c.topic.clone(), n.unwrap_or(0))
-            })
-            .collect())
-    }
+/// A `foxglove.FrameTransform` from `parent` to `child` at `t_ns`.
+fn transform_json(
+    out: &mut String,
+    t_ns: u64,
+    parent: &str,
+    child: &str,
+    p: [f64; 3],
+    q_wxyz: [f64; 4],
+) {
+    let [w, x, y, z] = q_wxyz;
+    let _ = write!(
+        out,
+        r#"{{"timestamp":{},"parent_frame_id":"{parent}","child_frame_id":"{child}","translation":{{"x":{},"y":{},"z":{}}},"rotation":{{"x":{x},"y":{y},"z":{z},"w":{w}}}}}"#,
+        Stamp(t_ns),
+        p[0],
+        p[1],
+        p[2]
+    );
 }
 
 /// One `foxglove.Log` message.
