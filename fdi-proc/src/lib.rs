@@ -39,6 +39,7 @@
 #![forbid(unsafe_code)]
 
 pub mod com;
+pub mod companion;
 pub mod decision;
 pub mod filters;
 pub mod health;

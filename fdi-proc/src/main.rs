@@ -2,6 +2,10 @@
 //! belongs to the stream with a HealthSample, driving the observers with the command the plant
 //! applied over the last tick (the one whose tick the sensor sample names), never with the
 //! truth. A sample refused by its checks is not answered.
+//!
+//! With `--mavlink ADDRESS` it takes those samples from an autopilot's MAVLink stream instead
+//! ([`fdi_proc::companion`], docs/COMPANION.md) and still publishes its health samples on the
+//! iceoryx2 domain, for the controller, the monitor or any other reader.
 
 use anyhow::Result;
 use clap::Parser;
@@ -14,7 +18,10 @@ use shared_types::samples::NO_TICK;
 use shared_types::services::Stream;
 use shared_types::transport::{Transport, Wakes};
 use shared_types::{CommandSample, HealthSample};
+use std::path::PathBuf;
 use std::sync::atomic::AtomicBool;
+
+mod mavlink_feed;
 
 #[derive(Parser, Debug)]
 #[command(
@@ -25,12 +32,28 @@ use std::sync::atomic::AtomicBool;
 struct Cli {
     #[command(flatten)]
     args: ProcessArgs,
+    /// Take the sensor and command samples from an autopilot's MAVLink stream instead of the
+    /// plant and the controller (docs/COMPANION.md): a UDP address in rust-mavlink's form,
+    /// e.g. `udpin:0.0.0.0:14540` to listen where the autopilot sends.
+    #[arg(long, value_name = "ADDRESS")]
+    mavlink: Option<String>,
+    /// The vehicle file of a MAVLink-fed FDI: its model, rate, `[fdi]` tuning and `[mavlink]`
+    /// outputs (default: the thesis vehicle; docs/VEHICLE.md).
+    #[arg(long, value_name = "FILE", requires = "mavlink")]
+    vehicle: Option<PathBuf>,
+    /// With --mavlink: stop once no sample came for this long after the first, s.
+    #[arg(long, value_name = "S", default_value_t = 2.0, requires = "mavlink")]
+    idle_s: f64,
 }
 
 fn main() -> std::process::ExitCode {
     let cli = Cli::parse();
     let stop = shared_types::cli::stop_flag();
-    match run(&cli.args, &stop) {
+    let ran = match &cli.mavlink {
+        Some(addr) => mavlink_feed::run(addr, &cli, &stop),
+        None => run(&cli.args, &stop),
+    };
+    match ran {
         Ok(n) => {
             eprintln!("fdi-proc: {n} health samples sent");
             std::process::ExitCode::SUCCESS

@@ -7,7 +7,7 @@
 //! from a simulated run replays bit for bit.
 
 use shared_types::samples::{LAYOUT_VERSION, NO_TICK};
-use shared_types::{CommandMap, CommandSample, FlightMode, SensorSample, VehicleParams};
+use shared_types::{CommandSample, FlightMode, SensorSample, VehicleParams};
 use std::io::{BufRead, Write};
 use std::path::Path;
 
@@ -297,13 +297,7 @@ fn parse_command(
     if motors.iter().all(Option::is_none) {
         return Ok(None);
     }
-    let mut cmd = CommandSample {
-        tick: tick.saturating_sub(1),
-        layout_version: LAYOUT_VERSION,
-        health_tick: NO_TICK,
-        mode: FlightMode::Mission as u8,
-        ..CommandSample::zeroed()
-    };
+    let mut cmd = CommandSample::applied_before(tick);
     let mut all_zero = true;
     for (m, v) in motors.iter().enumerate() {
         let name = COMMAND[3 + m];
@@ -312,25 +306,9 @@ fn parse_command(
             .parse()
             .map_err(|e| format!("column '{name}': '{v}': {e}"))?;
         all_zero &= x == 0.0;
-        match model.command_map {
-            CommandMap::Throttle => {
-                let max = f64::from(shared_types::params::THROTTLE_MAX);
-                if !(0.0..=max).contains(&x) || x.fract() != 0.0 {
-                    return Err(format!(
-                        "column '{name}': {v} is not an integer throttle 0–100 (the vehicle's command map)"
-                    ));
-                }
-                cmd.throttle[m] = x as u8;
-            }
-            CommandMap::Polynomial { max, .. } => {
-                if !(0.0..=max).contains(&x) {
-                    return Err(format!(
-                        "column '{name}': {v} is outside the vehicle's command range 0–{max}"
-                    ));
-                }
-                cmd.rpm_cmd[m] = model.rpm_from_command(x).unwrap_or(0.0);
-            }
-        }
+        model
+            .set_command(&mut cmd, m, x)
+            .map_err(|e| format!("column '{name}': {e}"))?;
     }
     if let Some(v) = cell(0) {
         cmd.tick = v

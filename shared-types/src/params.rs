@@ -147,6 +147,44 @@ impl VehicleParams {
             .map(|t| (t / self.kt_n_per_rpm2).sqrt())
     }
 
+    /// The largest command of the map, in its units (100 for the thesis throttle).
+    pub fn command_max(&self) -> f64 {
+        match self.command_map {
+            CommandMap::Throttle => f64::from(THROTTLE_MAX),
+            CommandMap::Polynomial { max, .. } => max,
+        }
+    }
+
+    /// Put motor `m`'s command `x` (the map's units) into `cmd` as the FDI reads it: the integer
+    /// throttle for the thesis map, the equivalent speed for a polynomial map. The error says
+    /// why `x` is not a command of this map.
+    pub fn set_command(
+        &self,
+        cmd: &mut crate::CommandSample,
+        m: usize,
+        x: f64,
+    ) -> Result<(), String> {
+        match self.command_map {
+            CommandMap::Throttle => {
+                if !(0.0..=f64::from(THROTTLE_MAX)).contains(&x) || x.fract() != 0.0 {
+                    return Err(format!(
+                        "{x} is not an integer throttle 0–100 (the vehicle's command map)"
+                    ));
+                }
+                cmd.throttle[m] = x as u8;
+            }
+            CommandMap::Polynomial { max, .. } => {
+                if !(0.0..=max).contains(&x) {
+                    return Err(format!(
+                        "{x} is outside the vehicle's command range 0–{max}"
+                    ));
+                }
+                cmd.rpm_cmd[m] = self.rpm_from_command(x).unwrap_or(0.0);
+            }
+        }
+        Ok(())
+    }
+
     /// Motor speed commanded by an integer throttle: the inverse of eq. 3.9, RPM.
     pub fn rpm_from_throttle(&self, throttle: u8) -> f64 {
         (f64::from(throttle.min(THROTTLE_MAX)) - self.throttle_a0) / self.throttle_a1

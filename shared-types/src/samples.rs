@@ -144,6 +144,20 @@ pub struct CommandSample {
 const _: () = assert!(core::mem::size_of::<CommandSample>() == 168);
 
 impl CommandSample {
+    /// A command known only from what the motors were given over the interval ending at
+    /// `sensor_tick` (a flight log's row, an autopilot's outputs): its tick is the one before,
+    /// it answers no health sample, the mode is `Mission` and every motor command is 0 until
+    /// set.
+    pub fn applied_before(sensor_tick: u64) -> Self {
+        Self {
+            tick: sensor_tick.saturating_sub(1),
+            layout_version: LAYOUT_VERSION,
+            health_tick: NO_TICK,
+            mode: FlightMode::Mission as u8,
+            ..Self::zeroed()
+        }
+    }
+
     /// Decoded flight mode, `None` for an unknown byte.
     pub fn flight_mode(&self) -> Option<FlightMode> {
         FlightMode::from_u8(self.mode)

@@ -169,7 +169,40 @@ pub struct VehicleFile {
     /// Provenance of identified values.
     #[serde(default)]
     pub identified: Identified,
+    /// The autopilot's motor outputs, for an FDI fed from MAVLink (`fdi-proc --mavlink`).
+    #[serde(default)]
+    pub mavlink: MavlinkOutputs,
 }
+
+/// `[mavlink]`: how an autopilot's motor outputs (ACTUATOR_OUTPUT_STATUS or SERVO_OUTPUT_RAW)
+/// become this vehicle's commands. An output of `output_min` is command 0, `output_max` the
+/// command map's largest command, linearly in between (rounded to the integer throttle for the
+/// thesis map); an output below `output_min` is a stopped motor (an autopilot's disarmed
+/// value). The defaults are PWM in µs on outputs 1–4 in the project's motor order.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct MavlinkOutputs {
+    /// The output (1-based, 1–32) that drives motor 1, 2, 3 and 4 (1 front-left, 2 front-right,
+    /// 3 rear-right, 4 rear-left). PX4's quad X, for one, is `[3, 1, 4, 2]`.
+    pub outputs: [u8; 4],
+    /// Output at command 0.
+    pub output_min: f64,
+    /// Output at the largest command.
+    pub output_max: f64,
+}
+
+impl Default for MavlinkOutputs {
+    fn default() -> Self {
+        Self {
+            outputs: [1, 2, 3, 4],
+            output_min: 1000.0,
+            output_max: 2000.0,
+        }
+    }
+}
+
+/// The largest output index of ACTUATOR_OUTPUT_STATUS.
+pub const MAVLINK_OUTPUTS: u8 = 32;
 
 fn unit_trim() -> [f64; 4] {
     [1.0; 4]
@@ -210,6 +243,7 @@ impl VehicleFile {
             },
             fdi: FdiTuning::default(),
             identified: Identified::default(),
+            mavlink: MavlinkOutputs::default(),
         }
     }
 
@@ -279,7 +313,41 @@ impl VehicleFile {
         }
         self.validate_rotors(file)?;
         self.validate_command(file)?;
-        self.validate_fdi(file)
+        self.validate_fdi(file)?;
+        self.validate_mavlink(file)
+    }
+
+    fn validate_mavlink(&self, file: &str) -> Result<(), ScenarioError> {
+        let bad = |key: &str, reason: String| ScenarioError::Invalid {
+            file: file.to_string(),
+            key: key.to_string(),
+            reason,
+        };
+        let m = &self.mavlink;
+        for (i, o) in m.outputs.iter().enumerate() {
+            if !(1..=MAVLINK_OUTPUTS).contains(o) {
+                return Err(bad(
+                    &format!("mavlink.outputs[{i}]"),
+                    format!("{o} is not an output 1–{MAVLINK_OUTPUTS}"),
+                ));
+            }
+            if m.outputs[..i].contains(o) {
+                return Err(bad(
+                    &format!("mavlink.outputs[{i}]"),
+                    format!("output {o} already drives another motor"),
+                ));
+            }
+        }
+        if !(m.output_min.is_finite() && m.output_max.is_finite() && m.output_min < m.output_max) {
+            return Err(bad(
+                "mavlink.output_max",
+                format!(
+                    "{} must be finite and above output_min {}",
+                    m.output_max, m.output_min
+                ),
+            ));
+        }
+        Ok(())
     }
 
     fn validate_fdi(&self, file: &str) -> Result<(), ScenarioError> {

@@ -98,6 +98,22 @@ pub mod procs {
         bin_dir().join(name)
     }
 
+    /// A UDP port free on 127.0.0.1 now.
+    pub fn free_udp_port() -> u16 {
+        std::net::UdpSocket::bind("127.0.0.1:0")
+            .and_then(|s| s.local_addr())
+            .expect("a free UDP port")
+            .port()
+    }
+
+    /// A TCP port free on 127.0.0.1 now.
+    pub fn free_tcp_port() -> u16 {
+        std::net::TcpListener::bind("127.0.0.1:0")
+            .and_then(|s| s.local_addr())
+            .expect("a free TCP port")
+            .port()
+    }
+
     /// A domain name unique to this test.
     pub fn domain(tag: &str) -> String {
         format!("t{}{}", std::process::id(), tag)
@@ -296,6 +312,8 @@ pub mod watch {
         pub samples: u64,
         /// The first of them with a motor declared, as the FDI published it.
         pub first: Option<HealthSample>,
+        /// The newest of them.
+        pub last: Option<HealthSample>,
     }
 
     impl Declarations {
@@ -310,6 +328,7 @@ pub mod watch {
                 inbox,
                 samples: 0,
                 first: None,
+                last: None,
             }
         }
 
@@ -320,6 +339,7 @@ pub mod watch {
                 if self.first.is_none() && h.fault_mask != 0 {
                     self.first = Some(h);
                 }
+                self.last = Some(h);
             }
         }
     }

@@ -6,7 +6,7 @@
 //! host's CLOCK_MONOTONIC).
 
 use quadfdi_tests::machine;
-use quadfdi_tests::procs::{domain, out_dir, report};
+use quadfdi_tests::procs::{domain, free_tcp_port, out_dir, report};
 use quadfdi_tests::runs::{hover, start, wait, write};
 use serde_json::Value;
 use std::io::{BufRead, BufReader};
@@ -24,13 +24,6 @@ const TOPICS: [&str; 7] = [
     "/tf",
     "/truth",
 ];
-
-fn free_tcp_port() -> u16 {
-    std::net::TcpListener::bind("127.0.0.1:0")
-        .and_then(|s| s.local_addr())
-        .unwrap()
-        .port()
-}
 
 #[test]
 fn a_websocket_viewer_receives_the_declaration_live() {

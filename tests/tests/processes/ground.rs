@@ -5,7 +5,7 @@
 //! (both sides on this host's CLOCK_MONOTONIC).
 
 use quadfdi_tests::machine;
-use quadfdi_tests::procs::{domain, out_dir, report};
+use quadfdi_tests::procs::{domain, free_udp_port, out_dir, report};
 use quadfdi_tests::runs::{hover, start, wait, write};
 use quadfdi_tests::watch::Declarations;
 use serde_json::Value;
@@ -21,13 +21,6 @@ const ACTIVE: u64 = 4;
 const CRITICAL_STATE: u64 = 5;
 const CRITICAL_SEVERITY: u64 = 2;
 const MOTOR_OUTPUTS: u64 = 0x8000;
-
-fn free_udp_port() -> u16 {
-    std::net::UdpSocket::bind("127.0.0.1:0")
-        .and_then(|s| s.local_addr())
-        .unwrap()
-        .port()
-}
 
 #[test]
 fn a_pymavlink_ground_station_hears_the_declaration_within_50_ms() {

@@ -4,6 +4,7 @@
 //! test counts them; the tests that only read files or fly in-process run beside them.
 //! One test binary for all of them (README "Tests" says why).
 
+mod companion;
 mod deploy;
 mod foxglove;
 mod ground;
