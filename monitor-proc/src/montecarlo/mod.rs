@@ -28,6 +28,12 @@ pub mod summary;
 
 pub use shard::{Shard, StudyInfo, merge};
 
+/// The smallest step loss drawn in flight.
+pub const SMALLEST_STEP: f64 = 0.05;
+/// The smallest step loss drawn when it begins on the ground or during the take-off
+/// (see [`draw_fault`]).
+pub const SMALLEST_STEP_ON_GROUND: f64 = 0.10;
+
 /// The largest magnitude error of a loss of effectiveness, percentage points.
 pub const MAGNITUDE_PP: f64 = 2.0;
 
@@ -37,7 +43,7 @@ pub const MAGNITUDE_PP: f64 = 2.0;
 pub enum FaultClass {
     /// No fault.
     None,
-    /// A step loss of 10–60 % at any moment (10–40 % if it begins on the ground).
+    /// A step loss of 5–60 % at any moment (10–40 % if it begins on the ground).
     Step,
     /// Wear: a ramp from a healthy motor to a 20–50 % loss over 10–40 s, at any moment.
     Ramp,
@@ -204,7 +210,13 @@ fn draw_effects(rng: &mut ChaCha8Rng, s: &Scenario) -> Effects {
 /// A fault profile of `class` and its size for the table; `None` for [`FaultClass::None`].
 ///
 /// A step that begins `on_ground` (before or during the take-off) is a weak motor the vehicle
-/// must still lift off with: 10–40 % (larger ones leave too little thrust to climb).
+/// must still lift off with: 10–40 % (larger ones leave too little thrust to climb). In flight
+/// the smallest is 5 %, the FDI's own floor on a motor's W (`FdiConfig::floor_w`). Below 10 %
+/// during the take-off the FDI's centre-of-mass learner, which learns from the lift-off on,
+/// takes the roll and pitch part of a small weak motor for an offset of the centre of mass and
+/// the magnitude comes out low (docs/TUNING.md "Small losses at the lift-off": a 7 % step 0.6 s
+/// after the take-off command read as 2.8 %); that is a limit of what the FDI can tell apart
+/// there, stated rather than drawn.
 fn draw_fault(
     rng: &mut ChaCha8Rng,
     class: FaultClass,
@@ -214,8 +226,12 @@ fn draw_fault(
     Some(match class {
         FaultClass::None => return None,
         FaultClass::Step => {
-            let largest = if on_ground { 0.40 } else { 0.60 };
-            let loss = round(uniform(rng, 0.10, largest), 3);
+            let (smallest, largest) = if on_ground {
+                (SMALLEST_STEP_ON_GROUND, 0.40)
+            } else {
+                (SMALLEST_STEP, 0.60)
+            };
+            let loss = round(uniform(rng, smallest, largest), 3);
             (
                 FaultProfile::Step {
                     effectiveness: round(1.0 - loss, 3),
@@ -570,24 +586,45 @@ pub fn reproducer(d: &Drawn, master_seed: u64) -> String {
     )
 }
 
-/// Size bands of the table, by class.
-fn band(v: &Verdict) -> String {
-    match v.class {
-        FaultClass::None => "-".into(),
-        FaultClass::Total => "100 %".into(),
+/// A size band of the tables: ordered by its lower edge (so 5–10 % comes before 10–20 %),
+/// shown by its name.
+#[derive(Debug, Clone, PartialEq, Eq, PartialOrd, Ord)]
+pub struct Band {
+    lower_pct: u32,
+    name: String,
+}
+
+impl std::fmt::Display for Band {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.name)
+    }
+}
+
+/// The size band of a fault of `class` and `size` (see [`Drawn::size`]).
+fn band(class: FaultClass, size: f64) -> Band {
+    let named = |lower_pct: u32, name: &str| Band {
+        lower_pct,
+        name: name.into(),
+    };
+    match class {
+        FaultClass::None => named(0, "-"),
+        FaultClass::Total => named(100, "100 %"),
         FaultClass::Stuck => {
-            if v.size < 0.9 {
-                "0.80–0.90× hover".into()
-            } else if v.size < 1.0 {
-                "0.90–1.00× hover".into()
+            if size < 0.9 {
+                named(80, "0.80–0.90× hover")
+            } else if size < 1.0 {
+                named(90, "0.90–1.00× hover")
             } else {
-                "1.00–1.05× hover".into()
+                named(100, "1.00–1.05× hover")
             }
         }
         _ => {
-            let pct = v.size * 100.0;
+            let pct = size * 100.0;
+            if pct < 10.0 {
+                return named(5, "5–10 %");
+            }
             let lo = ((pct / 10.0).floor() * 10.0).clamp(10.0, 50.0);
-            format!("{lo:.0}–{:.0} %", lo + 10.0)
+            named(lo as u32, &format!("{lo:.0}–{:.0} %", lo + 10.0))
         }
     }
 }
@@ -609,10 +646,10 @@ pub fn table(verdicts: &[Verdict]) -> String {
         passed: u32,
         det: Vec<f64>,
     }
-    let mut rows: BTreeMap<(FaultClass, String, String), Row> = BTreeMap::new();
+    let mut rows: BTreeMap<(FaultClass, Band, String), Row> = BTreeMap::new();
     for v in verdicts {
         let r = rows
-            .entry((v.class, band(v), v.mission.clone()))
+            .entry((v.class, band(v.class, v.size), v.mission.clone()))
             .or_default();
         r.n += 1;
         r.panicked += u32::from(v.panicked.is_some());
@@ -817,5 +854,34 @@ mod tests {
             seen.insert(d.class);
         }
         assert_eq!(seen.len(), FaultClass::FAULTY.len());
+    }
+
+    #[test]
+    fn steps_are_drawn_from_5_percent_in_flight_and_from_10_on_the_ground() {
+        let cfg = DrawConfig {
+            classes: vec![FaultClass::Step],
+            ..DrawConfig::default()
+        };
+        let drawn: Vec<Drawn> = (0..400).map(|i| draw(12, i, &cfg)).collect();
+        let takeoff = |d: &Drawn| d.scenario.mission.takeoff_at_s;
+        let onset = |d: &Drawn| d.scenario.faults[0].start_s;
+        assert!(drawn.iter().all(|d| (0.05..=0.60).contains(&d.size)));
+        let small: Vec<&Drawn> = drawn.iter().filter(|d| d.size < 0.10).collect();
+        assert!(small.len() >= 20, "{} steps under 10 %", small.len());
+        // A step under 10 % begins in flight (well after the take-off command).
+        assert!(
+            small.iter().all(|d| onset(d) > takeoff(d)),
+            "small steps on the ground"
+        );
+    }
+
+    #[test]
+    fn size_bands_sort_by_their_lower_edge() {
+        let mut bands: Vec<Band> = [0.55, 0.07, 0.15]
+            .map(|s| band(FaultClass::Step, s))
+            .to_vec();
+        bands.sort();
+        let names: Vec<String> = bands.iter().map(Band::to_string).collect();
+        assert_eq!(names, ["5–10 %", "10–20 %", "50–60 %"]);
     }
 }

@@ -4,7 +4,7 @@
 //! with the scenario file that reproduces it. Written as `summary.json`, `summary.txt` (with the
 //! outcome table) and `summary.html`.
 
-use super::{FaultClass, Verdict, band};
+use super::{Band, FaultClass, Verdict, band};
 use crate::artifacts::{STYLE, esc};
 use serde::Serialize;
 use std::fmt::Write as _;
@@ -242,9 +242,12 @@ impl Summary {
 /// The rows by fault class and size band, in class order.
 fn by_size(verdicts: &[Verdict]) -> Vec<SizeRow> {
     use std::collections::BTreeMap;
-    let mut groups: BTreeMap<(FaultClass, String), Vec<&Verdict>> = BTreeMap::new();
+    let mut groups: BTreeMap<(FaultClass, Band), Vec<&Verdict>> = BTreeMap::new();
     for v in verdicts {
-        groups.entry((v.class, band(v))).or_default().push(v);
+        groups
+            .entry((v.class, band(v.class, v.size)))
+            .or_default()
+            .push(v);
     }
     groups
         .into_iter()
@@ -253,7 +256,7 @@ fn by_size(verdicts: &[Verdict]) -> Vec<SizeRow> {
             let isolated = vs.iter().filter(|v| v.isolated).count() as u32;
             SizeRow {
                 class,
-                size,
+                size: size.to_string(),
                 flights: n,
                 detected: vs.iter().filter(|v| v.detected).count() as u32,
                 isolated,
