@@ -328,6 +328,34 @@ mod tests {
     }
 
     #[test]
+    fn servo_output_raw_serves_as_well_for_outputs_1_to_8() {
+        let map = MavlinkOutputs {
+            outputs: [5, 6, 7, 8],
+            ..MavlinkOutputs::default()
+        };
+        let mut a = Assembler::new(VehicleParams::default(), map, 1000.0);
+        a.on_message(&MavMessage::SERVO_OUTPUT_RAW(SERVO_OUTPUT_RAW_DATA {
+            servo5_raw: 1500,
+            servo6_raw: 1510,
+            servo7_raw: 1520,
+            servo8_raw: 1530,
+            ..SERVO_OUTPUT_RAW_DATA::DEFAULT
+        }));
+        let c = a.on_message(&imu(2_000, 0.0)).unwrap().unwrap().command;
+        assert_eq!(c.unwrap().throttle, [50, 51, 52, 53]);
+        // Outputs 9–32 do not exist in SERVO_OUTPUT_RAW: a map naming them refuses the sample.
+        let far = MavlinkOutputs {
+            outputs: [9, 6, 7, 8],
+            ..MavlinkOutputs::default()
+        };
+        let mut b = Assembler::new(VehicleParams::default(), far, 1000.0);
+        b.on_message(&MavMessage::SERVO_OUTPUT_RAW(
+            SERVO_OUTPUT_RAW_DATA::DEFAULT,
+        ));
+        assert_eq!(b.on_message(&imu(2_000, 0.0)), Some(Err(Refusal::Output)));
+    }
+
+    #[test]
     fn late_out_of_range_and_non_finite_samples_are_refused_and_counted() {
         let mut a = thesis();
         assert!(a.on_message(&imu(5_000, 0.0)).unwrap().is_ok());

@@ -2,7 +2,8 @@
 //! `examples/python/autopilot_player.py`, as an autopilot's MAVLink stream (HIGHRES_IMU,
 //! ATTITUDE, LOCAL_POSITION_NED, ACTUATOR_OUTPUT_STATUS at the log's 1 kHz, on the real clock)
 //! to `fdi-proc --mavlink`; the FDI declares the motor the run declared, within one sample of
-//! the run's time, with the run's magnitude, and publishes every health sample on iceoryx2.
+//! the run's time, with the run's magnitude, and publishes every health sample on iceoryx2; a
+//! stray sender's garbage on the same port changes nothing.
 
 use quadfdi_tests::machine;
 use quadfdi_tests::procs::{bin, domain, free_udp_port, out_dir, report};
@@ -55,6 +56,17 @@ fn an_fdi_fed_by_an_autopilots_mavlink_stream_declares_what_the_run_declared() {
         line.clear();
         assert!(said.read_line(&mut line).unwrap() > 0, "fdi-proc ended");
     }
+
+    // A stray sender first: datagrams that are not MAVLink, and a MAVLink 2 frame with a bad
+    // checksum. None of it may stop the FDI or become a sample.
+    let stray = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();
+    for _ in 0..50 {
+        stray.send_to(b"not mavlink at all", &addr).unwrap();
+    }
+    let mut bad_crc = vec![0xFD, 9, 0, 0, 0, 1, 1, 0, 0, 0];
+    bad_crc.extend([0u8; 9]);
+    bad_crc.extend([0xAB, 0xCD]);
+    stray.send_to(&bad_crc, &addr).unwrap();
 
     // The autopilot.
     let script =
