@@ -49,6 +49,9 @@ pub const WRITE_BUFFER: usize = 8 << 20;
 pub const TIME_EVERY_NS: u64 = 10_000_000;
 /// How long the server thread sleeps waiting for a message before it looks at the viewers.
 const POLL: Duration = Duration::from_millis(2);
+/// Viewers served at once (connected or shaking hands); one more is refused, so that a process
+/// opening connections cannot take the monitor's memory ([`WRITE_BUFFER`] each at most).
+pub const MAX_VIEWERS: usize = 8;
 /// A viewer that has not finished its handshake by then is dropped.
 const HANDSHAKE_TIMEOUT: Duration = Duration::from_secs(5);
 
@@ -93,7 +96,8 @@ enum Frame {
 pub struct ServerCounts {
     /// Viewers that completed the handshake.
     pub viewers: u64,
-    /// Handshakes refused or failed (no `foxglove.websocket.v1`, not WebSocket, too slow).
+    /// Handshakes refused or failed (no `foxglove.websocket.v1`, not WebSocket, too slow, more
+    /// than [`MAX_VIEWERS`]).
     pub refused: u64,
     /// Message Data frames sent.
     pub sent: u64,
@@ -379,6 +383,10 @@ impl Server {
     fn accept(&mut self) {
         loop {
             match self.listener.accept() {
+                Ok(_) if self.pending.len() + self.viewers.len() >= MAX_VIEWERS => {
+                    // Dropped at once: the connection closes.
+                    self.counts.refused += 1;
+                }
                 Ok((stream, _)) => {
                     let started = stream.set_nonblocking(true).is_ok();
                     let config = WebSocketConfig::default().max_write_buffer_size(WRITE_BUFFER);
@@ -737,6 +745,20 @@ mod tests {
         );
         let c = feed.finish();
         assert_eq!((c.viewers, c.refused), (1, 3));
+    }
+
+    #[test]
+    fn more_viewers_than_the_cap_are_refused_and_the_rest_still_served() {
+        let mut feed = LiveFeed::bind("127.0.0.1:0", &info()).unwrap();
+        let mut kept: Vec<_> = (0..MAX_VIEWERS)
+            .map(|_| viewer(&feed, Some(SUBPROTOCOL)).unwrap())
+            .collect();
+        assert!(viewer(&feed, Some(SUBPROTOCOL)).is_err(), "one too many");
+        for ws in &mut kept {
+            assert_eq!(text(ws)["op"], "serverInfo");
+        }
+        let c = feed.finish();
+        assert_eq!((c.viewers, c.refused), (MAX_VIEWERS as u64, 1));
     }
 
     #[test]
