@@ -118,6 +118,12 @@ fn run(args: &ProcessArgs, stop: &AtomicBool) -> Result<u64> {
             .rejected
             .saturating_add(u32::try_from(refused).unwrap_or(u32::MAX));
         h.stamp_ns = now_ns();
+        if sensor.is_stale_at(&s, h.stamp_ns) {
+            // Stopped between taking the sample and answering it (SIGSTOP, a long preemption):
+            // the answer is about the past. The queued backlog is dropped on the next take.
+            stats.withheld += 1;
+            continue;
+        }
         health.send(h)?;
         compute.record(h.stamp_ns.saturating_sub(s.stamp_ns));
     }

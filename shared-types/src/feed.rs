@@ -260,6 +260,12 @@ impl Feed {
 /// as if current).
 pub const STALL_TICKS: u64 = 8;
 
+/// Whether a stamped sample is more than [`STALL_TICKS`] old at `now_ns` (an unstamped one,
+/// in-process, never is).
+pub fn stale_at(s: &crate::SensorSample, now_ns: u64) -> bool {
+    s.stamp_ns != 0 && now_ns.saturating_sub(s.stamp_ns) > STALL_TICKS * TICK_NS
+}
+
 /// Ticks in each of the two blocks over which [`Arrival`] takes its minimum (0.5 s at 1 kHz).
 pub const ARRIVAL_BLOCK_TICKS: u64 = 512;
 
@@ -312,6 +318,21 @@ impl Arrival {
 #[cfg(test)]
 mod arrival_tests {
     use super::*;
+
+    #[test]
+    fn a_sample_is_stale_past_the_stall_bound_and_an_unstamped_one_never() {
+        let s = crate::SensorSample {
+            stamp_ns: 1_000_000_000,
+            ..crate::SensorSample::zeroed()
+        };
+        let bound = STALL_TICKS * TICK_NS;
+        assert!(!stale_at(&s, s.stamp_ns + bound));
+        assert!(stale_at(&s, s.stamp_ns + bound + 1));
+        // A clock read before the stamp (another core's) is not "stale".
+        assert!(!stale_at(&s, s.stamp_ns - 5));
+        let unstamped = crate::SensorSample::zeroed();
+        assert!(!stale_at(&unstamped, u64::MAX));
+    }
 
     #[test]
     fn the_plant_schedule_is_its_earliest_phase_and_follows_a_later_one_within_two_blocks() {
@@ -491,9 +512,13 @@ impl SensorFeed {
     }
 
     fn is_late(&self, s: &crate::SensorSample) -> bool {
-        self.realtime
-            && s.stamp_ns != 0
-            && now_ns().saturating_sub(s.stamp_ns) > STALL_TICKS * TICK_NS
+        self.is_stale_at(s, now_ns())
+    }
+
+    /// Whether sample `s` is stale at `now_ns` in a realtime run: more than [`STALL_TICKS`]
+    /// after its publication. An answer to it must not be published as if current.
+    pub fn is_stale_at(&self, s: &crate::SensorSample, now_ns: u64) -> bool {
+        self.realtime && stale_at(s, now_ns)
     }
 
     /// The next sample of the stream; `Ok(None)` at the end of the run (the plant's end marker,
@@ -574,6 +599,10 @@ pub struct ProcessStats {
     pub guarded: u64,
     /// Times the FDI started its observers over in flight.
     pub resyncs: u64,
+    /// Answers not published (realtime): the process was stopped between taking a fresh sample
+    /// and answering it, so the sample was stale — more than [`STALL_TICKS`] old — by then.
+    #[serde(default)]
+    pub withheld: u64,
     /// Wall time from the process's first sample to its exit, s.
     #[serde(default)]
     pub wall_s: f64,
