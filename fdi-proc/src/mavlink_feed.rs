@@ -11,6 +11,7 @@ use fdi_proc::rate::Rate;
 use fdi_proc::{Fdi, FdiConfig};
 use mavlink::dialects::common::MavMessage;
 use mavlink::{Connectable, ConnectionAddress, MavConnection};
+use shared_types::bits::{DeclarationEvent, verdict_changes};
 use shared_types::feed::ProcessStats;
 use shared_types::latency::LatencyRecorder;
 use shared_types::rt::now_ns;
@@ -39,15 +40,8 @@ pub fn run(addr: &str, cli: &Cli, stop: &AtomicBool) -> Result<u64> {
         Some(p) => VehicleFile::load(p)?,
         None => VehicleFile::thesis(),
     };
-    let rate = Rate::new(vehicle.rate_hz).with_context(|| {
-        format!(
-            "vehicle {}: the FDI runs at {}–{} Hz, not {} Hz",
-            vehicle.name,
-            Rate::MIN_HZ,
-            Rate::MAX_HZ,
-            vehicle.rate_hz
-        )
-    })?;
+    let rate = Rate::checked(vehicle.rate_hz)
+        .map_err(|e| anyhow::anyhow!("vehicle {}: {e}", vehicle.name))?;
     let cfg = FdiConfig::default().tuned(&vehicle.fdi);
     let mut fdi = Fdi::for_vehicle(vehicle.params(), rate, cfg);
     let mut asm = Assembler::new(vehicle.params(), vehicle.mavlink, vehicle.rate_hz);
@@ -130,25 +124,25 @@ fn step(fdi: &mut Fdi, a: &Assembled, tally: &mut Tally) -> HealthSample {
 
 /// Say each new declaration and change of kind on stderr.
 fn say_declarations(h: &HealthSample, verdict: &mut (MotorSet, FaultKinds), rate_hz: f64) {
-    let (mask, kinds) = (h.declared(), h.kinds());
+    let now = (h.declared(), h.kinds());
     let t = h.tick as f64 / rate_hz;
-    for m in mask.iter() {
-        let kind = kinds.get(m);
-        if !verdict.0.contains(m) {
-            eprintln!(
+    for (m, event, kind) in verdict_changes(*verdict, now) {
+        match event {
+            DeclarationEvent::Declared => eprintln!(
                 "fdi-proc: motor {} declared at t = {t:.3} s (tick {}): {kind}, {:.0} % thrust lost",
                 m + 1,
                 h.tick,
                 100.0 * h.gamma[m].clamp(0.0, 1.0)
-            );
-        } else if kind != verdict.1.get(m) {
-            eprintln!(
-                "fdi-proc: motor {} classified {kind} at t = {t:.3} s",
-                m + 1
-            );
+            ),
+            DeclarationEvent::Classified => {
+                eprintln!(
+                    "fdi-proc: motor {} classified {kind} at t = {t:.3} s",
+                    m + 1
+                );
+            }
         }
     }
-    *verdict = (mask, kinds);
+    *verdict = now;
 }
 
 /// The end: one summary line, and the stats and latency files with `--out`.

@@ -26,6 +26,17 @@ impl Rate {
             .then_some(Self { hz })
     }
 
+    /// [`Rate::new`], or why not, in words for an error message.
+    pub fn checked(hz: f64) -> Result<Self, String> {
+        Self::new(hz).ok_or_else(|| {
+            format!(
+                "the FDI runs at {}–{} Hz, not {hz} Hz",
+                Self::MIN_HZ,
+                Self::MAX_HZ
+            )
+        })
+    }
+
     /// Samples per second.
     pub fn hz(self) -> f64 {
         self.hz

@@ -53,15 +53,7 @@ impl ReplayVehicle {
     }
 
     fn rate(&self) -> Result<Rate> {
-        Rate::new(self.rate_hz).with_context(|| {
-            format!(
-                "{}: the FDI runs at {}–{} Hz, not {} Hz",
-                self.source,
-                Rate::MIN_HZ,
-                Rate::MAX_HZ,
-                self.rate_hz
-            )
-        })
+        Rate::checked(self.rate_hz).map_err(|e| anyhow::anyhow!("{}: {e}", self.source))
     }
 }
 

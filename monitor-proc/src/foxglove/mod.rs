@@ -231,7 +231,6 @@ impl<S: Sink> Encoder<S> {
             mode: None,
             scored: 0,
         };
-        e.text.clear();
         transform_json(
             &mut e.text,
             0,

@@ -34,45 +34,7 @@ use store::{PLOT_RECORDS, PlotStore, Timeseries};
 /// goes on).
 pub const MAX_DECLARATIONS: usize = 10_000;
 
-/// What an entry of [`Scorer::declarations`] records.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum DeclarationEvent {
-    /// The motor was declared faulty.
-    Declared,
-    /// A declared motor's kind changed.
-    Classified,
-}
-
-impl DeclarationEvent {
-    /// As in report.json: `declared` or `classified`.
-    pub fn name(self) -> &'static str {
-        match self {
-            Self::Declared => "declared",
-            Self::Classified => "classified",
-        }
-    }
-}
-
-/// What the FDI's verdict says anew from `before` to `now` (each the declared motors and their
-/// kinds): the rising edge of a mask bit is [`DeclarationEvent::Declared`], a declared motor's
-/// changed kind [`DeclarationEvent::Classified`]; lowest motor (0-based) first, at most one each.
-/// The scorer, run.mcap and the ground station's STATUSTEXT all read declarations this way.
-pub fn verdict_changes(
-    before: (MotorSet, FaultKinds),
-    now: (MotorSet, FaultKinds),
-) -> impl Iterator<Item = (usize, DeclarationEvent, shared_types::FaultKind)> {
-    let ((mask0, kinds0), (mask, kinds)) = (before, now);
-    mask.iter().filter_map(move |m| {
-        let event = if !mask0.contains(m) {
-            DeclarationEvent::Declared
-        } else if kinds.get(m) != kinds0.get(m) {
-            DeclarationEvent::Classified
-        } else {
-            return None;
-        };
-        Some((m, event, kinds.get(m)))
-    })
-}
+pub use shared_types::bits::{DeclarationEvent, verdict_changes};
 
 /// One declaration or classification of the FDI.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
