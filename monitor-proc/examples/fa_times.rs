@@ -3,7 +3,7 @@
 //! first false declaration (time after lift-off, motor, kind) and how many. `ONLY=family` keeps
 //! only that effect family on (`sag`, `payload`, `com`, `gyro`, `accel`, `ground`, `lag`, `map`,
 //! `drag`, `turb`; comma-separated); `OFF=family` switches one off; `WRITE=dir` writes each
-//! flight's scenario; `ALL=1` lists every declaration.
+//! flight's scenario; `ALL=1` lists every declaration; `IDX=3,17` flies only those flights.
 //! `cargo run --release -p monitor-proc --example fa_times -- [flights] [seed]`
 use monitor_proc::inprocess::{RunOptions, run};
 use monitor_proc::montecarlo::{DrawConfig, FaultClass, draw};
@@ -48,8 +48,14 @@ fn main() {
         effects: true,
         ..Default::default()
     };
+    let picked: Option<Vec<u64>> = std::env::var("IDX")
+        .ok()
+        .map(|s| s.split(',').filter_map(|x| x.trim().parse().ok()).collect());
     let mut bad = 0;
     for i in 0..n {
+        if picked.as_ref().is_some_and(|p| !p.contains(&i)) {
+            continue;
+        }
         let mut d = draw(seed, i, &cfg);
         let e = &mut d.scenario.effects;
         for f in FAMILIES {
