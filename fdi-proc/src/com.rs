@@ -119,6 +119,17 @@ impl ComEstimate {
         }
     }
 
+    /// Move the offset by `delta_m` (x, y; within its bounds): the moment another model term
+    /// took over ([`crate::drag`]) is given back here, so that the total does not jump.
+    pub fn shift(&mut self, delta_m: [f64; 2]) {
+        if !delta_m.iter().all(|d| d.is_finite()) {
+            return;
+        }
+        for (c, d) in self.offset_m.iter_mut().zip(delta_m) {
+            *c = (*c + d).clamp(-self.limit_m, self.limit_m);
+        }
+    }
+
     /// True once the offset has been learned for [`KNOWN_AFTER_S`], or the W have shown no
     /// torque pattern for [`QUIET_S`] ([`ComEstimate::watch`]).
     pub fn known(&self) -> bool {
@@ -308,6 +319,22 @@ mod tests {
             pattern.learn([0.0, 0.0], 22.6, FAST_TAU_S, h);
         }
         assert!(pattern.known(), "learned for three time constants");
+    }
+
+    #[test]
+    fn a_shift_moves_the_offset_within_its_bounds() {
+        let mut est = ComEstimate::new(0.1475);
+        est.shift([0.002, -0.001]);
+        assert_eq!(est.offset_m(), [0.002, -0.001]);
+        est.shift([1.0, f64::NAN]);
+        assert_eq!(
+            est.offset_m(),
+            [0.002, -0.001],
+            "a non-finite shift is ignored"
+        );
+        est.shift([1.0, -1.0]);
+        let limit = MAX_OFFSET_ARMS * 0.1475;
+        assert_eq!(est.offset_m(), [limit, -limit]);
     }
 
     #[test]

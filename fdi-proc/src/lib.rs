@@ -41,6 +41,7 @@
 pub mod com;
 pub mod companion;
 pub mod decision;
+pub mod drag;
 pub mod filters;
 pub mod health;
 pub mod kind;
@@ -53,6 +54,7 @@ pub mod tracking;
 
 use com::ComEstimate;
 use decision::{Finding, IsolationInputs, Isolator};
+use drag::RotorDrag;
 use filters::Lpf1;
 use health::{HealthEstimate, HealthObserver, Known};
 use motor_model::{MotorDrive, MotorModel};
@@ -294,6 +296,8 @@ pub struct Fdi {
     trim: Trim,
     /// The centre-of-mass offset the torques show.
     com: ComEstimate,
+    /// The rotor-drag moment the in-plane force makes.
+    drag: RotorDrag,
     isolator: Isolator,
     declared: DeclaredMotors,
     /// W reported instead of the observer's per-motor estimate once a rotor is dead.
@@ -354,6 +358,7 @@ impl Fdi {
                 primed: false,
             },
             com: ComEstimate::new(model.arm_m),
+            drag: RotorDrag::new(model.mass_kg, model.arm_m, h),
             isolator: Self::isolator(&cfg, rate),
             declared: DeclaredMotors::new(cfg.kinds, rate),
             reported_w: None,
@@ -498,6 +503,7 @@ impl Fdi {
             self.armed_tick = s.tick;
             self.liftoff = None;
             self.com = ComEstimate::new(self.model.arm_m);
+            self.drag = RotorDrag::new(self.model.mass_kg, self.model.arm_m, self.rate.h());
             self.climb = Lpf1::new(LIFTOFF_CLIMB_TAU_S, self.rate.h());
             self.height = Lpf1::new(LIFTOFF_CLIMB_TAU_S, self.rate.h());
             self.rejoined = self.ground_ticks < self.cfg.min_ground_ticks;
@@ -518,7 +524,10 @@ impl Fdi {
         let gamma = *self.declared.gamma();
         let v: [f64; 4] = core::array::from_fn(|m| trim * (1.0 - gamma[m]) * omega_sq[m]);
         let mut u: [f64; 4] = core::array::from_fn(|r| (0..4).map(|c| self.a[r][c] * v[c]).sum());
-        let torque_bias = self.com.torque(u[0]);
+        self.drag.sense([s.accel_mps2[0], s.accel_mps2[1]]);
+        let offset = self.com.torque(u[0]);
+        let flapping = self.drag.torque();
+        let torque_bias = [offset[0] + flapping[0], offset[1] + flapping[1]];
         u[1] += torque_bias[0];
         u[2] += torque_bias[1];
         let grounded = !armed || (alt < self.cfg.ground_alt_m && u[0] < 0.95 * self.weight());
@@ -726,20 +735,48 @@ impl Fdi {
         let thrust_loss =
             self.health
                 .loss_beyond_known(est, weakest, self.trim.value, &d.known_losses());
-        if !ComEstimate::gate(&est.w_new)
-            || !ComEstimate::gate_on_trim(thrust_loss, 1.0 - est.w_new[weakest])
-        {
+        let no_yaw = ComEstimate::gate(&est.w_new);
+        let thrust = self.trim.value * est.thrust_exp;
+        let fast = (tick.saturating_sub(liftoff) as f64) * self.rate.h() < com::FAST_WINDOW_S;
+        let nominal = !fast && mask.is_empty();
+        if nominal {
+            // (Not through the lift-off's own transient, which is the offset's to learn, nor
+            // against a declared motor's estimate catching up.)
+            self.learn_drag(est, no_yaw, thrust);
+        }
+        // The collective's gate only while the offset learns fast or a motor is declared: at
+        // the slow time constant a step's first 150 ms (until the yaw channel shows it) move the
+        // offset by 1.5 % of the step's torque, while the collective's own swings in turbulence
+        // (±3–10 % of a rotor: throttle-map shape, motor lag, sag under load) would keep the
+        // gate shut for good. With a motor declared the collective is what tells its estimate
+        // is behind (an intermittent motor back on), which the offset must not take.
+        let collective_ok =
+            nominal || ComEstimate::gate_on_trim(thrust_loss, 1.0 - est.w_new[weakest]);
+        if !no_yaw || !collective_ok {
             return;
         }
-        let fast = (tick.saturating_sub(liftoff) as f64) * self.rate.h() < com::FAST_WINDOW_S;
         let tau = if fast {
             com::FAST_TAU_S
         } else {
             com::SLOW_TAU_S
         };
-        let thrust = self.trim.value * est.thrust_exp;
         self.com
             .learn(est.torque_residual, thrust, tau, self.rate.h());
+    }
+
+    /// Learn the hub height from the fluctuations of the torques and the in-plane force
+    /// ([`drag`]) while the W show no yaw pattern (`no_yaw`), and give the moment it now adds at
+    /// the mean force back to the offset (at thrust `thrust`, N): the two together explain the
+    /// same mean moment as before, the height alone what changes with the air.
+    fn learn_drag(&mut self, est: &HealthEstimate, no_yaw: bool, thrust: f64) {
+        let dh = self
+            .drag
+            .learn(est.torque_residual, no_yaw, drag::TAU_S, self.rate.h());
+        if dh != 0.0 && thrust > 1e-3 {
+            // Offset torque (c_y·T, −c_x·T), drag moment (h·F_y, −h·F_x): hold their sum.
+            let [fx, fy] = self.drag.mean_force_n();
+            self.com.shift([-dh * fx / thrust, -dh * fy / thrust]);
+        }
     }
 
     /// The centre-of-mass offset learned so far (x forward, y right), m.

@@ -36,8 +36,7 @@ const EFFECTS: &[(&str, &str)] = &[
     ("ground effect", "ground_effect = true"),
     ("motor lag 1.5x", "motor_tau_scale = 1.5"),
     ("throttle map -5 %", "throttle_map_error = -0.05"),
-    // Half the top of the range: at 0.4 /s with the hubs 5 cm up the gust's blade-flapping
-    // moment is still declared (issue 18's note; the model would need a rotor-drag term).
+    // Half the top of the range; the top is `the_rotor_drag_moment_is_learned_in_cruise`.
     (
         "rotor drag and flapping",
         "rotor_drag_per_s = 0.2\nrotor_hub_height_m = 0.025",
@@ -55,6 +54,24 @@ fn scenario(effects: &str, seed: u64, fault: Option<u8>) -> Scenario {
     Scenario::from_toml_str(&text, "effects test").expect("valid scenario")
 }
 
+/// What is wrong with the 20 % step at 25 s on motor `seed % 4 + 1` under `effects`: not the
+/// FDI's first declaration, later than 50 ms, sized off by more than 2.5 pp, or a false alarm.
+fn step_failure(effects: &str, seed: u64) -> Option<String> {
+    let m = (seed % 4) as u8 + 1;
+    let r = run(&scenario(effects, seed, Some(m)), RunOptions::default()).report;
+    let f = &r.faults[0];
+    let ok = f.isolation_correct
+        && f.detection_time_s.is_some_and(|t| t <= 0.05)
+        && f.magnitude_error_pp.is_some_and(|e| e <= 2.5)
+        && r.false_alarms == 0;
+    (!ok).then(|| {
+        format!(
+            "seed {seed} 20 % step on motor {m}: isolated {}, detection {:?}, magnitude {:?} pp, {} false alarm(s)",
+            f.isolation_correct, f.detection_time_s, f.magnitude_error_pp, r.false_alarms
+        )
+    })
+}
+
 #[test]
 fn each_effect_alone_raises_no_false_alarm_and_hides_no_step() {
     let mut bad = Vec::new();
@@ -67,20 +84,43 @@ fn each_effect_alone_raises_no_false_alarm_and_hides_no_step() {
                     r.false_alarms, r.declarations
                 ));
             }
-            let m = (seed % 4) as u8 + 1;
-            let r = run(&scenario(body, seed, Some(m)), RunOptions::default()).report;
-            let f = &r.faults[0];
-            let ok = f.isolation_correct
-                && f.detection_time_s.is_some_and(|t| t <= 0.05)
-                && f.magnitude_error_pp.is_some_and(|e| e <= 2.5)
-                && r.false_alarms == 0;
-            if !ok {
-                bad.push(format!(
-                    "{name} seed {seed} 20 % step on motor {m}: isolated {}, detection {:?}, magnitude {:?} pp, {} false alarm(s)",
-                    f.isolation_correct, f.detection_time_s, f.magnitude_error_pp, r.false_alarms
-                ));
-            }
+            bad.extend(step_failure(body, seed).map(|e| format!("{name} {e}")));
         }
     }
+    assert!(bad.is_empty(), "{}", bad.join("\n"));
+}
+
+/// Rotor drag and blade flapping at the top of their range (0.4 /s, hubs 5 cm above the centre of
+/// mass) in the disturbed square (3 m/s wind, a 2 m/s gust at 10 s), the first twelve seeds of
+/// docs/TUNING.md's 30: the in-plane force, and with it the moment, changes with every leg and
+/// with the gust, and the FDI learns the hub height the moment acts at (fdi-proc/src/drag.rs).
+/// No false declaration in cruise, and a 20 % step at 25 s declared on its motor within 50 ms,
+/// sized within 2.5 pp. (Before the hub height was learned, 2 of these twelve declared in
+/// cruise, at the gust and 34 s into the square.) A seed whose nominal flight declares within a
+/// second of the lift-off (0.15–0.2 s after leaving the ground in the wind, before the height is
+/// learned: issue 18's open part, 3 of the 30 seeds with or without it) is counted, not judged:
+/// what follows a false declaration is not cruise; at most a quarter may be.
+#[test]
+fn the_rotor_drag_moment_is_learned_in_cruise() {
+    let body = "rotor_drag_per_s = 0.4\nrotor_hub_height_m = 0.05";
+    let (mut bad, mut at_liftoff) = (Vec::new(), Vec::new());
+    for seed in 3000..3012 {
+        let r = run(&scenario(body, seed, None), RunOptions::default()).report;
+        let lift = r.tracking.liftoff_s.expect("the vehicle lifts off");
+        match r.declarations.iter().find(|d| !d.faulty) {
+            Some(d) if d.t_s <= lift + 1.0 => {
+                at_liftoff.push(seed);
+                continue;
+            }
+            Some(d) => bad.push(format!("seed {seed} nominal: declared in cruise, {d:?}")),
+            None if r.tracking.crashed => bad.push(format!("seed {seed} nominal: crashed")),
+            None => {}
+        }
+        bad.extend(step_failure(body, seed));
+    }
+    assert!(
+        at_liftoff.len() <= 3,
+        "declared at the lift-off: {at_liftoff:?}"
+    );
     assert!(bad.is_empty(), "{}", bad.join("\n"));
 }
