@@ -32,7 +32,7 @@
 //! (normalised by the mean power of the force's fluctuation, at least [`FORCE_FLOOR_G`] of the
 //! weight squared, so that still air with its sensor noise teaches nothing). It learns while the
 //! four W show no yaw pattern ([`crate::com::ComEstimate::gate`]): a weak motor's onset is a step
-//! in the residual that the fluctuation of the force does not follow, and the slow [`TAU_S`]
+//! in the residual that the fluctuation of the force does not follow, and [`TAU_S`]
 //! keeps what one such step can move small. A log without x/y accelerometer (the CrazyPAD
 //! flights) gives no in-plane force: the moment is then 0 and nothing is learned.
 
