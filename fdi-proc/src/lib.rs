@@ -716,29 +716,16 @@ impl Fdi {
             return;
         };
         self.com.watch(&est.w_new, self.rate.h());
-        let d = &self.declared;
-        if d.any_unsettled()
-            || d.changing(tick)
-            || d.reclassifying(tick)
-            || d.stuck().is_some()
-            || d.dead().is_some()
-        {
-            return;
-        }
-        let mask = d.mask();
-        let Some(weakest) = (0..MOTORS)
-            .filter(|&m| !mask.contains(m))
-            .min_by(|&a, &b| est.w_new[a].total_cmp(&est.w_new[b]))
-        else {
+        let Some(collective_agrees) = self.collective_shows_no_loss(est) else {
             return;
         };
-        let thrust_loss =
-            self.health
-                .loss_beyond_known(est, weakest, self.trim.value, &d.known_losses());
+        if self.torques_unsure(tick) {
+            return;
+        }
         let no_yaw = ComEstimate::gate(&est.w_new);
         let thrust = self.trim.value * est.thrust_exp;
         let fast = (tick.saturating_sub(liftoff) as f64) * self.rate.h() < com::FAST_WINDOW_S;
-        let nominal = !fast && mask.is_empty();
+        let nominal = !fast && self.declared.mask().is_empty();
         if nominal {
             // (Not through the lift-off's own transient, which is the offset's to learn, nor
             // against a declared motor's estimate catching up.)
@@ -750,9 +737,7 @@ impl Fdi {
         // (±3–10 % of a rotor: throttle-map shape, motor lag, sag under load) would keep the
         // gate shut for good. With a motor declared the collective is what tells its estimate
         // is behind (an intermittent motor back on), which the offset must not take.
-        let collective_ok =
-            nominal || ComEstimate::gate_on_trim(thrust_loss, 1.0 - est.w_new[weakest]);
-        if !no_yaw || !collective_ok {
+        if !no_yaw || !(nominal || collective_agrees) {
             return;
         }
         let tau = if fast {
@@ -762,6 +747,35 @@ impl Fdi {
         };
         self.com
             .learn(est.torque_residual, thrust, tau, self.rate.h());
+    }
+
+    /// True while a declared motor's estimate or kind is changing, or a motor is stuck or dead:
+    /// the torques are then what the model knows least, and teach no offset.
+    fn torques_unsure(&self, tick: u64) -> bool {
+        let d = &self.declared;
+        d.any_unsettled()
+            || d.changing(tick)
+            || d.reclassifying(tick)
+            || d.stuck().is_some()
+            || d.dead().is_some()
+    }
+
+    /// Whether the collective against the trim shows no loss beyond what is declared on the
+    /// weakest undeclared motor, small beside the loss its W shows
+    /// ([`ComEstimate::gate_on_trim`]); `None` with every motor declared.
+    fn collective_shows_no_loss(&self, est: &HealthEstimate) -> Option<bool> {
+        let mask = self.declared.mask();
+        let weakest = (0..MOTORS)
+            .filter(|&m| !mask.contains(m))
+            .min_by(|&a, &b| est.w_new[a].total_cmp(&est.w_new[b]))?;
+        let known = self.declared.known_losses();
+        let thrust_loss = self
+            .health
+            .loss_beyond_known(est, weakest, self.trim.value, &known);
+        Some(ComEstimate::gate_on_trim(
+            thrust_loss,
+            1.0 - est.w_new[weakest],
+        ))
     }
 
     /// Learn the hub height from the fluctuations of the torques and the in-plane force
