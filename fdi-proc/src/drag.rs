@@ -62,6 +62,8 @@ pub struct RotorDrag {
     mass_kg: f64,
     floor_n: f64,
     limit_m: f64,
+    /// Learning gain per step, `h/`[`TAU_S`].
+    gain: f64,
     /// The accelerometer's x and y, through the health observer's 20 Hz filter (the vibration at
     /// the rotor frequency is far above it; the torques it is compared with pass the same one).
     accel_f: [Butter2; 2],
@@ -87,6 +89,7 @@ impl RotorDrag {
             mass_kg,
             floor_n: FORCE_FLOOR_G * mass_kg * shared_types::GRAVITY_MPS2,
             limit_m: MAX_HUB_ARMS * arm_m.abs(),
+            gain: (h / TAU_S).min(1.0),
             accel_f: [fast; 2],
             force_n: [0.0; 2],
             force_mean: [Lpf1::new(HP_TAU_S, h); 2],
@@ -125,13 +128,12 @@ impl RotorDrag {
     }
 
     /// Move the hub height towards what explains the fluctuation of `residual` (roll and pitch
-    /// torque the model, this moment included, gave beyond what was measured, N·m), time constant
-    /// `tau_s`, step `h` s; `learn` false only follows the means (a tick the gates are shut).
-    /// Returns the change of the height, m (0 for a non-finite input, which is ignored): the
-    /// moment it adds at the mean force is the offset's to give back ([`RotorDrag::mean_force_n`]).
-    pub fn learn(&mut self, residual: [f64; 2], learn: bool, tau_s: f64, h: f64) -> f64 {
-        let usable = tau_s.is_finite() && tau_s > 0.0 && h.is_finite() && h > 0.0;
-        if !usable || !residual.iter().all(|r| r.is_finite()) {
+    /// torque the model, this moment included, gave beyond what was measured, N·m), one step;
+    /// with the gates shut (`gates_open` false) only the means follow. Returns the change of the
+    /// height, m (0 for a non-finite residual, which is ignored): the moment it adds at the mean
+    /// force is the offset's to give back ([`RotorDrag::mean_force_n`]).
+    pub fn learn(&mut self, residual: [f64; 2], gates_open: bool) -> f64 {
+        if !residual.iter().all(|r| r.is_finite()) {
             return 0.0;
         }
         // (The mean starts at the first sample: no fluctuation before there is a history.)
@@ -151,15 +153,14 @@ impl RotorDrag {
             )
         });
         let power = self.power.update(fx * fx + fy * fy);
-        if !learn {
+        if !gates_open {
             return 0.0;
         }
         // The model lacks −residual; its moment moves by Δh·(F_y, −F_x).
         let along = -rr * fy + rp * fx;
-        let k = (h / tau_s).min(1.0);
         let scale = power.max(self.floor_n * self.floor_n);
         let before = self.hub_m;
-        self.hub_m = (before + k * along / scale).clamp(-self.limit_m, self.limit_m);
+        self.hub_m = (before + self.gain * along / scale).clamp(-self.limit_m, self.limit_m);
         self.hub_m - before
     }
 
@@ -197,7 +198,7 @@ mod tests {
             let model = est.torque();
             let truth = measured(hub, est.force_n());
             let residual = [0, 1].map(|k| model[k] - truth[k] - steady[k]);
-            est.learn(residual, true, TAU_S, H);
+            est.learn(residual, true);
         }
     }
 
@@ -217,14 +218,14 @@ mod tests {
         for i in 0..10_000 {
             let noise = if i % 2 == 0 { 0.01 } else { -0.01 };
             est.sense([0.8 + noise, -0.5]);
-            est.learn([0.03, 0.01], true, TAU_S, H);
+            est.learn([0.03, 0.01], true);
         }
         assert!(est.hub_m().abs() < 1e-4, "{}", est.hub_m());
         // Gates shut: the means follow, the height does not move.
         let mut shut = RotorDrag::new(MASS, ARM, H);
         for i in 0..10_000 {
             shut.sense([(i as f64 * 1e-3).sin(), 0.0]);
-            shut.learn([0.0, (i as f64 * 1e-3).sin()], false, TAU_S, H);
+            shut.learn([0.0, (i as f64 * 1e-3).sin()], false);
         }
         assert_eq!(shut.hub_m(), 0.0);
         let mut far = RotorDrag::new(MASS, ARM, H);
@@ -239,8 +240,7 @@ mod tests {
         let force = est.force_n();
         est.sense([f64::NAN, 0.0]);
         assert_eq!(est.force_n(), force);
-        est.learn([f64::INFINITY, 0.0], true, TAU_S, H);
-        est.learn([0.1, 0.1], true, 0.0, H);
+        est.learn([f64::INFINITY, 0.0], true);
         assert_eq!(est.hub_m(), 0.0);
         assert_eq!(
             RotorDrag::new(MASS, ARM, H).torque(),

@@ -716,9 +716,6 @@ impl Fdi {
             return;
         };
         self.com.watch(&est.w_new, self.rate.h());
-        let Some(collective_agrees) = self.collective_shows_no_loss(est) else {
-            return;
-        };
         if self.torques_unsure(tick) {
             return;
         }
@@ -737,7 +734,8 @@ impl Fdi {
         // (±3–10 % of a rotor: throttle-map shape, motor lag, sag under load) would keep the
         // gate shut for good. With a motor declared the collective is what tells its estimate
         // is behind (an intermittent motor back on), which the offset must not take.
-        if !no_yaw || !(nominal || collective_agrees) {
+        let collective_agrees = || self.collective_shows_no_loss(est).unwrap_or(false);
+        if !no_yaw || !(nominal || collective_agrees()) {
             return;
         }
         let tau = if fast {
@@ -762,7 +760,7 @@ impl Fdi {
 
     /// Whether the collective against the trim shows no loss beyond what is declared on the
     /// weakest undeclared motor, small beside the loss its W shows
-    /// ([`ComEstimate::gate_on_trim`]); `None` with every motor declared.
+    /// ([`ComEstimate::gate_on_trim`]); `None` with every motor declared (nothing to judge).
     fn collective_shows_no_loss(&self, est: &HealthEstimate) -> Option<bool> {
         let mask = self.declared.mask();
         let weakest = (0..MOTORS)
@@ -783,9 +781,7 @@ impl Fdi {
     /// the mean force back to the offset (at thrust `thrust`, N): the two together explain the
     /// same mean moment as before, the height alone what changes with the air.
     fn learn_drag(&mut self, est: &HealthEstimate, no_yaw: bool, thrust: f64) {
-        let dh = self
-            .drag
-            .learn(est.torque_residual, no_yaw, drag::TAU_S, self.rate.h());
+        let dh = self.drag.learn(est.torque_residual, no_yaw);
         if dh != 0.0 && thrust > 1e-3 {
             // Offset torque (c_y·T, −c_x·T), drag moment (h·F_y, −h·F_x): hold their sum.
             let [fx, fy] = self.drag.mean_force_n();
