@@ -5,9 +5,9 @@
 //! air-relative velocity and the rotors make an in-plane force `F` (rotor drag, about `T·d/g`
 //! per m/s of airspeed). It acts at the hubs, a height `h` above the centre of mass, so it also
 //! makes a roll and pitch moment `(0, 0, −h) × F = (h·F_y, −h·F_x)` that the thesis's model does
-//! not have. In a 3 m/s wind on the 2.3 kg vehicle with the hubs 3 cm up that is 0.04 N·m, a
-//! third of what a 5 mm centre-of-mass offset makes, and unlike the offset it follows the wind:
-//! the turbulence moves it over seconds, faster than the offset's slow learning
+//! not have. In a 3 m/s wind on the 2.3 kg vehicle at 0.2 /s with the hubs 3 cm up that is
+//! 0.04 N·m, a third of what a 5 mm centre-of-mass offset makes, and unlike the offset it
+//! follows the wind: the turbulence moves it over seconds, faster than the offset's slow learning
 //! ([`crate::com::SLOW_TAU_S`]) follows and while its gates are shut. Left alone it is the main
 //! cause of false declarations in cruise with every plant effect on (session 13's ablation:
 //! rotor drag off, 0 of 15 cruise false alarms left; any other effect off, 4 to 15).
@@ -17,7 +17,8 @@
 //! the drag coefficient, but it does not need them: the moment is `h·m·(f_y, −f_x)`, so one
 //! unknown, the hub height `ĥ`, explains it in every wind. The body drag acts at the centre of
 //! mass and makes no moment, so `ĥ` comes out a little below the true hub height (by the body
-//! drag's share of the in-plane force, 15–35 % on this vehicle); what is left is a fraction of
+//! drag's share of the in-plane force: by the plant's formulas 15–35 % on this vehicle at
+//! 3–8 m/s and 0.2 /s); what is left is a fraction of
 //! the moment and follows the same direction. A constant accelerometer bias makes a constant
 //! moment `ĥ·m·b` that the centre-of-mass offset absorbs.
 //!
