@@ -98,29 +98,19 @@ fn a_lockstep_run_detects_exactly_as_the_in_process_run_bit_for_bit() {
     assert!(got_cmd == want_cmd, "CommandSample streams differ");
 }
 
+/// A realtime run on a shared machine loses samples only when the platform takes a process off
+/// the CPU for longer than the stall bound (`STALL_TICKS`): the process then drops the stale
+/// backlog on purpose and says so. CI once saw an 18 ms descheduling of the controller. So the test
+/// asserts the accounting, which no platform can excuse: every sample is received or reported
+/// dropped by the process that stalled, and without a stall nothing is lost.
 #[test]
-fn a_short_realtime_run_completes_with_zero_lost_samples() {
+fn a_short_realtime_run_accounts_for_every_sample_and_loses_none_without_a_stall() {
     let _turn = quadfdi_tests::machine::turn();
     let s = Scenario::from_toml_str("name = \"rt-short\"\nduration_s = 4.0\nseed = 3\n[mission]\nkind = \"hover\"\ntakeoff_at_s = 1.0\n", "test").unwrap();
     let dir = out_dir("realtime");
     let file = scenario_file(&dir, &s);
     run_monitor("realtime", &domain("rt"), &file, &dir, &[]);
     let r = report(&dir);
-    assert_eq!(r["complete"], true);
-    assert_eq!(r["samples"]["sensor_sent"], 4000, "{r}");
-    assert_eq!(r["samples"]["health_received"], 4000, "{r}");
-    assert_eq!(r["samples"]["lost"], 0, "{r}");
-    assert_eq!(r["latency_ns"]["detection_loop"]["count"], 4000);
-    for name in ["detection_loop", "control_loop", "end_to_end"] {
-        let hgrm = std::fs::read_to_string(dir.join(format!("{name}.hgrm"))).unwrap();
-        assert!(
-            hgrm.contains("Percentile") && hgrm.contains("#[Max"),
-            "{name}.hgrm"
-        );
-        assert!(dir.join(format!("{name}.hlog")).exists());
-    }
-    // The default wake-ups: the FDI polls inside its window (hybrid) and reports what that
-    // costs; the controller blocks on the event and polls not at all.
     let stats = |name: &str| {
         let p = r["processes"]
             .as_array()
@@ -131,6 +121,44 @@ fn a_short_realtime_run_completes_with_zero_lost_samples() {
         p.unwrap_or_else(|| panic!("{name} missing: {r}"))["stats"].clone()
     };
     let (fdi, controller) = (stats("fdi-proc"), stats("controller-proc"));
+    // Sensor samples a process did not answer: a dropped backlog, or an answer withheld because
+    // the process was stopped between taking the sample and answering it.
+    let dropped = |p: &serde_json::Value| {
+        let lost = p["lost"]["sensor"].as_u64().unwrap();
+        assert!(
+            lost == 0 || p["stalls"].as_u64().unwrap() > 0,
+            "{lost} sensor samples lost without a reported stall: {p}"
+        );
+        lost + p["withheld"].as_u64().unwrap()
+    };
+    let (fdi_dropped, controller_dropped) = (dropped(&fdi), dropped(&controller));
+    assert_eq!(r["complete"], true);
+    assert_eq!(r["samples"]["sensor_sent"], 4000, "{r}");
+    assert_eq!(
+        r["samples"]["health_received"].as_u64().unwrap(),
+        4000 - fdi_dropped,
+        "{r}"
+    );
+    // The monitor's gaps: ticks without a command, ticks without health.
+    assert_eq!(
+        r["samples"]["lost"].as_u64().unwrap(),
+        controller_dropped + fdi_dropped,
+        "{r}"
+    );
+    assert_eq!(
+        r["latency_ns"]["detection_loop"]["count"],
+        r["samples"]["health_received"]
+    );
+    for name in ["detection_loop", "control_loop", "end_to_end"] {
+        let hgrm = std::fs::read_to_string(dir.join(format!("{name}.hgrm"))).unwrap();
+        assert!(
+            hgrm.contains("Percentile") && hgrm.contains("#[Max"),
+            "{name}.hgrm"
+        );
+        assert!(dir.join(format!("{name}.hlog")).exists());
+    }
+    // The default wake-ups: the FDI polls inside its window (hybrid) and reports what that
+    // costs; the controller blocks on the event and polls not at all.
     let wall = fdi["wall_s"].as_f64().unwrap();
     assert!(
         (3.5..6.0).contains(&wall),
