@@ -54,6 +54,13 @@ pub const EXCESS_PERSIST_FACTOR: u32 = 2;
 /// that only turns the vehicle, makes the same roll and pitch pattern with no deficit at all.
 pub const THRUST_SHARE: f64 = 0.5;
 
+/// How far the yaw rate residual must lean towards a motor, in units of its threshold, for a
+/// loss to count as showing its reaction torque ([`IsolationInputs::shows_yaw`]). A tenth: a
+/// 10 % loss from t = 0 drives the residual to only about a third of its threshold in the first
+/// second, and at 0.3 it was declared up to 4.2 s after the lift-off; the false alarms it lets
+/// through against 0.3 are few (19.8 against 17.6 per flight hour, master seed 5252).
+pub const YAW_RATE_SHARE: f64 = 0.1;
+
 /// What the isolation looks at in one tick.
 #[derive(Debug, Clone, Copy)]
 pub struct IsolationInputs {
@@ -72,6 +79,10 @@ pub struct IsolationInputs {
     /// set while the centre-of-mass offset is not yet known, which makes the same roll and
     /// pitch pattern as a weak motor.
     pub yaw_required: bool,
+    /// The Thau observer's yaw rate residual in units of its threshold (r_z/δ_z): with
+    /// `yaw_required`, a loss on `m` must also lean this residual its way
+    /// ([`IsolationInputs::shows_yaw`]).
+    pub yaw_rate: f64,
     /// An excess may be declared (not in the first second of monitoring: the lift-off
     /// transient of a weak motor makes its diagonal look like one, with the trim still
     /// converging).
@@ -88,7 +99,29 @@ impl IsolationInputs {
             && consistent[m]
             && self.w[m] < 1.0 - self.delta_w
             && self.thrust_loss[m] > THRUST_SHARE * (1.0 - self.w[m]).max(self.delta_w)
-            && (!self.yaw_required || crate::com::ComEstimate::yaw_shows(&self.w, m))
+            && self.shows_yaw(m)
+    }
+
+    /// True unless `yaw_required` and motor `m`'s reaction torque about yaw is missing: both the
+    /// yaw part of the four W ([`crate::com::ComEstimate::yaw_shows`]) and the Thau observer's
+    /// yaw rate residual (at least [`YAW_RATE_SHARE`] of its threshold, with `m`'s sign of Table
+    /// 4.1) must show it.
+    ///
+    /// Why both: the W's yaw part comes through the 2 Hz yaw filter, which in the first 0.1–0.2
+    /// s in the air still holds the spin-up and the lift-off. In nominal flights with every
+    /// plant effect it read 0.02–0.03 there (a 10 % loss's size), with the sign of the motor
+    /// the false declaration then named, while the rate residual, which integrates the same
+    /// torque without that memory, sat within a few thousandths of a rad/s of zero. Measured
+    /// (docs/TUNING.md, "The yaw channel's memory of the spin-up"): false alarms per flight
+    /// hour with every effect 41.4 → 21.1 and 36.6 → 16.1 on two master seeds; a weak motor
+    /// from t = 0 declared 0.05 / 0.17 s (median / worst) after the lift-off instead of 0.02 /
+    /// 0.07 s.
+    pub fn shows_yaw(&self, m: usize) -> bool {
+        if !self.yaw_required {
+            return true;
+        }
+        let lean = f64::from(SIGN_TABLE[m][2]) * self.yaw_rate;
+        crate::com::ComEstimate::yaw_shows(&self.w, m) && lean >= YAW_RATE_SHARE
     }
 
     /// An excess on `m` (a motor giving more than it is asked: stuck above its command): the
@@ -237,7 +270,7 @@ impl Isolator {
         }
         let mut slow = None;
         for m in 0..4 {
-            let shows = !i.yaw_required || crate::com::ComEstimate::yaw_shows(&i.w, m);
+            let shows = i.shows_yaw(m);
             let step = if consistent[m] && shows && i.w[m].is_finite() && i.thrust_loss[m] > 0.0 {
                 (1.0 - i.w[m]).clamp(-1.0, 1.0)
             } else {
@@ -282,6 +315,7 @@ mod tests {
             delta_w: 0.05,
             excluded,
             yaw_required: false,
+            yaw_rate: 0.0,
             excess_allowed: true,
         }
     }
@@ -315,6 +349,7 @@ mod tests {
             delta_w: 0.05,
             excluded: MotorSet::EMPTY,
             yaw_required: false,
+            yaw_rate: 0.0,
             excess_allowed: true,
         };
         let mut iso = Isolator::new(8);
@@ -356,13 +391,23 @@ mod tests {
         // Motor 3 weak by 20 %, thrust short by as much, yaw caught up.
         let weak = inp(&[1, 1, 0], &[1.0, 1.0, 0.8, 1.0], MotorSet::EMPTY);
         assert_eq!(declares(&weak), loss);
-        assert_eq!(
-            declares(&IsolationInputs {
-                yaw_required: true,
-                ..weak
-            }),
-            loss
-        );
+        // Before the offset is known: the W's yaw part and the yaw rate residual both show
+        // motor 3's reaction torque (its yaw sign is +).
+        let yaw_seen = IsolationInputs {
+            yaw_required: true,
+            yaw_rate: 0.5,
+            ..weak
+        };
+        assert_eq!(declares(&yaw_seen), loss);
+        // The W's yaw part alone (what the 2 Hz yaw filter still holds from the spin-up) is
+        // not enough, nor a rate residual leaning the other way.
+        for yaw_rate in [0.0, YAW_RATE_SHARE * 0.9, -0.5] {
+            let i = IsolationInputs {
+                yaw_rate,
+                ..yaw_seen
+            };
+            assert_eq!(declares(&i), None, "yaw rate {yaw_rate}");
+        }
         // An offset's roll and pitch pattern: W as low, the collective as commanded.
         let offset = IsolationInputs {
             w: [1.2, 1.0, 0.8, 1.0],

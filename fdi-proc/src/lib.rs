@@ -572,6 +572,17 @@ impl Fdi {
         self.model.mass_kg * GRAVITY_MPS2
     }
 
+    /// The Thau yaw rate residual in units of its threshold (0 while there is no threshold).
+    fn yaw_rate_share(&self, obs: &Observation) -> f64 {
+        let delta = self.thresholds.rate_delta()[2];
+        let share = obs.rate[2] / delta;
+        if delta > 0.0 && share.is_finite() {
+            share
+        } else {
+            0.0
+        }
+    }
+
     /// True when the commands ask for enough thrust for the trim to be learned.
     fn carries_weight(&self, est: &HealthEstimate) -> bool {
         est.thrust_exp > self.cfg.trim_min_thrust * self.weight()
@@ -645,6 +656,7 @@ impl Fdi {
             delta_w,
             excluded: self.declared.mask(),
             yaw_required: !self.com.known(),
+            yaw_rate: self.yaw_rate_share(obs),
             excess_allowed: tick >= self.monitoring_since + self.rate.ticks(EXCESS_AFTER_TICKS),
         };
         if let Some(finding) = self.isolator.update(&inputs) {
