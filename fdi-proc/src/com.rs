@@ -19,8 +19,9 @@
 //!   seen there at once.
 //!
 //! **Known or not.** Until the offset has been learned for [`KNOWN_AFTER_S`], or the W have
-//! shown no torque pattern for [`QUIET_S`], a loss must also show its yaw reaction torque
-//! ([`ComEstimate::yaw_shows`]) to be declared: an unlearned offset makes a weak motor's roll and
+//! shown no torque pattern for [`QUIET_S`], a loss must also show its yaw reaction torque to be
+//! declared, in the W's yaw part ([`ComEstimate::yaw_shows`]) and in the Thau yaw rate residual
+//! ([`crate::decision::IsolationInputs::shows_yaw`]): an unlearned offset makes a weak motor's roll and
 //! pitch pattern but never its yaw. [`shared_scale`] is the same split used the other way: the
 //! scale all four motors share, which one motor's loss does not move (the trim follows it while
 //! the vehicle climbs out of the ground effect; docs/TUNING.md, "The lift-off with every plant
@@ -57,7 +58,8 @@ pub const MAX_OFFSET_ARMS: f64 = 0.1;
 /// heading), and until it does a weak motor's W and a common shortfall look alike.
 pub const YAW_CATCH_UP_S: f64 = 0.15;
 /// Learning time after which the offset counts as known, s: three fast time constants (95 %).
-/// Until then a loss near the lift-off must show its reaction torque ([`ComEstimate::yaw_shows`]).
+/// Until then a loss near the lift-off must show its reaction torque
+/// ([`crate::decision::IsolationInputs::shows_yaw`]).
 pub const KNOWN_AFTER_S: f64 = 3.0 * FAST_TAU_S;
 /// The offset also counts as known once the roll and pitch parts of the W have stayed within
 /// this for [`QUIET_S`]: an offset too small to learn is too small to be taken for a loss (a

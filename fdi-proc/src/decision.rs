@@ -75,7 +75,7 @@ pub struct IsolationInputs {
     pub delta_w: f64,
     /// Motors already declared.
     pub excluded: MotorSet,
-    /// A loss must show its reaction torque about yaw ([`crate::com::ComEstimate::yaw_shows`]):
+    /// A loss must show its reaction torque about yaw ([`IsolationInputs::shows_yaw`]):
     /// set while the centre-of-mass offset is not yet known, which makes the same roll and
     /// pitch pattern as a weak motor.
     pub yaw_required: bool,
@@ -111,11 +111,8 @@ impl IsolationInputs {
     /// s in the air still holds the spin-up and the lift-off. In nominal flights with every
     /// plant effect it read 0.02–0.03 there (a 10 % loss's size), with the sign of the motor
     /// the false declaration then named, while the rate residual, which integrates the same
-    /// torque without that memory, sat within a few thousandths of a rad/s of zero. Measured
-    /// (docs/TUNING.md, "The yaw channel's memory of the spin-up"): false alarms per flight
-    /// hour with every effect 41.4 → 21.1 and 36.6 → 16.1 on two master seeds; a weak motor
-    /// from t = 0 declared 0.05 / 0.17 s (median / worst) after the lift-off instead of 0.02 /
-    /// 0.07 s.
+    /// torque without that memory, sat within a few thousandths of a rad/s of zero (measured
+    /// in docs/TUNING.md, "The yaw channel's memory of the spin-up").
     pub fn shows_yaw(&self, m: usize) -> bool {
         if !self.yaw_required {
             return true;

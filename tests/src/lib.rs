@@ -183,6 +183,14 @@ pub mod procs {
         let text = std::fs::read_to_string(dir.join("report.json")).expect("report.json written");
         serde_json::from_str(&text).expect("report.json is JSON")
     }
+
+    /// The entry of process `name` (e.g. `fdi-proc`) in a report.json's `processes`.
+    pub fn process<'a>(report: &'a serde_json::Value, name: &str) -> &'a serde_json::Value {
+        report["processes"]
+            .as_array()
+            .and_then(|ps| ps.iter().find(|p| p["name"] == name))
+            .unwrap_or_else(|| panic!("{name} missing from the report: {report}"))
+    }
 }
 
 /// Finding and signalling the processes of one run (by their `--domain`).

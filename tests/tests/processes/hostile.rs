@@ -5,7 +5,7 @@
 //! any bytes, and a run's shared memory is its owner's.
 
 use proptest::prelude::*;
-use quadfdi_tests::procs::{bin, domain, out_dir, report, run_with_timeout};
+use quadfdi_tests::procs::{bin, domain, out_dir, process, report, run_with_timeout};
 use quadfdi_tests::runs::{hover, start, wait, write};
 use quadfdi_tests::watch::Ticks;
 use shared_types::sequence::{Reject, Sequence};
@@ -185,12 +185,7 @@ fn a_stalled_fdi_drops_its_backlog_and_the_report_times_the_detection_on_the_wal
         "ticks {ticks_s} s, wall {wall_s} s"
     );
     assert!(f["reaction_wall_s"].as_f64().unwrap() >= wall_s);
-    let fdi_rep = r["processes"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .find(|p| p["name"] == "fdi-proc")
-        .unwrap();
+    let fdi_rep = process(&r, "fdi-proc");
     // The 2 s stop is one stall whose backlog was dropped, not answered; a loaded machine may
     // add a short stall of its own (seen with three compilers beside the suite), so at least one.
     let stats = &fdi_rep["stats"];

@@ -2,7 +2,7 @@
 //! with a hard timeout.
 
 use monitor_proc::inprocess::{RunOptions, run};
-use quadfdi_tests::procs::{bin, domain, out_dir, report, run_monitor, run_with_timeout};
+use quadfdi_tests::procs::{bin, domain, out_dir, process, report, run_monitor, run_with_timeout};
 use shared_types::Scenario;
 use shared_types::encode::encode_all;
 use std::process::Command;
@@ -111,16 +111,10 @@ fn a_short_realtime_run_accounts_for_every_sample_and_loses_none_without_a_stall
     let file = scenario_file(&dir, &s);
     run_monitor("realtime", &domain("rt"), &file, &dir, &[]);
     let r = report(&dir);
-    let stats = |name: &str| {
-        let p = r["processes"]
-            .as_array()
-            .unwrap()
-            .iter()
-            .find(|p| p["name"] == name)
-            .cloned();
-        p.unwrap_or_else(|| panic!("{name} missing: {r}"))["stats"].clone()
-    };
-    let (fdi, controller) = (stats("fdi-proc"), stats("controller-proc"));
+    let (fdi, controller) = (
+        &process(&r, "fdi-proc")["stats"],
+        &process(&r, "controller-proc")["stats"],
+    );
     // Sensor samples a process did not answer: a dropped backlog, or an answer withheld because
     // the process was stopped between taking the sample and answering it.
     let dropped = |p: &serde_json::Value| {
@@ -131,7 +125,7 @@ fn a_short_realtime_run_accounts_for_every_sample_and_loses_none_without_a_stall
         );
         lost + p["withheld"].as_u64().unwrap()
     };
-    let (fdi_dropped, controller_dropped) = (dropped(&fdi), dropped(&controller));
+    let (fdi_dropped, controller_dropped) = (dropped(fdi), dropped(controller));
     assert_eq!(r["complete"], true);
     assert_eq!(r["samples"]["sensor_sent"], 4000, "{r}");
     assert_eq!(

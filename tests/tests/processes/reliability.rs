@@ -1,7 +1,7 @@
 //! Break something in a real multi-process run and check what the others did.
 
 use nix::sys::signal::Signal;
-use quadfdi_tests::procs::{bin, domain, out_dir, report};
+use quadfdi_tests::procs::{bin, domain, out_dir, process, report};
 use quadfdi_tests::runs::{hover, start, wait, write};
 use quadfdi_tests::signals::{gone_within, pids, send, wait_for};
 use quadfdi_tests::watch::Ticks;
@@ -30,12 +30,7 @@ fn when_the_fdi_dies_mid_flight_the_vehicle_flies_on_and_the_report_says_so() {
     );
     let r = report(&dir);
     assert_eq!(r["complete"], true, "the flight itself ran to its end: {r}");
-    let fdi_rep = r["processes"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .find(|p| p["name"] == "fdi-proc")
-        .unwrap();
+    let fdi_rep = process(&r, "fdi-proc");
     assert_eq!(fdi_rep["exit"], "killed by signal 9");
     let died_at = fdi_rep["ended_at_s"].as_f64().unwrap();
     assert!(died_at > 2.0 && died_at < 6.0, "died at {died_at}");
@@ -51,13 +46,7 @@ fn when_the_fdi_dies_mid_flight_the_vehicle_flies_on_and_the_report_says_so() {
     );
     assert_eq!(r["tracking"]["crashed"], false);
     for p in ["plant-proc", "controller-proc"] {
-        let e = r["processes"]
-            .as_array()
-            .unwrap()
-            .iter()
-            .find(|x| x["name"] == p)
-            .unwrap();
-        assert_eq!(e["exit"], "exit code 0", "{p} ended cleanly");
+        assert_eq!(process(&r, p)["exit"], "exit code 0", "{p} ended cleanly");
     }
 }
 
@@ -225,14 +214,7 @@ fn an_fdi_restarted_by_hand_rejoins_the_flight_and_detects_a_later_fault() {
         "the fault 6 s after the restart was found: {r}"
     );
     assert!(f["detection_time_s"].as_f64().unwrap() <= 0.15);
-    let died = r["processes"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .find(|p| p["name"] == "fdi-proc")
-        .unwrap()["ended_at_s"]
-        .as_f64()
-        .unwrap();
+    let died = process(&r, "fdi-proc")["ended_at_s"].as_f64().unwrap();
     assert!(
         died > 2.5 && died < 4.0,
         "the first FDI died in flight, at {died} s"
