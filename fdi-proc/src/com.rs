@@ -195,6 +195,18 @@ pub fn shared_scale(w: &[f64; 4]) -> f64 {
     1.0 + common + pattern_parts(w)[2].abs()
 }
 
+/// The scale of the four W when they move together, `None` when they do not: their mean
+/// (1 + the common part), if each of the roll, pitch and yaw parts is below [`GATE_RATIO`] of
+/// the common part. A heavier vehicle or a battery sagging under load weakens all four alike and
+/// turns nothing; any one motor's change, a loss or a motor stuck above its command, moves each
+/// part by as much as the common part (ratio 1), and so does any pair.
+pub fn uniform_scale(w: &[f64; 4]) -> Option<f64> {
+    let common = w.iter().map(|x| x - 1.0).sum::<f64>() / 4.0;
+    let parts = pattern_parts(w);
+    let turned = parts.iter().fold(0.0_f64, |a, p| a.max(p.abs()));
+    (common.is_finite() && turned < GATE_RATIO * common.abs()).then_some(1.0 + common)
+}
+
 /// The roll, pitch and yaw parts of the four W's deviation from 1: `Σ_m S[m][axis]·(W_m − 1)/4`
 /// with `S` the signs of Table 4.1.
 fn pattern_parts(w: &[f64; 4]) -> [f64; 3] {
@@ -209,6 +221,21 @@ fn pattern_parts(w: &[f64; 4]) -> [f64; 3] {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn only_four_w_moving_together_have_a_uniform_scale() {
+        assert_eq!(uniform_scale(&[0.9, 0.91, 0.89, 0.9]), Some(0.9));
+        // One motor low or high, a diagonal pair, a side: each part as large as the common one.
+        for w in [
+            [0.8, 1.0, 1.0, 1.0],
+            [1.0, 1.0, 1.0, 1.2],
+            [0.9, 0.9, 1.0, 1.0],
+            [0.9, 1.0, 0.9, 1.0],
+        ] {
+            assert_eq!(uniform_scale(&w), None, "{w:?}");
+        }
+        assert_eq!(uniform_scale(&[f64::NAN, 1.0, 1.0, 1.0]), None);
+    }
 
     #[test]
     fn a_steady_torque_is_learned_as_the_offset_that_makes_it() {

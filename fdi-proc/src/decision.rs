@@ -54,6 +54,13 @@ pub const EXCESS_PERSIST_FACTOR: u32 = 2;
 /// that only turns the vehicle, makes the same roll and pitch pattern with no deficit at all.
 pub const THRUST_SHARE: f64 = 0.5;
 
+/// A loss candidate's roll and pitch torque deficit, as a loss of that motor, must be at least
+/// this share of the loss its W shows. A weak motor takes its torques with it (torque loss ≈
+/// loss, from its onset: the roll and pitch channels are not low-passed like yaw); a heavier
+/// vehicle or a sagging battery weakens all four alike and makes the thrust deficit with no
+/// torque at all, and its W all fall together.
+pub const TORQUE_SHARE: f64 = 0.5;
+
 /// How far the yaw rate residual must lean towards a motor, in units of its threshold, for a
 /// loss to count as showing its reaction torque ([`IsolationInputs::shows_yaw`]). A tenth: a
 /// 10 % loss from t = 0 drives the residual to only about a third of its threshold in the first
@@ -71,6 +78,10 @@ pub struct IsolationInputs {
     /// Each motor's loss as the thrust channel alone sees it (the collective deficit put on that
     /// motor): positive when the vehicle lifts less than the commands say.
     pub thrust_loss: [f64; 4],
+    /// Each motor's loss as the roll and pitch torques alone see it (the torque deficit beyond
+    /// what is known, projected on what that motor's loss takes): positive when the vehicle
+    /// turns the way a loss of the motor turns it.
+    pub torque_loss: [f64; 4],
     /// Health threshold δ_w.
     pub delta_w: f64,
     /// Motors already declared.
@@ -98,8 +109,16 @@ impl IsolationInputs {
         !self.excluded.contains(m)
             && consistent[m]
             && self.w[m] < 1.0 - self.delta_w
-            && self.thrust_loss[m] > THRUST_SHARE * (1.0 - self.w[m]).max(self.delta_w)
+            && self.deficits_show(m)
             && self.shows_yaw(m)
+    }
+
+    /// Both the thrust and the roll and pitch torques fall short by at least their share
+    /// ([`THRUST_SHARE`], [`TORQUE_SHARE`]) of the loss `m`'s W shows: an offset load turns the
+    /// vehicle without a thrust deficit, a heavier one lacks thrust without turning.
+    fn deficits_show(&self, m: usize) -> bool {
+        let loss = (1.0 - self.w[m]).max(self.delta_w);
+        self.thrust_loss[m] > THRUST_SHARE * loss && self.torque_loss[m] > TORQUE_SHARE * loss
     }
 
     /// True unless `yaw_required` and motor `m`'s reaction torque about yaw is missing: both the
@@ -122,13 +141,18 @@ impl IsolationInputs {
     }
 
     /// An excess on `m` (a motor giving more than it is asked: stuck above its command): the
-    /// votes agree with its row negated, its W is above 1 + δ_w and the thrust is too high.
+    /// votes agree with its row negated, its W is above 1 + δ_w, the thrust is too high and the
+    /// roll and pitch torques turn the vehicle the way `m`'s excess does, by at least
+    /// [`TORQUE_SHARE`] of it (a lighter vehicle, a payload dropped, lifts more with all four W
+    /// high together and turns nothing).
     fn excess_candidate(&self, m: usize, opposed: &[bool; 4]) -> bool {
+        let excess = (self.w[m] - 1.0).max(self.delta_w);
         self.excess_allowed
             && !self.excluded.contains(m)
             && opposed[m]
             && self.w[m] > 1.0 + self.delta_w
             && self.thrust_loss[m] < -0.5 * self.delta_w
+            && self.torque_loss[m] < -TORQUE_SHARE * excess
     }
 }
 
@@ -309,6 +333,7 @@ mod tests {
             votes: *votes,
             w: *w,
             thrust_loss: w.map(|w| 1.0 - w),
+            torque_loss: w.map(|w| 1.0 - w),
             delta_w: 0.05,
             excluded,
             yaw_required: false,
@@ -343,6 +368,7 @@ mod tests {
             votes: [1, 1, 0],
             w: [1.4, 1.0, 0.9, 1.0],
             thrust_loss: [-0.4, -0.4, -0.4, -0.4],
+            torque_loss: [-0.4, 0.0, 0.4, 0.0],
             delta_w: 0.05,
             excluded: MotorSet::EMPTY,
             yaw_required: false,
@@ -358,10 +384,20 @@ mod tests {
                 excess: true
             })
         );
+        // A lighter vehicle (a payload dropped) lifts more with all four W high together and
+        // turns nothing: with the same roll and pitch votes it is no excess.
+        let lighter = IsolationInputs {
+            w: [1.1; 4],
+            torque_loss: [0.01, -0.01, 0.01, -0.01],
+            ..inputs
+        };
+        let mut iso = Isolator::new(8);
+        assert_eq!((0..100).find_map(|_| iso.update(&lighter)), None);
         // A real loss of motor 3 (the thrust falls short) is a loss.
         let inputs = IsolationInputs {
             w: [1.0, 1.0, 0.75, 1.0],
             thrust_loss: [0.25; 4],
+            torque_loss: [-0.25, 0.0, 0.25, 0.0],
             ..inputs
         };
         let mut iso = Isolator::new(8);
@@ -376,7 +412,7 @@ mod tests {
     }
 
     #[test]
-    fn a_loss_needs_its_thrust_and_before_the_offset_is_known_its_yaw() {
+    fn a_loss_needs_its_thrust_and_torques_and_before_the_offset_is_known_its_yaw() {
         let declares = |i: &IsolationInputs| {
             let mut iso = Isolator::new(8);
             (0..100).find_map(|_| iso.update(i))
@@ -420,6 +456,25 @@ mod tests {
             ..offset
         };
         assert_eq!(declares(&lagging), None, "no reaction torque");
+        // A heavier vehicle: all four W low together, the thrust short, the torques as
+        // commanded; a gust's roll and pitch residual pointing at motor 3 does not make it a
+        // loss of motor 3.
+        let heavier = IsolationInputs {
+            w: [0.9; 4],
+            thrust_loss: [0.4; 4],
+            torque_loss: [0.01, -0.01, 0.01, -0.01],
+            ..weak
+        };
+        assert_eq!(declares(&heavier), None, "a thrust deficit without torque");
+        let turned = IsolationInputs {
+            torque_loss: [-0.1, 0.0, 0.1, 0.0],
+            ..heavier
+        };
+        assert_eq!(
+            declares(&turned),
+            loss,
+            "with the torques short as well it is motor 3"
+        );
     }
 
     #[test]

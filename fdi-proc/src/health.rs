@@ -276,10 +276,27 @@ impl HealthObserver {
     /// that stopped takes its torques with it; a collective that falls short of a trim (the
     /// ground effect fading under a trim primed in it) or of a lagging motor model takes none.
     pub fn torque_loss(&self, est: &HealthEstimate, m: usize, trim: f64) -> f64 {
+        self.torque_loss_beyond_known(est, m, trim, &[0.0; 4])
+    }
+
+    /// Motor `m`'s loss as the roll and pitch torques see it beyond the losses already `known`
+    /// (γ̂ of the declared motors, 0 for the others): [`Self::torque_loss`] of the torque deficit
+    /// the declared motors' estimates leave unexplained.
+    pub fn torque_loss_beyond_known(
+        &self,
+        est: &HealthEstimate,
+        m: usize,
+        trim: f64,
+        known: &[f64; 4],
+    ) -> f64 {
         let col = self.loss_column(est, m, trim);
         let (mut num, mut den) = (0.0, 0.0);
         for c in 1..3 {
-            num += col[c] * est.deficit[c] / self.channel_scale(c);
+            let explained: f64 = (0..4)
+                .filter(|&j| known[j] != 0.0)
+                .map(|j| known[j] * self.loss_column(est, j, trim)[c])
+                .sum();
+            num += col[c] * (est.deficit[c] / self.channel_scale(c) - explained);
             den += col[c] * col[c];
         }
         if den > 1e-12 { num / den } else { 0.0 }

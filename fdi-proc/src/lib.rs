@@ -653,6 +653,10 @@ impl Fdi {
                 self.health
                     .loss_beyond_known(&obs.est, m, self.trim.value, &known)
             }),
+            torque_loss: core::array::from_fn(|m| {
+                self.health
+                    .torque_loss_beyond_known(&obs.est, m, self.trim.value, &known)
+            }),
             delta_w,
             excluded: self.declared.mask(),
             yaw_required: !self.com.known(),
@@ -665,13 +669,7 @@ impl Fdi {
         let quiet = !self.isolator.suspicious()
             && self.declared.mask().is_empty()
             && tick >= self.resync_until;
-        if self.lifting(obs, tick) && self.carries_weight(&obs.est) {
-            self.trim
-                .learn_common(&obs.est, self.cfg.trim_liftoff_tau_s, self.rate.h());
-        } else if quiet && self.carries_weight(&obs.est) {
-            self.trim
-                .learn(&obs.est, self.cfg.trim_tau_s, self.rate.h());
-        }
+        self.learn_trim(obs, tick, quiet);
         if tick >= self.resync_until && self.carries_weight(&obs.est) {
             self.learn_com(tick, &obs.est);
         }
@@ -706,6 +704,32 @@ impl Fdi {
             }
         }
         self.phase = self.declared.phase();
+    }
+
+    /// Learn the thrust trim with nothing declared, while the commands carry the weight: in the
+    /// climb out of the ground effect fast, from the scale the four W share by their pattern
+    /// ([`com::shared_scale`]); in quiet flight from their median; and while something is
+    /// suspected only when the four W move together ([`com::uniform_scale`]), at the cruise
+    /// time constant. That last one is not frozen: a payload picked up or a battery sagging
+    /// under load moves all four W alike and turns nothing, and a trim held through a gust's
+    /// suspicion left them low for as long as the gusts went on (in strong turbulence, for
+    /// good), each gust's roll residual then one step from a false declaration. One motor's
+    /// change, which is what is suspected, never moves them together.
+    fn learn_trim(&mut self, obs: &Observation, tick: u64, quiet: bool) {
+        if !self.carries_weight(&obs.est) {
+            return;
+        }
+        let h = self.rate.h();
+        if self.lifting(obs, tick) {
+            self.trim
+                .learn_common(&obs.est, self.cfg.trim_liftoff_tau_s, h);
+        } else if quiet {
+            self.trim.learn(&obs.est, self.cfg.trim_tau_s, h);
+        } else if self.declared.mask().is_empty() && tick >= self.resync_until {
+            if let Some(scale) = com::uniform_scale(&obs.est.w_new) {
+                self.trim.follow(scale, self.cfg.trim_tau_s, h);
+            }
+        }
     }
 
     /// True while the vehicle climbs out of the ground effect (below [`FdiConfig::clear_alt_m`])
