@@ -706,41 +706,52 @@ impl Fdi {
         self.phase = self.declared.phase();
     }
 
-    /// Learn the thrust trim with nothing declared, while the commands carry the weight: in the
+    /// Learn the thrust trim while the commands carry the weight. With nothing declared: in the
     /// climb out of the ground effect fast, from the scale the four W share by their pattern
-    /// ([`com::shared_scale`]); in quiet flight from their median; and while something is
-    /// suspected only when the four W move together ([`com::uniform_scale`]), at the cruise
-    /// time constant. That last one is not frozen: a payload picked up or a battery sagging
-    /// under load moves all four W alike and turns nothing, and a trim held through a gust's
-    /// suspicion left them low for as long as the gusts went on (in strong turbulence, for
-    /// good), each gust's roll residual then one step from a false declaration. One motor's
-    /// change, which is what is suspected, never moves them together.
+    /// ([`com::shared_scale`]); in quiet flight from their median. Otherwise — something
+    /// suspected, or motors declared — only when the four W move together
+    /// ([`com::uniform_scale`]), at the cruise time constant, or the climb's below
+    /// [`FdiConfig::clear_alt_m`].
+    ///
+    /// Why not frozen then: a payload picked up, a battery sagging under load and the ground
+    /// effect fading over the climb move all four W alike and turn nothing. A trim held through
+    /// a gust's suspicion left them low for as long as the gusts went on, each gust's roll
+    /// residual then one step from a false declaration; a trim held from a declaration in the
+    /// first tenth of a second in the air left them 20 % low by the time the vehicle was clear
+    /// of the ground, and two more motors were declared. One motor's change, which is what is
+    /// suspected, and a declared motor's estimate catching up, never move them together.
     fn learn_trim(&mut self, obs: &Observation, tick: u64, quiet: bool) {
         if !self.carries_weight(&obs.est) {
             return;
         }
         let h = self.rate.h();
-        if self.lifting(obs, tick) {
+        let climbing_out = self.climbing_out(obs, tick);
+        if climbing_out && self.declared.mask().is_empty() {
             self.trim
                 .learn_common(&obs.est, self.cfg.trim_liftoff_tau_s, h);
         } else if quiet {
             self.trim.learn(&obs.est, self.cfg.trim_tau_s, h);
-        } else if self.declared.mask().is_empty() && tick >= self.resync_until {
+        } else if tick >= self.resync_until {
             if let Some(scale) = com::uniform_scale(&obs.est.w_new) {
-                self.trim.follow(scale, self.cfg.trim_tau_s, h);
+                let tau = if climbing_out {
+                    self.cfg.trim_liftoff_tau_s
+                } else {
+                    self.cfg.trim_tau_s
+                };
+                self.trim.follow(scale, tau, h);
             }
         }
     }
 
     /// True while the vehicle climbs out of the ground effect (below [`FdiConfig::clear_alt_m`])
-    /// with nothing declared, once the yaw channel shows the lift-off state
-    /// ([`com::YAW_CATCH_UP_S`]): the common scale then changes faster than the trim of cruise
-    /// follows, while a centre-of-mass offset still being learned keeps something suspected.
-    fn lifting(&self, obs: &Observation, tick: u64) -> bool {
+    /// once the yaw channel shows the lift-off state ([`com::YAW_CATCH_UP_S`]): the common scale
+    /// then changes faster than the trim of cruise follows, while a centre-of-mass offset still
+    /// being learned keeps something suspected.
+    fn climbing_out(&self, obs: &Observation, tick: u64) -> bool {
         let yaw_caught_up = self.liftoff.is_some_and(|l| {
             (tick.saturating_sub(l) as f64) * self.rate.h() >= com::YAW_CATCH_UP_S
         });
-        !obs.clear && self.declared.mask().is_empty() && yaw_caught_up
+        !obs.clear && yaw_caught_up
     }
 
     /// Learn the centre-of-mass offset from what the torques show and the thrust does not

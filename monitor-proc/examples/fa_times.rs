@@ -3,7 +3,8 @@
 //! first false declaration (time after lift-off, motor, kind) and how many. `ONLY=family` keeps
 //! only that effect family on (`sag`, `payload`, `com`, `gyro`, `accel`, `ground`, `lag`, `map`,
 //! `drag`, `turb`; comma-separated); `OFF=family` switches one off; `WRITE=dir` writes each
-//! flight's scenario; `ALL=1` lists every declaration; `IDX=3,17` flies only those flights.
+//! flight's scenario; `ALL=1` lists every declaration; `IDX=3,17` flies only those flights;
+//! `FAULTS=1` draws the flights of `montecarlo --effects` (with their faults) instead.
 //! `cargo run --release -p monitor-proc --example fa_times -- [flights] [seed]`
 use monitor_proc::inprocess::{RunOptions, run};
 use monitor_proc::montecarlo::{DrawConfig, FaultClass, draw};
@@ -43,11 +44,13 @@ fn main() {
     let off: Vec<String> = std::env::var("OFF")
         .map(|s| s.split(',').map(str::to_owned).collect())
         .unwrap_or_default();
-    let cfg = DrawConfig {
-        classes: vec![FaultClass::None],
+    let mut cfg = DrawConfig {
         effects: true,
         ..Default::default()
     };
+    if std::env::var_os("FAULTS").is_none() {
+        cfg.classes = vec![FaultClass::None];
+    }
     let picked: Option<Vec<u64>> = std::env::var("IDX")
         .ok()
         .map(|s| s.split(',').filter_map(|x| x.trim().parse().ok()).collect());
