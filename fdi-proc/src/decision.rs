@@ -141,7 +141,10 @@ impl IsolationInputs {
     }
 
     /// An excess on `m` (a motor giving more than it is asked: stuck above its command): the
-    /// votes agree with its row negated, its W is above 1 + δ_w, the thrust is too high and the
+    /// votes agree with its row negated, its W is above 1 + δ_w and above the others' median by
+    /// δ_w (a collective swing in turbulence lifts all four; before the yaw channel shows it, a
+    /// stuck motor stands above them by half its excess, after by all of it: an excess under
+    /// 10 % waits ~0.15 s for the yaw channel), the thrust is too high and the
     /// roll and pitch torques turn the vehicle the way `m`'s excess does, by at least
     /// [`TORQUE_SHARE`] of it (a lighter vehicle, a payload dropped, lifts more with all four W
     /// high together and turns nothing).
@@ -151,9 +154,20 @@ impl IsolationInputs {
             && !self.excluded.contains(m)
             && opposed[m]
             && self.w[m] > 1.0 + self.delta_w
+            && self.w[m] > median_of_others(&self.w, m) + self.delta_w
             && self.thrust_loss[m] < -0.5 * self.delta_w
             && self.torque_loss[m] < -TORQUE_SHARE * excess
     }
+}
+
+/// The median of the three W other than `m`'s.
+fn median_of_others(w: &[f64; 4], m: usize) -> f64 {
+    let mut o = [0.0; 3];
+    for (slot, j) in o.iter_mut().zip((0..4).filter(|&j| j != m)) {
+        *slot = w[j];
+    }
+    o.sort_by(f64::total_cmp);
+    o[1]
 }
 
 /// A declaration.
@@ -393,6 +407,14 @@ mod tests {
         };
         let mut iso = Isolator::new(8);
         assert_eq!((0..100).find_map(|_| iso.update(&lighter)), None);
+        // Nor is a W just over 1 + δ_w when the others rise with it (a collective swing in
+        // turbulence): an excess stands above the others by δ_w.
+        let swing = IsolationInputs {
+            w: [1.06, 1.03, 1.01, 1.02],
+            ..inputs
+        };
+        let mut iso = Isolator::new(8);
+        assert_eq!((0..100).find_map(|_| iso.update(&swing)), None);
         // A real loss of motor 3 (the thrust falls short) is a loss.
         let inputs = IsolationInputs {
             w: [1.0, 1.0, 0.75, 1.0],
