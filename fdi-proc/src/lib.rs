@@ -275,6 +275,11 @@ fn median4(mut v: [f64; 4]) -> f64 {
     0.5 * (v[1] + v[2])
 }
 
+/// How long after the lift-off a climb out of the ground effect may still be under way, s (the
+/// missions climb the first 0.5 m in well under a second; a vehicle that hovers lower is then
+/// in steady ground effect, which moves no W).
+const CLIMB_OUT_S: f64 = 2.0;
+
 /// Time constant of the climb-speed filter that sees the lift-off, s.
 const LIFTOFF_CLIMB_TAU_S: f64 = 0.02;
 
@@ -710,8 +715,10 @@ impl Fdi {
     /// climb out of the ground effect fast, from the scale the four W share by their pattern
     /// ([`com::shared_scale`]); in quiet flight from their median. Otherwise — something
     /// suspected, or motors declared — only when the four W move together
-    /// ([`com::uniform_scale`]), at the cruise time constant, or the climb's below
-    /// [`FdiConfig::clear_alt_m`].
+    /// ([`com::uniform_scale`]): at the cruise time constant while suspected, at the climb's
+    /// below [`FdiConfig::clear_alt_m`] (with motors declared, only in the first
+    /// [`CLIMB_OUT_S`] after the lift-off), and at [`FdiConfig::trim_declared_tau_s`] with
+    /// motors declared after that.
     ///
     /// Why not frozen then: a payload picked up, a battery sagging under load and the ground
     /// effect fading over the climb move all four W alike and turn nothing. A trim held through
@@ -720,6 +727,10 @@ impl Fdi {
     /// first tenth of a second in the air left them 20 % low by the time the vehicle was clear
     /// of the ground, and two more motors were declared. One motor's change, which is what is
     /// suspected, and a declared motor's estimate catching up, never move them together.
+    /// Why slowly with motors declared in cruise: at the cruise time constant the trim took the
+    /// noisy W of a real flight's intermittent motor (CrazyPAD E8, propeller cut to 44 mm, a
+    /// vehicle that hovers inside the ground-effect height) for a common scale and declared a
+    /// healthy motor stuck; at 5 s it does not, and keeps most of the gain in simulation.
     fn learn_trim(&mut self, obs: &Observation, tick: u64, quiet: bool) {
         if !self.carries_weight(&obs.est) {
             return;
@@ -733,14 +744,23 @@ impl Fdi {
             self.trim.learn(&obs.est, self.cfg.trim_tau_s, h);
         } else if tick >= self.resync_until {
             if let Some(scale) = com::uniform_scale(&obs.est.w_new) {
-                let tau = if climbing_out {
+                let declared = !self.declared.mask().is_empty();
+                let tau = if climbing_out && (!declared || self.just_lifted(tick)) {
                     self.cfg.trim_liftoff_tau_s
+                } else if declared {
+                    self.cfg.trim_declared_tau_s
                 } else {
                     self.cfg.trim_tau_s
                 };
                 self.trim.follow(scale, tau, h);
             }
         }
+    }
+
+    /// Within [`CLIMB_OUT_S`] of the lift-off.
+    fn just_lifted(&self, tick: u64) -> bool {
+        self.liftoff
+            .is_some_and(|l| (tick.saturating_sub(l) as f64) * self.rate.h() < CLIMB_OUT_S)
     }
 
     /// True while the vehicle climbs out of the ground effect (below [`FdiConfig::clear_alt_m`])
