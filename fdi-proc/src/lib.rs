@@ -742,18 +742,25 @@ impl Fdi {
                 .learn_common(&obs.est, self.cfg.trim_liftoff_tau_s, h);
         } else if quiet {
             self.trim.learn(&obs.est, self.cfg.trim_tau_s, h);
-        } else if tick >= self.resync_until {
-            if let Some(scale) = com::uniform_scale(&obs.est.w_new) {
-                let declared = !self.declared.mask().is_empty();
-                let tau = if climbing_out && (!declared || self.just_lifted(tick)) {
-                    self.cfg.trim_liftoff_tau_s
-                } else if declared {
-                    self.cfg.trim_declared_tau_s
-                } else {
-                    self.cfg.trim_tau_s
-                };
-                self.trim.follow(scale, tau, h);
-            }
+        } else if tick >= self.resync_until
+            && let Some(scale) = com::uniform_scale(&obs.est.w_new)
+        {
+            let tau = self.uniform_trim_tau(climbing_out, tick);
+            self.trim.follow(scale, tau, h);
+        }
+    }
+
+    /// Time constant with which the trim follows four W moving together ([`Self::learn_trim`]):
+    /// the climb's below the clear altitude (with motors declared, only just after the
+    /// lift-off), the declared one with motors declared, else the cruise one.
+    fn uniform_trim_tau(&self, climbing_out: bool, tick: u64) -> f64 {
+        let declared = !self.declared.mask().is_empty();
+        if climbing_out && (!declared || self.just_lifted(tick)) {
+            self.cfg.trim_liftoff_tau_s
+        } else if declared {
+            self.cfg.trim_declared_tau_s
+        } else {
+            self.cfg.trim_tau_s
         }
     }
 
