@@ -191,8 +191,7 @@ impl ComEstimate {
 /// ground effect fading over the climb, a trim held while something is suspected) moves the
 /// common part alone.
 pub fn shared_scale(w: &[f64; 4]) -> f64 {
-    let common = w.iter().map(|x| x - 1.0).sum::<f64>() / 4.0;
-    1.0 + common + pattern_parts(w)[2].abs()
+    1.0 + common_part(w) + pattern_parts(w)[2].abs()
 }
 
 /// The scale of the four W when they move together, `None` when they do not: their mean
@@ -201,10 +200,15 @@ pub fn shared_scale(w: &[f64; 4]) -> f64 {
 /// turns nothing; any one motor's change, a loss or a motor stuck above its command, moves each
 /// part by as much as the common part (ratio 1), and so does any pair.
 pub fn uniform_scale(w: &[f64; 4]) -> Option<f64> {
-    let common = w.iter().map(|x| x - 1.0).sum::<f64>() / 4.0;
+    let common = common_part(w);
     let parts = pattern_parts(w);
     let turned = parts.iter().fold(0.0_f64, |a, p| a.max(p.abs()));
     (common.is_finite() && turned < GATE_RATIO * common.abs()).then_some(1.0 + common)
+}
+
+/// The common part of the four W's deviation from 1: their mean deviation.
+fn common_part(w: &[f64; 4]) -> f64 {
+    w.iter().map(|x| x - 1.0).sum::<f64>() / 4.0
 }
 
 /// The roll, pitch and yaw parts of the four W's deviation from 1: `Σ_m S[m][axis]·(W_m − 1)/4`

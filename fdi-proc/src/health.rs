@@ -290,16 +290,26 @@ impl HealthObserver {
         known: &[f64; 4],
     ) -> f64 {
         let col = self.loss_column(est, m, trim);
+        let explained = self.known_deficit(est, trim, known);
         let (mut num, mut den) = (0.0, 0.0);
         for c in 1..3 {
-            let explained: f64 = (0..4)
-                .filter(|&j| known[j] != 0.0)
-                .map(|j| known[j] * self.loss_column(est, j, trim)[c])
-                .sum();
-            num += col[c] * (est.deficit[c] / self.channel_scale(c) - explained);
+            num += col[c] * (est.deficit[c] / self.channel_scale(c) - explained[c]);
             den += col[c] * col[c];
         }
         if den > 1e-12 { num / den } else { 0.0 }
+    }
+
+    /// What the `known` losses take from the thrust, roll and pitch channels, scaled as
+    /// [`Self::loss_column`].
+    fn known_deficit(&self, est: &HealthEstimate, trim: f64, known: &[f64; 4]) -> [f64; 3] {
+        let mut out = [0.0; 3];
+        for j in (0..4).filter(|&j| known[j] != 0.0) {
+            let col = self.loss_column(est, j, trim);
+            for (o, c) in out.iter_mut().zip(col) {
+                *o += known[j] * c;
+            }
+        }
+        out
     }
 
     /// Row scale of channel `c` (thrust, roll, pitch): N of one rotor, so the channels weigh

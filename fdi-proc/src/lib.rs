@@ -764,10 +764,15 @@ impl Fdi {
         }
     }
 
+    /// Time in the air at `tick`, s (`None` before the lift-off).
+    fn airborne_s(&self, tick: u64) -> Option<f64> {
+        self.liftoff
+            .map(|l| (tick.saturating_sub(l) as f64) * self.rate.h())
+    }
+
     /// Within [`CLIMB_OUT_S`] of the lift-off.
     fn just_lifted(&self, tick: u64) -> bool {
-        self.liftoff
-            .is_some_and(|l| (tick.saturating_sub(l) as f64) * self.rate.h() < CLIMB_OUT_S)
+        self.airborne_s(tick).is_some_and(|t| t < CLIMB_OUT_S)
     }
 
     /// True while the vehicle climbs out of the ground effect (below [`FdiConfig::clear_alt_m`])
@@ -775,9 +780,9 @@ impl Fdi {
     /// then changes faster than the trim of cruise follows, while a centre-of-mass offset still
     /// being learned keeps something suspected.
     fn climbing_out(&self, obs: &Observation, tick: u64) -> bool {
-        let yaw_caught_up = self.liftoff.is_some_and(|l| {
-            (tick.saturating_sub(l) as f64) * self.rate.h() >= com::YAW_CATCH_UP_S
-        });
+        let yaw_caught_up = self
+            .airborne_s(tick)
+            .is_some_and(|t| t >= com::YAW_CATCH_UP_S);
         !obs.clear && yaw_caught_up
     }
 
@@ -786,7 +791,7 @@ impl Fdi {
     /// declared motor's estimate or kind is changing, or with a motor stuck or dead (its torque
     /// is then what the model knows least).
     fn learn_com(&mut self, tick: u64, est: &HealthEstimate) {
-        let Some(liftoff) = self.liftoff else {
+        let Some(airborne_s) = self.airborne_s(tick) else {
             return;
         };
         self.com.watch(&est.w_new, self.rate.h());
@@ -795,7 +800,7 @@ impl Fdi {
         }
         let no_yaw = ComEstimate::gate(&est.w_new);
         let thrust = self.trim.value * est.thrust_exp;
-        let fast = (tick.saturating_sub(liftoff) as f64) * self.rate.h() < com::FAST_WINDOW_S;
+        let fast = airborne_s < com::FAST_WINDOW_S;
         let nominal = !fast && self.declared.mask().is_empty();
         if nominal {
             // (Not through the lift-off's own transient, which is the offset's to learn, nor
