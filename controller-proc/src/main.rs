@@ -35,6 +35,7 @@ struct Cli {
 }
 
 fn main() -> std::process::ExitCode {
+    shared_types::cli::abort_on_panic();
     let cli = Cli::parse();
     let stop = shared_types::cli::stop_flag();
     match run(&cli, &stop) {

@@ -47,6 +47,7 @@ struct Cli {
 }
 
 fn main() -> std::process::ExitCode {
+    shared_types::cli::abort_on_panic();
     let cli = Cli::parse();
     let stop = shared_types::cli::stop_flag();
     let ran = match &cli.mavlink {

@@ -18,6 +18,7 @@ use std::process::ExitCode;
 use std::sync::atomic::AtomicBool;
 
 fn main() -> ExitCode {
+    shared_types::cli::abort_on_panic();
     match dispatch(Cli::parse()) {
         Ok(code) => code,
         Err(e) => {

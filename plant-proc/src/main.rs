@@ -52,6 +52,7 @@ enum Command {
 }
 
 fn main() -> std::process::ExitCode {
+    shared_types::cli::abort_on_panic();
     let cli = Cli::parse();
     let result = match cli.command {
         Some(Command::OpenLoop { rpm, out, scenario }) => open_loop_cmd(rpm, out, scenario),

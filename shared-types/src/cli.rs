@@ -108,3 +108,16 @@ pub fn stop_flag() -> Arc<AtomicBool> {
     let _ = ctrlc::set_handler(move || f.store(true, core::sync::atomic::Ordering::SeqCst));
     flag
 }
+
+/// Make a panic on any thread end the whole process at once, after the usual message, as
+/// `panic = "abort"` would: a flight process that has lost an invariant must stop, not limp on
+/// with one thread gone. Every binary calls this first. The release profile itself unwinds so
+/// that `cargo test --release` reuses the libraries `cargo build --release` compiled (libtest
+/// needs unwinding; with `panic = "abort"` every crate was compiled twice).
+pub fn abort_on_panic() {
+    let report = std::panic::take_hook();
+    std::panic::set_hook(Box::new(move |info| {
+        report(info);
+        std::process::abort();
+    }));
+}
