@@ -115,10 +115,20 @@ impl IsolationInputs {
 
     /// Both the thrust and the roll and pitch torques fall short by at least their share
     /// ([`THRUST_SHARE`], [`TORQUE_SHARE`]) of the loss `m`'s W shows: an offset load turns the
-    /// vehicle without a thrust deficit, a heavier one lacks thrust without turning.
+    /// vehicle without a thrust deficit, a heavier one lacks thrust without turning. And the
+    /// torques alone show at least the threshold's loss δ_w.
+    ///
+    /// Why the torques alone: they see a weak motor at once (roll and pitch are not low-passed
+    /// like yaw) and know nothing of the common scale, where the four W share whatever the
+    /// trim lags behind (the ground effect fading over the climb, a collective swing in
+    /// turbulence, a payload). In nominal flights with every plant effect, the false
+    /// declarations outside the lift-off found the four W 1–5 % low together, the declared
+    /// one 1–4 % below the others, and the torques showing 3–4.5 % of it: half of the loss its
+    /// W showed, most of that W the common part (docs/TUNING.md, "The torques alone").
     fn deficits_show(&self, m: usize) -> bool {
         let loss = (1.0 - self.w[m]).max(self.delta_w);
-        self.thrust_loss[m] > THRUST_SHARE * loss && self.torque_loss[m] > TORQUE_SHARE * loss
+        self.thrust_loss[m] > THRUST_SHARE * loss
+            && self.torque_loss[m] > (TORQUE_SHARE * loss).max(self.delta_w)
     }
 
     /// True unless `yaw_required` and motor `m`'s reaction torque about yaw is missing: both the
@@ -158,6 +168,12 @@ impl IsolationInputs {
             && self.thrust_loss[m] < -0.5 * self.delta_w
             && self.torque_loss[m] < -TORQUE_SHARE * excess
     }
+}
+
+/// What `m`'s W lacks that the others do not: the smaller of its loss against the trim and
+/// its distance below the other three W's median.
+fn own_loss(w: &[f64; 4], m: usize) -> f64 {
+    (1.0 - w[m]).min(median_of_others(w, m) - w[m])
 }
 
 /// The median of the three W other than `m`'s.
@@ -298,7 +314,10 @@ impl Isolator {
     }
 
     /// The CUSUM of each motor's loss on the ticks the votes point at it (and the thrust
-    /// channel shows a deficit); the motor whose sum crosses the limit, if any.
+    /// channel shows a deficit); the motor whose sum crosses the limit, if any. The loss added
+    /// is the smaller of what its W lacks and how far it stands below the other three: four W
+    /// low together behind a lagging trim (a payload picked up) add nothing, nor one W below
+    /// the others while all four stand high (in the ground effect).
     fn slow_path(&mut self, consistent: &[bool; 4], i: &IsolationInputs) -> Option<usize> {
         if self.cusum_ref <= 0.0 {
             return None;
@@ -307,7 +326,7 @@ impl Isolator {
         for m in 0..4 {
             let shows = i.shows_yaw(m);
             let step = if consistent[m] && shows && i.w[m].is_finite() && i.thrust_loss[m] > 0.0 {
-                (1.0 - i.w[m]).clamp(-1.0, 1.0)
+                own_loss(&i.w, m).clamp(-1.0, 1.0)
             } else {
                 0.0
             };
@@ -489,7 +508,8 @@ mod tests {
         };
         assert_eq!(declares(&heavier), None, "a thrust deficit without torque");
         let turned = IsolationInputs {
-            torque_loss: [-0.1, 0.0, 0.1, 0.0],
+            w: [0.9, 0.9, 0.8, 0.9],
+            torque_loss: [-0.15, 0.0, 0.15, 0.0],
             ..heavier
         };
         assert_eq!(
@@ -542,6 +562,39 @@ mod tests {
                 None
             );
         }
+    }
+
+    #[test]
+    fn a_loss_shows_the_threshold_in_the_torques_alone_and_its_own_share_in_the_slow_path() {
+        let declares = |i: &IsolationInputs| {
+            let mut iso = Isolator::new(8).with_cusum(0.025, 2.5);
+            (0..2000).find_map(|_| iso.update(i))
+        };
+        // Four W 4 % low together behind a lagging trim, motor 3 1.4 % below the others, the
+        // thrust short by the common part, the torques 3 % of motor 3's loss from a gust
+        // (traced in a nominal flight with every plant effect): neither path declares it.
+        let common = IsolationInputs {
+            thrust_loss: [0.17; 4],
+            torque_loss: [-0.03, 0.0, 0.03, 0.0],
+            ..inp(&[1, 1, 0], &[0.972, 0.958, 0.944, 0.955], MotorSet::EMPTY)
+        };
+        assert_eq!(declares(&common), None);
+        // With the torques showing 6 % it is a loss.
+        let weak = IsolationInputs {
+            torque_loss: [-0.06, 0.0, 0.06, 0.0],
+            ..common
+        };
+        assert_eq!(
+            declares(&weak),
+            Some(Finding {
+                motor: 2,
+                excess: false
+            })
+        );
+        // All four high in the ground effect, motor 3 4 % below the others but 2 % above 1:
+        // the slow path adds nothing.
+        let high = inp(&[1, 1, 0], &[1.06, 1.06, 1.02, 1.06], MotorSet::EMPTY);
+        assert_eq!(declares(&high), None);
     }
 
     #[test]
