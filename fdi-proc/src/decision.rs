@@ -114,21 +114,33 @@ impl IsolationInputs {
     }
 
     /// Both the thrust and the roll and pitch torques fall short by at least their share
-    /// ([`THRUST_SHARE`], [`TORQUE_SHARE`]) of the loss `m`'s W shows: an offset load turns the
-    /// vehicle without a thrust deficit, a heavier one lacks thrust without turning. And the
-    /// torques alone show at least the threshold's loss δ_w.
-    ///
-    /// Why the torques alone: they see a weak motor at once (roll and pitch are not low-passed
-    /// like yaw) and know nothing of the common scale, where the four W share whatever the
-    /// trim lags behind (the ground effect fading over the climb, a collective swing in
-    /// turbulence, a payload). In nominal flights with every plant effect, the false
-    /// declarations outside the lift-off found the four W 1–5 % low together, the declared
-    /// one 1–4 % below the others, and the torques showing 3–4.5 % of it: half of the loss its
-    /// W showed, most of that W the common part (docs/TUNING.md, "The torques alone").
+    /// ([`THRUST_SHARE`], [`TORQUE_SHARE`]) of the loss `m`'s W shows (an offset load turns the
+    /// vehicle without a thrust deficit, a heavier one lacks thrust without turning), and the
+    /// loss is `m`'s own ([`Self::stands_out`]).
     fn deficits_show(&self, m: usize) -> bool {
         let loss = (1.0 - self.w[m]).max(self.delta_w);
         self.thrust_loss[m] > THRUST_SHARE * loss
-            && self.torque_loss[m] > (TORQUE_SHARE * loss).max(self.delta_w)
+            && self.torque_loss[m] > TORQUE_SHARE * loss
+            && self.stands_out(m)
+    }
+
+    /// `m`'s W stands below the other three W's median by δ_w, or by half of it with the roll
+    /// and pitch torques alone showing δ_w. A weak motor stands below the others by all of its
+    /// loss once the 2 Hz yaw channel shows its reaction torque and by half of it before, and
+    /// its torques show all of it at once (they are not low-passed like yaw).
+    ///
+    /// Why: a trim that lags a common change (the ground effect fading over the climb, a
+    /// collective swing in turbulence, a payload) moves all four W together, and a gust's
+    /// residual then points at whichever is lowest. In nominal flights with every plant effect,
+    /// the false declarations outside the lift-off found the four W 1–5 % low together, the
+    /// declared one 1–4 % below the others and its torques showing 3–4.5 %
+    /// (docs/TUNING.md, "A loss is the motor's own"). Either test alone removed as many in
+    /// simulation; the median alone delayed 5–10 % steps from 29 to 64 ms, and the torques
+    /// alone lost three of CrazyPAD E8's cut propellers (42–45 mm), whose torques the model
+    /// of a Crazyflie sees short.
+    fn stands_out(&self, m: usize) -> bool {
+        let below = median_of_others(&self.w, m) - self.w[m];
+        below > self.delta_w || (below > 0.5 * self.delta_w && self.torque_loss[m] > self.delta_w)
     }
 
     /// True unless `yaw_required` and motor `m`'s reaction torque about yaw is missing: both the
@@ -565,7 +577,7 @@ mod tests {
     }
 
     #[test]
-    fn a_loss_shows_the_threshold_in_the_torques_alone_and_its_own_share_in_the_slow_path() {
+    fn a_loss_is_the_motors_own_and_not_what_all_four_share() {
         let declares = |i: &IsolationInputs| {
             let mut iso = Isolator::new(8).with_cusum(0.025, 2.5);
             (0..2000).find_map(|_| iso.update(i))
@@ -579,10 +591,16 @@ mod tests {
             ..inp(&[1, 1, 0], &[0.972, 0.958, 0.944, 0.955], MotorSet::EMPTY)
         };
         assert_eq!(declares(&common), None);
-        // With the torques showing 6 % it is a loss.
-        let weak = IsolationInputs {
+        // Standing 1.4 % below the others, not even torques showing 6 % make it a loss; 5 %
+        // below them (a weak motor's half before the yaw channel shows it) they do.
+        let turned = IsolationInputs {
             torque_loss: [-0.06, 0.0, 0.06, 0.0],
             ..common
+        };
+        assert_eq!(declares(&turned), None);
+        let weak = IsolationInputs {
+            w: [0.972, 0.958, 0.918, 0.955],
+            ..turned
         };
         assert_eq!(
             declares(&weak),

@@ -85,6 +85,7 @@ fn main() {
     for (name, body) in EFFECTS {
         let (mut fa_flights, mut fa, mut done, mut hours) = (0, 0u32, 0, 0.0);
         let (mut iso, mut det, mut mag, mut fa_faulty) = (0, Vec::new(), 0.0f64, 0);
+        let mut unsized_faults = 0;
         for i in 0..seeds {
             let s = scenario(body, 700 + i, None);
             let r = run(&s, RunOptions::default()).report;
@@ -97,7 +98,10 @@ fn main() {
             let f = &r.faults[0];
             iso += u32::from(f.isolation_correct);
             det.extend(f.detection_time_s.filter(|_| f.isolation_correct));
-            mag = mag.max(f.magnitude_error_pp.unwrap_or(f64::INFINITY));
+            match f.magnitude_error_pp {
+                Some(e) => mag = mag.max(e),
+                None => unsized_faults += 1,
+            }
             fa_faulty += u32::from(r.false_alarms > 0);
         }
         det.sort_by(f64::total_cmp);
@@ -107,8 +111,12 @@ fn main() {
         let worst = det
             .last()
             .map_or("-".into(), |t| format!("{:.0} ms", t * 1e3));
+        let mag = match unsized_faults {
+            0 => format!("{mag:.2} pp"),
+            n => format!("{mag:.2} pp, {n} not sized"),
+        };
         println!(
-            "| {name} | {fa_flights}/{seeds} | {:.1} | {done}/{seeds} | {iso}/{seeds} | {med} / {worst} | {mag:.2} pp | {fa_faulty}/{seeds} |",
+            "| {name} | {fa_flights}/{seeds} | {:.1} | {done}/{seeds} | {iso}/{seeds} | {med} / {worst} | {mag} | {fa_faulty}/{seeds} |",
             f64::from(fa) / hours
         );
     }
