@@ -2,7 +2,8 @@
 //! alone at the top of its realistic range, in the disturbed square (thesis Table 5.1) of two
 //! seeds: no false alarm and no crash in nominal flight, and a 20 % step at 25 s
 //! declared on its motor by the FDI's own first declaration within 50 ms and sized within 2.5 pp.
-//! (Every effect at once is the open part of issue 18: `montecarlo --nominal --effects`.)
+//! Every effect at once: 40 random flights with a step loss, for the detection aims (their false
+//! alarms are the open part of issue 18: `montecarlo --nominal --effects`).
 
 use monitor_proc::campaign::DISTURBED;
 use monitor_proc::inprocess::{RunOptions, run};
@@ -129,4 +130,72 @@ fn the_rotor_drag_moment_is_learned_in_cruise() {
         "declared at the lift-off: {at_liftoff:?}"
     );
     assert!(bad.is_empty(), "{}", bad.join("\n"));
+}
+
+/// Issue 18's short Monte-Carlo: 40 random flights of `montecarlo --effects` with one step loss
+/// each (5–60 %, any motor, any moment, every plant effect drawn within its realistic range).
+/// Asserted, the detection aims: no panic; every step of 10 % or more declared with the FDI's
+/// first declaration on its motor; steps of 20 % or more declared after at most 30 ms median
+/// and 60 ms at the 95th percentile, 10–20 % after at most 100 ms median; magnitude error
+/// median at most 2 pp. Not asserted: no false alarm, the aim the FDI does not meet yet with
+/// every effect at once (about 5 per flight hour with faults; docs/TUNING.md, "A loss is the
+/// motor's own"). The count is printed.
+#[test]
+fn forty_random_steps_with_every_plant_effect_are_found_in_time() {
+    use monitor_proc::montecarlo::{self, DrawConfig, FaultClass};
+    let cfg = DrawConfig {
+        classes: vec![FaultClass::Step],
+        effects: true,
+        ..DrawConfig::default()
+    };
+    let v = montecarlo::study(18_2212, 40, &cfg, 2, None, &|_| {}).expect("the study flies");
+    assert_eq!(v.len(), 40);
+    let median = |x: &mut Vec<f64>| {
+        x.sort_by(f64::total_cmp);
+        x[x.len() / 2]
+    };
+    let (mut large, mut medium, mut sized) = (Vec::new(), Vec::new(), Vec::new());
+    for f in &v {
+        assert!(f.panicked.is_none(), "{}: {:?}", f.scenario, f.panicked);
+        if f.size < 0.10 {
+            continue;
+        }
+        assert!(
+            f.detected && f.isolated,
+            "{} ({:.0} % step): detected {}, isolated {}",
+            f.scenario,
+            f.size * 100.0,
+            f.detected,
+            f.isolated
+        );
+        let t = f.detection_s.expect("declared");
+        if f.size >= 0.20 {
+            &mut large
+        } else {
+            &mut medium
+        }
+        .push(t);
+        sized.extend(f.magnitude_pp);
+    }
+    assert!(
+        large.len() >= 10 && medium.len() >= 5,
+        "{} and {}",
+        large.len(),
+        medium.len()
+    );
+    let p95 = {
+        large.sort_by(f64::total_cmp);
+        large[(large.len() * 95).div_ceil(100) - 1]
+    };
+    let (m20, m10, mag) = (median(&mut large), median(&mut medium), median(&mut sized));
+    let fa: u32 = v.iter().map(|f| f.false_alarms).sum();
+    println!(
+        "steps ≥ 20 %: median {m20:.3} s, p95 {p95:.3} s; 10–20 %: median {m10:.3} s; magnitude median {mag:.2} pp; false alarms {fa}"
+    );
+    assert!(
+        m20 <= 0.030 && p95 <= 0.060,
+        "≥ 20 %: median {m20} s, p95 {p95} s"
+    );
+    assert!(m10 <= 0.100, "10–20 %: median {m10} s");
+    assert!(mag <= 2.0, "magnitude median {mag} pp");
 }
