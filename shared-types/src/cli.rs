@@ -121,3 +121,42 @@ pub fn abort_on_panic() {
         std::process::abort();
     }));
 }
+
+#[cfg(test)]
+mod tests {
+    use super::abort_on_panic;
+    use std::os::unix::process::ExitStatusExt;
+
+    /// Set in the child this test starts of its own binary.
+    const CHILD: &str = "QUADFDI_ABORT_ON_PANIC_CHILD";
+
+    #[test]
+    fn a_panic_on_any_thread_aborts_the_whole_process() {
+        if std::env::var_os(CHILD).is_some() {
+            abort_on_panic();
+            let _ = std::thread::spawn(|| panic!("a worker thread panics on purpose")).join();
+            // Reached only if the panic let the process go on.
+            std::process::exit(0);
+        }
+        let out = std::process::Command::new(std::env::current_exe().expect("the test binary"))
+            .args([
+                "--exact",
+                "cli::tests::a_panic_on_any_thread_aborts_the_whole_process",
+            ])
+            .args(["--nocapture", "--test-threads", "1"])
+            .env(CHILD, "1")
+            .output()
+            .expect("the child runs");
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(
+            out.status.signal(),
+            Some(libc::SIGABRT),
+            "{:?}: {stderr}",
+            out.status
+        );
+        assert!(
+            stderr.contains("panics on purpose"),
+            "the message first: {stderr}"
+        );
+    }
+}
