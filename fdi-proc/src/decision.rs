@@ -68,6 +68,12 @@ pub const TORQUE_SHARE: f64 = 0.5;
 /// through against 0.3 are few (19.8 against 17.6 per flight hour, master seed 5252).
 pub const YAW_RATE_SHARE: f64 = 0.1;
 
+/// The share of its loss by which a weak motor's W stands below the other three before the
+/// 2 Hz yaw channel shows its reaction torque (all of it after): a loss of γ moves each of the
+/// four parts of the W by γ/4, and without the yaw part the others' median sits γ/4 low and the
+/// motor 3γ/4 ([`IsolationInputs::stands_out`]).
+pub const BEFORE_YAW_SHARE: f64 = 0.5;
+
 /// What the isolation looks at in one tick.
 #[derive(Debug, Clone, Copy)]
 pub struct IsolationInputs {
@@ -132,15 +138,16 @@ impl IsolationInputs {
     /// Why: a trim that lags a common change (the ground effect fading over the climb, a
     /// collective swing in turbulence, a payload) moves all four W together, and a gust's
     /// residual then points at whichever is lowest. In nominal flights with every plant effect,
-    /// the false declarations outside the lift-off found the four W 1–5 % low together, the
-    /// declared one 1–4 % below the others and its torques showing 3–4.5 %
-    /// (docs/TUNING.md, "A loss is the motor's own"). Either test alone removed as many in
+    /// 15 of 19 false declarations traced outside the lift-off found the four W 1.2–4.1 % low
+    /// together, the declared one 2.3–5.2 % below the others (median 3.7 %) and its torques
+    /// showing 4.0 % median (docs/TUNING.md, "A loss is the motor's own"). Either test alone removed as many in
     /// simulation; the median alone delayed 5–10 % steps from 29 to 64 ms, and the torques
     /// alone lost three of CrazyPAD E8's cut propellers (42–45 mm), whose torques the model
     /// of a Crazyflie sees short.
     fn stands_out(&self, m: usize) -> bool {
-        let below = median_of_others(&self.w, m) - self.w[m];
-        below > self.delta_w || (below > 0.5 * self.delta_w && self.torque_loss[m] > self.delta_w)
+        let below = below_others(&self.w, m);
+        below > self.delta_w
+            || (below > BEFORE_YAW_SHARE * self.delta_w && self.torque_loss[m] > self.delta_w)
     }
 
     /// True unless `yaw_required` and motor `m`'s reaction torque about yaw is missing: both the
@@ -185,7 +192,12 @@ impl IsolationInputs {
 /// What `m`'s W lacks that the others do not: the smaller of its loss against the trim and
 /// its distance below the other three W's median.
 fn own_loss(w: &[f64; 4], m: usize) -> f64 {
-    (1.0 - w[m]).min(median_of_others(w, m) - w[m])
+    (1.0 - w[m]).min(below_others(w, m))
+}
+
+/// How far `m`'s W stands below the other three W's median (negative above it).
+fn below_others(w: &[f64; 4], m: usize) -> f64 {
+    median_of_others(w, m) - w[m]
 }
 
 /// The median of the three W other than `m`'s.

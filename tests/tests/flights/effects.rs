@@ -183,11 +183,9 @@ fn forty_random_steps_with_every_plant_effect_are_found_in_time() {
         large.len(),
         medium.len()
     );
-    let p95 = {
-        large.sort_by(f64::total_cmp);
-        large[(large.len() * 95).div_ceil(100) - 1]
-    };
     let (m20, m10, mag) = (median(&mut large), median(&mut medium), median(&mut sized));
+    // (`median` left them sorted.)
+    let p95 = large[(large.len() * 95).div_ceil(100) - 1];
     let fa: u32 = v.iter().map(|f| f.false_alarms).sum();
     println!(
         "steps ≥ 20 %: median {m20:.3} s, p95 {p95:.3} s; 10–20 %: median {m10:.3} s; magnitude median {mag:.2} pp; false alarms {fa}"
