@@ -40,6 +40,12 @@ pub struct Known {
     /// Roll and pitch torque the rotors do not make but the vehicle has (a centre-of-mass
     /// offset, [`crate::com`]), N·m: added to the expected torques.
     pub torque_bias: [f64; 2],
+    /// The vehicle rests on the ground ([`crate::Fdi`]'s own test: on the ground with the
+    /// collective below most of the weight). The contact holds the heading and takes up the
+    /// rotors' yaw torque — the spin-up's reaction torque with it — so the measured yaw torque
+    /// says nothing about the rotors: the yaw channel is fed what the model expects instead, and
+    /// carries no ground-phase content into the first fraction of a second in the air.
+    pub grounded: bool,
 }
 
 /// What the observer concluded this tick.
@@ -142,6 +148,7 @@ impl HealthObserver {
             gamma,
             trim,
             torque_bias,
+            grounded,
         } = *known;
         let wf: [f64; 3] = core::array::from_fn(|i| self.gyro_f[i].update(gyro[i]));
         let wdot: [f64; 3] = if self.primed {
@@ -166,7 +173,11 @@ impl HealthObserver {
         let thrust_exp: f64 = (0..4).map(|c| self.a[0][c] * v_exp[c]).sum();
         let u_exp: [f64; 4] =
             core::array::from_fn(|r| (0..4).map(|c| self.a[r][c] * v_acc[c]).sum());
-        let yaw_est = self.yaw_est.update(tau_est[2]);
+        let yaw_est = self.yaw_est.update(if grounded {
+            trim * u_exp[3]
+        } else {
+            tau_est[2]
+        });
         let yaw_exp = self.yaw_exp.update(u_exp[3]);
         let du = [
             trim * u_exp[0] - thrust_est,
@@ -421,6 +432,38 @@ fn solve(a: &mut [[f64; 3]; 3], b: &mut [f64; 3], k: usize) -> Option<[f64; 3]> 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Rotor speeds that ask for a yaw torque and nothing else, while the IMU sees the vehicle
+    /// still (held by its feet): the four W after `ticks`, with the yaw channel held or not.
+    fn w_while_held(grounded: bool, ticks: usize) -> [f64; 4] {
+        let p = VehicleParams::default();
+        let a = p.effectiveness();
+        let mut obs = HealthObserver::new(&p, 1e-3);
+        let hover = 10_325.0_f64 * 10_325.0;
+        let v: [f64; 4] = core::array::from_fn(|m| hover * (1.0 + 0.05 * a[3][m].signum()));
+        let thrust: f64 = (0..4).map(|m| a[0][m] * v[m]).sum();
+        let known = Known {
+            gamma: [0.0; 4],
+            trim: 1.0,
+            torque_bias: [0.0; 2],
+            grounded,
+        };
+        let mut est = HealthEstimate::default();
+        for _ in 0..ticks {
+            est = obs.update(&[0.0; 3], -thrust / p.mass_kg, &v, &v, &known);
+        }
+        est.w
+    }
+
+    #[test]
+    fn on_the_ground_the_yaw_channel_sees_no_loss() {
+        // The feet take up the rotors' yaw torque: held, the W stay at 1 ...
+        let held = w_while_held(true, 2000);
+        assert!(held.iter().all(|w| (w - 1.0).abs() < 1e-6), "{held:?}");
+        // ... where the same zero yaw rate in the air is a yaw torque the rotors did not make.
+        let free = w_while_held(false, 2000);
+        assert!(free.iter().any(|w| (w - 1.0).abs() > 0.05), "{free:?}");
+    }
 
     #[test]
     fn two_losses_are_told_apart_by_the_torques() {

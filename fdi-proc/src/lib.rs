@@ -555,6 +555,7 @@ impl Fdi {
                     gamma,
                     trim,
                     torque_bias,
+                    grounded,
                 },
             )
         } else {
