@@ -16,7 +16,17 @@
 //!   an offset keep this gate shut, whatever the common scale;
 //! - and the collective against the trim shows no deficit either ([`ComEstimate::gate_on_trim`]):
 //!   a step's first milliseconds, before the 2 Hz yaw channel shows its reaction torque, are
-//!   seen there at once.
+//!   seen there at once. While the vehicle climbs through the ground effect with nothing
+//!   declared and decisions running, the collective is judged against the trim times the
+//!   median of the four W: the fading ground effect takes thrust from all four rotors and the
+//!   collective alike, and against the trim alone (primed at the lift-off, then catching up)
+//!   it shuts this gate through exactly the first tenths of a second in the air in which the
+//!   offset must be learned. The price is an ambiguity the physics leaves: until the
+//!   yaw channel shows it, a step on one motor reads as an offset toward that motor plus a
+//!   common shortfall of a quarter of the loss, and the gate lets it through. So the offset
+//!   learned while a loss is suspected is provisional: at the declaration it goes back to the
+//!   value last trusted ([`ComEstimate::give_back`]; docs/TUNING.md, "The collective against
+//!   the four W").
 //!
 //! **Known or not.** Until the offset has been learned for [`KNOWN_AFTER_S`], or the W have
 //! shown no torque pattern for [`QUIET_S`], a loss must also show its yaw reaction torque to be
@@ -79,6 +89,8 @@ pub struct ComEstimate {
     quiet_s: f64,
     /// The offset is known ([`ComEstimate::known`]); once set, for the rest of the flight.
     known: bool,
+    /// The offset as it stood when last marked trusted ([`ComEstimate::mark_trusted`]).
+    trusted_m: [f64; 2],
 }
 
 impl ComEstimate {
@@ -90,7 +102,20 @@ impl ComEstimate {
             learned_s: 0.0,
             quiet_s: 0.0,
             known: false,
+            trusted_m: [0.0; 2],
         }
+    }
+
+    /// Remember the offset as it stands as one nothing suspect has taught: nothing suspected or
+    /// declared, and the yaw channel able to show a loss's reaction torque.
+    pub fn mark_trusted(&mut self) {
+        self.trusted_m = self.offset_m;
+    }
+
+    /// Go back to the offset last marked trusted (zero if none was): a loss just declared was
+    /// suspected since, and what the offset learned meanwhile was its torque, not a load's.
+    pub fn give_back(&mut self) {
+        self.offset_m = self.trusted_m;
     }
 
     /// The offset (x forward, y right), m.
@@ -227,6 +252,24 @@ mod tests {
     use super::*;
 
     #[test]
+    fn a_declared_loss_takes_back_what_it_taught_the_offset() {
+        let mut c = ComEstimate::new(0.1475);
+        c.learn([0.02, -0.01], 22.6, FAST_TAU_S, 1e-3);
+        c.mark_trusted();
+        let trusted = c.offset_m();
+        for _ in 0..100 {
+            c.learn([0.05, 0.05], 22.6, FAST_TAU_S, 1e-3);
+        }
+        assert!(
+            (c.offset_m()[0] - trusted[0]).abs() > 1e-4,
+            "{:?}",
+            c.offset_m()
+        );
+        c.give_back();
+        assert_eq!(c.offset_m(), trusted);
+    }
+
+    #[test]
     fn only_four_w_moving_together_have_a_uniform_scale() {
         assert_eq!(uniform_scale(&[0.9, 0.91, 0.89, 0.9]), Some(0.9));
         // One motor low or high, a diagonal pair, a side: each part as large as the common one.
@@ -250,6 +293,7 @@ mod tests {
             learned_s: 0.0,
             quiet_s: 0.0,
             known: false,
+            trusted_m: [0.0; 2],
         };
         let mut est = ComEstimate::new(0.225);
         for _ in 0..2000 {

@@ -71,7 +71,7 @@ pub const YAW_RATE_SHARE: f64 = 0.1;
 /// The share of its loss by which a weak motor's W stands below the other three before the
 /// 2 Hz yaw channel shows its reaction torque (all of it after): a loss of γ moves each of the
 /// four parts of the W by γ/4, and without the yaw part the others' median sits γ/4 low and the
-/// motor 3γ/4 ([`IsolationInputs::stands_out`]).
+/// motor 3γ/4 (`IsolationInputs::stands_out`).
 pub const BEFORE_YAW_SHARE: f64 = 0.5;
 
 /// What the isolation looks at in one tick.

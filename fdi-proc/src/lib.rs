@@ -221,6 +221,8 @@ struct Observation {
     est: HealthEstimate,
     /// Clear of the ground ([`FdiConfig::clear_alt_m`]).
     clear: bool,
+    /// Climbing faster than [`FdiConfig::liftoff_climb_mps`].
+    climbing: bool,
 }
 
 /// The thrust trim `s`: the common scale of all four rotors that cannot be told from a model
@@ -570,6 +572,7 @@ impl Fdi {
             rate,
             est,
             clear: alt > self.cfg.clear_alt_m,
+            climbing: -s.vel_ned_mps[2] > self.cfg.liftoff_climb_mps,
         }
     }
 
@@ -623,7 +626,7 @@ impl Fdi {
         if filters_settled && self.carries_weight(&obs.est) {
             self.trim
                 .learn(&obs.est, self.cfg.trim_tau_s, self.rate.h());
-            self.learn_com(tick, &obs.est);
+            self.learn_com(tick, obs);
             if self.rejoined {
                 self.thresholds.learn_baseline(&obs.rate, &obs.att);
             }
@@ -670,6 +673,9 @@ impl Fdi {
             excess_allowed: tick >= self.monitoring_since + self.rate.ticks(EXCESS_AFTER_TICKS),
         };
         if let Some(finding) = self.isolator.update(&inputs) {
+            if !finding.excess {
+                self.com.give_back();
+            }
             self.declare(finding);
         }
         let quiet = !self.isolator.suspicious()
@@ -677,7 +683,10 @@ impl Fdi {
             && tick >= self.resync_until;
         self.learn_trim(obs, tick, quiet);
         if tick >= self.resync_until && self.carries_weight(&obs.est) {
-            self.learn_com(tick, &obs.est);
+            self.learn_com(tick, obs);
+        }
+        if self.offset_trusted(tick, &obs.est) {
+            self.com.mark_trusted();
         }
         self.thresholds
             .learn_flight(&obs.rate, &obs.att, &obs.est.w_new, quiet);
@@ -791,7 +800,8 @@ impl Fdi {
     /// ([`com`]): quickly in the first second after the lift-off, slowly after; not while a
     /// declared motor's estimate or kind is changing, or with a motor stuck or dead (its torque
     /// is then what the model knows least).
-    fn learn_com(&mut self, tick: u64, est: &HealthEstimate) {
+    fn learn_com(&mut self, tick: u64, obs: &Observation) {
+        let est = &obs.est;
         let Some(airborne_s) = self.airborne_s(tick) else {
             return;
         };
@@ -814,7 +824,10 @@ impl Fdi {
         // (±3–10 % of a rotor: throttle-map shape, motor lag, sag under load) would keep the
         // gate shut for good. With a motor declared the collective is what tells its estimate
         // is behind (an intermittent motor back on), which the offset must not take.
-        let collective_agrees = || self.collective_shows_no_loss(est).unwrap_or(false);
+        let collective_agrees = || {
+            self.collective_shows_no_loss(est, self.judged_against_shared_scale(obs))
+                .unwrap_or(false)
+        };
         if !no_yaw || !(nominal || collective_agrees()) {
             return;
         }
@@ -838,21 +851,65 @@ impl Fdi {
             || d.dead().is_some()
     }
 
+    /// True while the vehicle climbs through the ground effect (below
+    /// [`FdiConfig::clear_alt_m`], climbing): the thrust per rotor speed of all four rotors
+    /// falls together, by up to a quarter within the first rotor diameter.
+    fn ground_effect_fading(obs: &Observation) -> bool {
+        obs.climbing && !obs.clear
+    }
+
+    /// Whether the collective gate of the offset judges against the scale the four W share
+    /// ([`Self::collective_shows_no_loss`]): while the ground effect fades, and only while
+    /// decisions run (monitoring), since what that gate lets through of a loss is given back
+    /// only at its declaration ([`ComEstimate::give_back`]); before they run (the settling
+    /// after the lift-off, a second on real logs: [`FdiConfig::liftoff_settle_s`]) nothing
+    /// would give it back.
+    fn judged_against_shared_scale(&self, obs: &Observation) -> bool {
+        Self::ground_effect_fading(obs) && self.phase == FdiPhase::Monitoring
+    }
+
+    /// True when the offset learned so far is a load's, not a loss's: the W show no yaw pattern
+    /// ([`ComEstimate::gate`]), nothing is suspected or declared, and the lift-off is
+    /// [`com::YAW_CATCH_UP_S`] past, so that the yaw channel could show a loss's reaction torque
+    /// (a loss from before the lift-off, or one in its first tenths of a second, looks like an
+    /// offset toward its motor until then).
+    fn offset_trusted(&self, tick: u64, est: &HealthEstimate) -> bool {
+        ComEstimate::gate(&est.w_new)
+            && !self.isolator.suspicious()
+            && self.declared.mask().is_empty()
+            && self
+                .airborne_s(tick)
+                .is_some_and(|t| t >= com::YAW_CATCH_UP_S)
+    }
+
     /// Whether the collective against the trim shows no loss beyond what is declared on the
     /// weakest undeclared motor, small beside the loss its W shows
     /// ([`ComEstimate::gate_on_trim`]); `None` with every motor declared (nothing to judge).
-    fn collective_shows_no_loss(&self, est: &HealthEstimate) -> Option<bool> {
+    /// While the ground effect fades (`fading`, [`Self::ground_effect_fading`]) with nothing
+    /// declared, both are taken relative to the median of the four W: the scale all four rotors
+    /// lose together as the vehicle climbs out of it is no one motor's loss, and the trim, held
+    /// or catching up, lags it by up to a quarter of the thrust (com's module doc for the
+    /// ambiguity this opens, and how a loss takes back what it taught). Otherwise against the
+    /// trim alone: in steady flight the trim keeps up with what is common, and with motors
+    /// declared the collective is what shows that a declared estimate is behind, which the
+    /// offset must not take.
+    fn collective_shows_no_loss(&self, est: &HealthEstimate, fading: bool) -> Option<bool> {
         let mask = self.declared.mask();
         let weakest = (0..MOTORS)
             .filter(|&m| !mask.contains(m))
             .min_by(|&a, &b| est.w_new[a].total_cmp(&est.w_new[b]))?;
         let known = self.declared.known_losses();
-        let thrust_loss = self
-            .health
-            .loss_beyond_known(est, weakest, self.trim.value, &known);
+        let shared = if fading && mask.is_empty() {
+            median4(est.w_new)
+        } else {
+            1.0
+        };
+        let thrust_loss =
+            self.health
+                .loss_beyond_known(est, weakest, self.trim.value * shared, &known);
         Some(ComEstimate::gate_on_trim(
             thrust_loss,
-            1.0 - est.w_new[weakest],
+            1.0 - est.w_new[weakest] / shared,
         ))
     }
 

@@ -159,13 +159,15 @@ impl Row {
         if !f.isolation_correct
             || r.false_alarms > 0
             || (c.from == From::Airborne && airborne > 0.05)
+            || f.magnitude_error_pp.is_some_and(|e| e > 2.0)
         {
             eprintln!(
-                "  {}: seed {} motor {m}: onset {:.3} s, lift-off {lift:.3} s, first declaration {:?}, {} false alarms",
+                "  {}: seed {} motor {m}: onset {:.3} s, lift-off {lift:.3} s, first declaration {:?}, magnitude error {:?} pp, {} false alarms",
                 c.name,
                 300 + i,
                 f.onset_s,
                 r.declarations.first(),
+                f.magnitude_error_pp,
                 r.false_alarms
             );
         }

@@ -138,7 +138,7 @@ fn the_rotor_drag_moment_is_learned_in_cruise() {
 /// first declaration on its motor; steps of 20 % or more declared after at most 30 ms median
 /// and 60 ms at the 95th percentile, 10–20 % after at most 100 ms median; magnitude error
 /// median at most 2 pp. Not asserted: no false alarm, the aim the FDI does not meet yet with
-/// every effect at once (4–7 per flight hour with faults; docs/TUNING.md, "A loss is the
+/// every effect at once (about 5 per flight hour with faults; docs/TUNING.md, "A loss is the
 /// motor's own"). The count is printed.
 #[test]
 fn forty_random_steps_with_every_plant_effect_are_found_in_time() {
