@@ -40,8 +40,9 @@ pub struct Known {
     /// Roll and pitch torque the rotors do not make but the vehicle has (a centre-of-mass
     /// offset, [`crate::com`]), N·m: added to the expected torques.
     pub torque_bias: [f64; 2],
-    /// The vehicle rests on the ground ([`crate::Fdi`]'s own test: on the ground with the
-    /// collective below most of the weight). The contact holds the heading and takes up the
+    /// The vehicle rests on the ground ([`crate::Fdi`]'s test: on the ground with the modelled
+    /// collective below 3/4 of the weight, the least at which the ground effect may let it
+    /// go). The contact holds the heading and takes up the
     /// rotors' yaw torque — the spin-up's reaction torque with it — so the measured yaw torque
     /// says nothing about the rotors: the yaw channel is fed what the model expects instead, and
     /// carries no ground-phase content into the first fraction of a second in the air.

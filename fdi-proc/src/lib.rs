@@ -285,6 +285,15 @@ const CLIMB_OUT_S: f64 = 2.0;
 /// Time constant of the climb-speed filter that sees the lift-off, s.
 const LIFTOFF_CLIMB_TAU_S: f64 = 0.02;
 
+/// Share of the weight the modelled collective reaches before the vehicle may have left its
+/// feet: at rest the ground effect gives the rotors up to 4/3 of their free-air thrust (the
+/// bound of the Cheeseman–Bennett law, [`shared_types::params::GROUND_RATIO_MAX`]), so it may
+/// lift off at 3/4 of its weight by the model. The health observer's yaw channel is held below
+/// it ([`health::Known::grounded`]); the Thau observer's own test waits for 95 %, which in the
+/// ground effect is already free flight, and a hold that long hid the first moments of it.
+const HELD_SHARE: f64 =
+    1.0 - shared_types::params::GROUND_RATIO_MAX * shared_types::params::GROUND_RATIO_MAX;
+
 /// No excess (a motor stuck high) is declared in the first second of monitoring, ticks.
 const EXCESS_AFTER_TICKS: u64 = 1000;
 
@@ -557,7 +566,7 @@ impl Fdi {
                     gamma,
                     trim,
                     torque_bias,
-                    grounded,
+                    grounded: alt < self.cfg.ground_alt_m && u[0] < HELD_SHARE * self.weight(),
                 },
             )
         } else {
