@@ -285,11 +285,15 @@ const CLIMB_OUT_S: f64 = 2.0;
 /// Time constant of the climb-speed filter that sees the lift-off, s.
 const LIFTOFF_CLIMB_TAU_S: f64 = 0.02;
 
+/// Share of the weight below which the modelled collective counts the vehicle grounded for the
+/// Thau observer (it holds the observer to the measurements there).
+const GROUNDED_SHARE: f64 = 0.95;
+
 /// Share of the weight the modelled collective reaches before the vehicle may have left its
 /// feet: at rest the ground effect gives the rotors up to 4/3 of their free-air thrust (the
 /// bound of the Cheeseman–Bennett law, [`shared_types::params::GROUND_RATIO_MAX`]), so it may
 /// lift off at 3/4 of its weight by the model. The health observer's yaw channel is held below
-/// it ([`health::Known::grounded`]); the Thau observer's own test waits for 95 %, which in the
+/// it ([`health::Known::grounded`]); the Thau observer's test waits for [`GROUNDED_SHARE`], which in the
 /// ground effect is already free flight, and a hold that long hid the first moments of it.
 const HELD_SHARE: f64 =
     1.0 - shared_types::params::GROUND_RATIO_MAX * shared_types::params::GROUND_RATIO_MAX;
@@ -546,7 +550,7 @@ impl Fdi {
         let torque_bias = [offset[0] + flapping[0], offset[1] + flapping[1]];
         u[1] += torque_bias[0];
         u[2] += torque_bias[1];
-        let grounded = !armed || (alt < self.cfg.ground_alt_m && u[0] < 0.95 * self.weight());
+        let grounded = !armed || self.on_feet(alt, u[0], GROUNDED_SHARE);
         let r = self.thau.step(
             &u,
             &s.pos_ned_m,
@@ -566,7 +570,7 @@ impl Fdi {
                     gamma,
                     trim,
                     torque_bias,
-                    grounded: alt < self.cfg.ground_alt_m && u[0] < HELD_SHARE * self.weight(),
+                    grounded: self.on_feet(alt, u[0], HELD_SHARE),
                 },
             )
         } else {
@@ -604,6 +608,12 @@ impl Fdi {
     /// True when the commands ask for enough thrust for the trim to be learned.
     fn carries_weight(&self, est: &HealthEstimate) -> bool {
         est.thrust_exp > self.cfg.trim_min_thrust * self.weight()
+    }
+
+    /// Below the ground altitude with the modelled collective `collective_n` under `share` of
+    /// the weight.
+    fn on_feet(&self, alt: f64, collective_n: f64, share: f64) -> bool {
+        alt < self.cfg.ground_alt_m && collective_n < share * self.weight()
     }
 
     /// Learning phase: the ground is the healthy baseline of every residual.
@@ -868,13 +878,15 @@ impl Fdi {
     }
 
     /// Whether the collective gate of the offset judges against the scale the four W share
-    /// ([`Self::collective_shows_no_loss`]): while the ground effect fades, and only while
-    /// decisions run (monitoring), since what that gate lets through of a loss is given back
+    /// ([`Self::collective_shows_no_loss`]): while the ground effect fades with nothing declared
+    /// (a declaration this tick included), and only while decisions run (monitoring), since what that gate lets through of a loss is given back
     /// only at its declaration ([`ComEstimate::give_back`]); before they run (the settling
     /// after the lift-off, a second on real logs: [`FdiConfig::liftoff_settle_s`]) nothing
     /// would give it back.
     fn judged_against_shared_scale(&self, obs: &Observation) -> bool {
-        Self::ground_effect_fading(obs) && self.phase == FdiPhase::Monitoring
+        Self::ground_effect_fading(obs)
+            && self.phase == FdiPhase::Monitoring
+            && self.declared.mask().is_empty()
     }
 
     /// True when the offset learned so far is a load's, not a loss's: the W show no yaw pattern
@@ -894,21 +906,21 @@ impl Fdi {
     /// Whether the collective against the trim shows no loss beyond what is declared on the
     /// weakest undeclared motor, small beside the loss its W shows
     /// ([`ComEstimate::gate_on_trim`]); `None` with every motor declared (nothing to judge).
-    /// While the ground effect fades (`fading`, [`Self::ground_effect_fading`]) with nothing
-    /// declared, both are taken relative to the median of the four W: the scale all four rotors
+    /// With `against_shared` ([`Self::judged_against_shared_scale`]: the ground effect fading,
+    /// nothing declared), both are taken relative to the median of the four W: the scale all four rotors
     /// lose together as the vehicle climbs out of it is no one motor's loss, and the trim, held
     /// or catching up, lags it by up to a quarter of the thrust (com's module doc for the
     /// ambiguity this opens, and how a loss takes back what it taught). Otherwise against the
     /// trim alone: in steady flight the trim keeps up with what is common, and with motors
     /// declared the collective is what shows that a declared estimate is behind, which the
     /// offset must not take.
-    fn collective_shows_no_loss(&self, est: &HealthEstimate, fading: bool) -> Option<bool> {
+    fn collective_shows_no_loss(&self, est: &HealthEstimate, against_shared: bool) -> Option<bool> {
         let mask = self.declared.mask();
         let weakest = (0..MOTORS)
             .filter(|&m| !mask.contains(m))
             .min_by(|&a, &b| est.w_new[a].total_cmp(&est.w_new[b]))?;
         let known = self.declared.known_losses();
-        let shared = if fading && mask.is_empty() {
+        let shared = if against_shared {
             median4(est.w_new)
         } else {
             1.0
