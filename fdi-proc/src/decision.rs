@@ -74,6 +74,17 @@ pub const YAW_RATE_SHARE: f64 = 0.1;
 /// motor 3γ/4 (`IsolationInputs::stands_out`).
 pub const BEFORE_YAW_SHARE: f64 = 0.5;
 
+/// A loss is clear when its W stands, on average over the candidate's run of ticks, at least
+/// this many health thresholds δ_w below 1; a marginal one must hold [`MARGINAL_HOLD_TICKS`]
+/// (docs/TUNING.md, "A marginal loss must last").
+pub const CLEAR_LOSS_RATIO: f64 = 1.5;
+
+/// How long a marginal loss (one not clear by [`CLEAR_LOSS_RATIO`]) must hold before it is
+/// declared, ticks at 1 kHz: three 8 ms persistence windows, longer than the 10–20 ms a
+/// turbulent eddy's torque lasts on a rotor-sized vehicle. A persistence window already longer
+/// (a 100 Hz log's 0.3 s) is not lengthened.
+pub const MARGINAL_HOLD_TICKS: u32 = 24;
+
 /// What the isolation looks at in one tick.
 #[derive(Debug, Clone, Copy)]
 pub struct IsolationInputs {
@@ -169,6 +180,17 @@ impl IsolationInputs {
         crate::com::ComEstimate::yaw_shows(&self.w, m) && lean >= YAW_RATE_SHARE
     }
 
+    /// How far `m`'s W stands from 1 in health thresholds, the way `excess` points: below for
+    /// a loss, above for an excess.
+    fn depth(&self, m: usize, excess: bool) -> f64 {
+        let off = if excess {
+            self.w[m] - 1.0
+        } else {
+            1.0 - self.w[m]
+        };
+        off / self.delta_w.max(f64::EPSILON)
+    }
+
     /// An excess on `m` (a motor giving more than it is asked: stuck above its command): the
     /// votes agree with its row negated, its W is above 1 + δ_w and above the others' median by
     /// δ_w (a collective swing in turbulence lifts all four; before the yaw channel shows it, a
@@ -210,6 +232,47 @@ fn median_of_others(w: &[f64; 4], m: usize) -> f64 {
     o[1]
 }
 
+/// The run of consecutive ticks one candidate has held, and how deep its W stood on them.
+///
+/// Why depth counts: in nominal flights with every plant effect, every false declaration left
+/// (19 flights of 2,000 over five master seeds, session 19) had the declared W at 0.926–0.949,
+/// a few thousandths under `1 − δ_w`, for just the persistence window: a gust or a turbulent
+/// eddy's torque on the rate residuals meeting a W dipped by the same eddy. A real loss of
+/// 10 % stands its W at 1.5–1.7 δ_w by the end of the window and deepens on (docs/TUNING.md,
+/// "A marginal loss must last"). So a run whose W averaged
+/// [`CLEAR_LOSS_RATIO`] δ_w or more is declared after the window; a shallower one must hold
+/// [`MARGINAL_HOLD_TICKS`] (24 ms against the 8 ms window).
+#[derive(Debug, Clone, Copy, Default)]
+struct Evidence {
+    ticks: u32,
+    depth_sum: f64,
+}
+
+impl Evidence {
+    /// A run's first tick, its W `depth` thresholds from 1.
+    fn first(depth: f64) -> Self {
+        Self {
+            ticks: 1,
+            depth_sum: depth,
+        }
+    }
+
+    /// The run held one more tick.
+    fn and(self, depth: f64) -> Self {
+        Self {
+            ticks: self.ticks.saturating_add(1),
+            depth_sum: self.depth_sum + depth,
+        }
+    }
+
+    /// The run is long enough to declare on: `window` ticks if it was clear, else
+    /// `marginal` ticks.
+    fn enough(&self, window: u32, marginal: u32) -> bool {
+        let clear = self.depth_sum >= CLEAR_LOSS_RATIO * f64::from(self.ticks);
+        self.ticks >= window && (clear || self.ticks >= marginal)
+    }
+}
+
 /// A declaration.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Finding {
@@ -224,7 +287,7 @@ pub struct Finding {
 pub struct Isolator {
     persist: u32,
     candidate: Option<(usize, bool)>,
-    count: u32,
+    evidence: Evidence,
     /// CUSUM reference κ and decision limit h; κ = 0 disables the slow path.
     cusum_ref: f64,
     cusum_limit: f64,
@@ -236,6 +299,8 @@ pub struct Isolator {
     hold: u32,
     /// Length of that freeze, ticks.
     pointed_hold: u32,
+    /// How long a marginal loss must hold, ticks ([`MARGINAL_HOLD_TICKS`] at 1 kHz).
+    marginal_hold: u32,
 }
 
 impl Isolator {
@@ -244,7 +309,7 @@ impl Isolator {
         Self {
             persist: persist.max(1),
             candidate: None,
-            count: 0,
+            evidence: Evidence::default(),
             cusum_ref: 0.0,
             cusum_limit: f64::INFINITY,
             cusum: [0.0; 4],
@@ -252,7 +317,14 @@ impl Isolator {
             pointed_count: 0,
             hold: 0,
             pointed_hold: POINTED_HOLD_TICKS,
+            marginal_hold: MARGINAL_HOLD_TICKS,
         }
+    }
+
+    /// A marginal loss must hold this many ticks ([`MARGINAL_HOLD_TICKS`] at 1 kHz).
+    pub fn with_marginal_hold(mut self, ticks: u32) -> Self {
+        self.marginal_hold = ticks;
+        self
     }
 
     /// Hold the learning freeze this many ticks ([`POINTED_HOLD_TICKS`] at 1 kHz).
@@ -304,20 +376,25 @@ impl Isolator {
             .max_by(|&a, &b| i.w[a].total_cmp(&i.w[b]));
         // A loss is preferred when both are possible (its evidence comes first).
         let best = loss.map(|m| (m, false)).or(excess.map(|m| (m, true)));
-        match (best, self.candidate) {
-            (Some(b), Some(c)) if b == c => self.count += 1,
-            (Some(_), _) => self.count = 1,
-            (None, _) => self.count = 0,
-        }
-        self.candidate = best;
-        let needed = match best {
-            Some((_, true)) => EXCESS_PERSIST_FACTOR * self.persist,
-            _ => self.persist,
+        let depth = best.map_or(0.0, |(m, excess)| i.depth(m, excess));
+        self.evidence = match (best, self.candidate) {
+            (Some(b), Some(c)) if b == c => self.evidence.and(depth),
+            (Some(_), _) => Evidence::first(depth),
+            (None, _) => Evidence::default(),
         };
-        match best {
-            Some((motor, excess)) if self.count == needed => Some(Finding { motor, excess }),
-            _ => None,
+        self.candidate = best;
+        let (motor, excess) = best?;
+        let window = if excess {
+            EXCESS_PERSIST_FACTOR * self.persist
+        } else {
+            self.persist
+        };
+        if !self.evidence.enough(window, self.marginal_hold.max(window)) {
+            return None;
         }
+        self.evidence = Evidence::default();
+        self.candidate = None;
+        Some(Finding { motor, excess })
     }
 
     /// Count how long the Thau votes alone have pointed at one undeclared motor, and hold the
@@ -366,7 +443,7 @@ impl Isolator {
         if slow.is_some() {
             self.cusum = [0.0; 4];
             self.candidate = None;
-            self.count = 0;
+            self.evidence = Evidence::default();
         }
         slow
     }
@@ -586,6 +663,30 @@ mod tests {
                 None
             );
         }
+    }
+
+    #[test]
+    fn a_loss_just_under_the_threshold_must_hold_the_marginal_hold() {
+        // δ_w = 0.05: W at 0.935 stands 1.3 δ_w below 1 (a marginal run), at 0.90 2 δ_w (clear).
+        let ticks_to_declare = |w1: f64| {
+            let mut iso = Isolator::new(8);
+            let w = [w1, 1.0, 1.0, 1.0];
+            (1..=100).find(|_| {
+                iso.update(&inp(&[-1, -1, 0], &w, MotorSet::EMPTY))
+                    .is_some()
+            })
+        };
+        assert_eq!(ticks_to_declare(0.90), Some(8));
+        assert_eq!(ticks_to_declare(0.935), Some(MARGINAL_HOLD_TICKS));
+        // The mean over the run decides: a run that starts shallow (1.14 δ_w) and deepens by
+        // 0.04 δ_w a tick averages CLEAR_LOSS_RATIO on its 19th tick, before the marginal hold.
+        let mut iso = Isolator::new(8);
+        let deepening = (1..=100).find(|&k| {
+            let w1 = 0.945 - 0.002 * f64::from(k);
+            iso.update(&inp(&[-1, -1, 0], &[w1, 1.0, 1.0, 1.0], MotorSet::EMPTY))
+                .is_some()
+        });
+        assert_eq!(deepening, Some(19));
     }
 
     #[test]

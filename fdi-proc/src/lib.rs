@@ -403,6 +403,7 @@ impl Fdi {
         Isolator::new(cfg.persist_ticks)
             .with_cusum(cfg.cusum_ref_w, cfg.cusum_limit_w)
             .with_pointed_hold(rate.ticks_u32(decision::POINTED_HOLD_TICKS))
+            .with_marginal_hold(rate.ticks_u32(decision::MARGINAL_HOLD_TICKS))
     }
 
     /// The rate the FDI is stepped at.

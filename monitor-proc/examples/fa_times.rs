@@ -73,14 +73,36 @@ fn main() {
             let path = format!("{dir}/flight-{i:05}.toml");
             std::fs::write(&path, d.scenario.to_toml()).expect("write the scenario");
         }
-        let r = run(&d.scenario, RunOptions::default()).report;
+        let out = run(
+            &d.scenario,
+            RunOptions {
+                keep_streams: true,
+                ..RunOptions::default()
+            },
+        );
+        let r = &out.report;
         let lift = r.tracking.liftoff_s.unwrap_or(f64::NAN);
         let first = r.declarations.iter().find(|x| !x.faulty);
+        // The declared motor's W one tick before the declaration and its γ̂ half a second on.
+        let sizes = first.map_or(String::new(), |x| {
+            let k = (x.t_s * 1e3).round() as usize;
+            let m = usize::from(x.motor).saturating_sub(1);
+            let w = out
+                .healths
+                .get(k.saturating_sub(1))
+                .map_or(f64::NAN, |h| h.health_w[m]);
+            let g = out
+                .healths
+                .get(k + 500)
+                .or(out.healths.last())
+                .map_or(f64::NAN, |h| h.gamma[m]);
+            format!(" W {w:.3} γ̂ {g:.3}")
+        });
         if r.false_alarms > 0 {
             bad += 1;
         }
         println!(
-            "{i:4} {:7} lift {lift:6.2} fa {} first {} outcome {}",
+            "{i:4} {:7} lift {lift:6.2} fa {} first {}{sizes} outcome {}",
             format!("{:?}", d.scenario.mission.kind),
             r.false_alarms,
             first.map_or("-".into(), |x| format!(

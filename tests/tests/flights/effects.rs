@@ -137,9 +137,10 @@ fn the_rotor_drag_moment_is_learned_in_cruise() {
 /// Asserted, the detection aims: no panic; every step of 10 % or more declared with the FDI's
 /// first declaration on its motor; steps of 20 % or more declared after at most 30 ms median
 /// and 60 ms at the 95th percentile, 10–20 % after at most 100 ms median; magnitude error
-/// median at most 2 pp. Not asserted: no false alarm, the aim the FDI does not meet yet with
-/// every effect at once (about 5 per flight hour with faults; docs/TUNING.md, "A loss is the
-/// motor's own"). The count is printed.
+/// median at most 2 pp. Not asserted here: no false alarm. With a fault the FDI still declares
+/// a second motor in about one flight in fifteen (mostly after a motor stuck near the hover
+/// command; docs/TUNING.md, "A marginal loss must last"); the count is printed. No false alarm
+/// without faults is asserted by `forty_random_flights_without_faults_declare_nothing`.
 #[test]
 fn forty_random_steps_with_every_plant_effect_are_found_in_time() {
     use monitor_proc::montecarlo::{self, DrawConfig, FaultClass};
@@ -196,4 +197,30 @@ fn forty_random_steps_with_every_plant_effect_are_found_in_time() {
     );
     assert!(m10 <= 0.100, "10–20 %: median {m10} s");
     assert!(mag <= 2.0, "magnitude median {mag} pp");
+}
+
+/// Issue 18's short Monte-Carlo without faults: 40 random flights of `montecarlo --nominal
+/// --effects` (about an hour in the air: missions, winds, turbulence and every plant effect
+/// drawn within its realistic range). Asserted: no panic, no declaration at all, and no crash.
+#[test]
+fn forty_random_flights_without_faults_declare_nothing() {
+    use monitor_proc::montecarlo::{self, DrawConfig, FaultClass};
+    let cfg = DrawConfig {
+        classes: vec![FaultClass::None],
+        effects: true,
+        ..DrawConfig::default()
+    };
+    let v = montecarlo::study(19_2212, 40, &cfg, 2, None, &|_| {}).expect("the study flies");
+    assert_eq!(v.len(), 40);
+    let bad: Vec<String> = v
+        .iter()
+        .filter(|f| f.panicked.is_some() || f.false_alarms > 0 || f.outcome.contains("crash"))
+        .map(|f| {
+            format!(
+                "{}: panicked {:?}, {} false alarm(s), {}",
+                f.scenario, f.panicked, f.false_alarms, f.outcome
+            )
+        })
+        .collect();
+    assert!(bad.is_empty(), "{}", bad.join("\n"));
 }
