@@ -107,7 +107,11 @@ fn a_motor_weak_before_take_off_is_declared_within_a_second_of_lift_off_and_size
 
 #[test]
 fn a_loss_while_the_motors_spin_up_is_declared_within_a_second_of_lift_off() {
-    // Onsets 2.3 … 2.75 s, the take-off command at 2 s, the lift-off about 0.6 s later.
+    // Onsets 2.3 … 2.75 s, the take-off command at 2 s, the lift-off about 0.6 s later. This is
+    // also the FDI-level test of the centre-of-mass give-back (`ComEstimate::give_back`): the
+    // offset learned while a loss just before the lift-off is suspected looks like an offset
+    // load, and without handing it back at the declaration variant 5 (onset 2.55 s) is sized
+    // 4.6 pp off (measured in session 19 with the give-back commented out).
     step_class("step-in-spinup-m2-disturbed.toml", 0.05, 1.0);
 }
 
