@@ -241,7 +241,9 @@ fn median_of_others(w: &[f64; 4], m: usize) -> f64 {
 /// 10 % stands its W at 1.5–1.7 δ_w by the end of the window and deepens on (docs/TUNING.md,
 /// "A marginal loss must last"). So a run whose W averaged
 /// [`CLEAR_LOSS_RATIO`] δ_w or more is declared after the window; a shallower one must hold
-/// [`MARGINAL_HOLD_TICKS`] (24 ms against the 8 ms window).
+/// [`MARGINAL_HOLD_TICKS`] (24 ms against the 8 ms window). An excess is judged the same way
+/// by how far its W stands above 1: after its own window (twice the loss's) if clear, after the
+/// marginal hold if not.
 #[derive(Debug, Clone, Copy, Default)]
 struct Evidence {
     ticks: u32,

@@ -221,7 +221,8 @@ struct Observation {
     est: HealthEstimate,
     /// Clear of the ground ([`FdiConfig::clear_alt_m`]).
     clear: bool,
-    /// Climbing faster than [`FdiConfig::liftoff_climb_mps`].
+    /// The measured climb speed, unfiltered, above [`FdiConfig::liftoff_climb_mps`] (the
+    /// Monte-Carlo draws velocity noise of at most 0.05 m/s, a quarter of that threshold).
     climbing: bool,
 }
 
@@ -880,10 +881,10 @@ impl Fdi {
 
     /// Whether the collective gate of the offset judges against the scale the four W share
     /// ([`Self::collective_shows_no_loss`]): while the ground effect fades with nothing declared
-    /// (a declaration this tick included), and only while decisions run (monitoring), since what that gate lets through of a loss is given back
-    /// only at its declaration ([`ComEstimate::give_back`]); before they run (the settling
-    /// after the lift-off, a second on real logs: [`FdiConfig::liftoff_settle_s`]) nothing
-    /// would give it back.
+    /// (a declaration this tick included), and only while decisions run (monitoring), since
+    /// what that gate lets through of a loss is given back only at its declaration
+    /// ([`ComEstimate::give_back`]); before they run (the settling after the lift-off, a second
+    /// on real logs: [`FdiConfig::liftoff_settle_s`]) nothing would give it back.
     fn judged_against_shared_scale(&self, obs: &Observation) -> bool {
         Self::ground_effect_fading(obs)
             && self.phase == FdiPhase::Monitoring

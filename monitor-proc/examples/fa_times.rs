@@ -85,7 +85,8 @@ fn main() {
         let first = r.declarations.iter().find(|x| !x.faulty);
         // The declared motor's W one tick before the declaration and its γ̂ half a second on.
         let sizes = first.map_or(String::new(), |x| {
-            let k = (x.t_s * 1e3).round() as usize;
+            let k = (x.t_s / shared_types::TICK_S).round() as usize;
+            let half_s = (0.5 / shared_types::TICK_S).round() as usize;
             let m = usize::from(x.motor).saturating_sub(1);
             let w = out
                 .healths
@@ -93,7 +94,7 @@ fn main() {
                 .map_or(f64::NAN, |h| h.health_w[m]);
             let g = out
                 .healths
-                .get(k + 500)
+                .get(k + half_s)
                 .or(out.healths.last())
                 .map_or(f64::NAN, |h| h.gamma[m]);
             format!(" W {w:.3} γ̂ {g:.3}")

@@ -138,9 +138,10 @@ fn the_rotor_drag_moment_is_learned_in_cruise() {
 /// first declaration on its motor; steps of 20 % or more declared after at most 30 ms median
 /// and 60 ms at the 95th percentile, 10–20 % after at most 100 ms median; magnitude error
 /// median at most 2 pp. Not asserted here: no false alarm. With a fault the FDI still declares
-/// a second motor in about one flight in fifteen (mostly after a motor stuck near the hover
-/// command; docs/TUNING.md, "A marginal loss must last"); the count is printed. No false alarm
-/// without faults is asserted by `forty_random_flights_without_faults_declare_nothing`.
+/// a healthy motor in some flights (4 of these 40 in session 19; in `montecarlo --effects` 12–18
+/// of 200 flights, most of them after a motor stuck near the hover command; docs/TUNING.md, "A
+/// marginal loss must last"); the count is printed. No false alarm without faults is asserted by
+/// `forty_random_flights_without_faults_declare_nothing`.
 #[test]
 fn forty_random_steps_with_every_plant_effect_are_found_in_time() {
     use monitor_proc::montecarlo::{self, DrawConfig, FaultClass};
@@ -214,7 +215,7 @@ fn forty_random_flights_without_faults_declare_nothing() {
     assert_eq!(v.len(), 40);
     let bad: Vec<String> = v
         .iter()
-        .filter(|f| f.panicked.is_some() || f.false_alarms > 0 || f.outcome.contains("crash"))
+        .filter(|f| f.panicked.is_some() || f.false_alarms > 0 || f.outcome == "crashed")
         .map(|f| {
             format!(
                 "{}: panicked {:?}, {} false alarm(s), {}",
