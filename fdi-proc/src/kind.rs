@@ -81,6 +81,7 @@ pub struct StuckTest {
     llr: f64,
     verdict: Follow,
     delivered: f64,
+    delivered_primed: bool,
     excitation: f64,
 }
 
@@ -133,17 +134,10 @@ impl StuckTest {
         }
         if self.primed == 0 {
             (self.mx, self.my) = (x, y);
-            self.delivered = y;
         }
         let a = 1.0 / self.at.mean;
         self.mx += a * (x - self.mx);
         self.my += a * (y - self.my);
-        self.delivered += (y - self.delivered)
-            / if self.verdict == Follow::Stuck {
-                self.at.stuck_track
-            } else {
-                self.at.mean
-            };
         // Fluctuations only once the means have followed for a while.
         if self.primed < self.at.mean as u32 {
             self.primed += 1;
@@ -163,6 +157,27 @@ impl StuckTest {
             self.close_window();
         }
         self.verdict
+    }
+
+    /// Track the motor's delivered effective ω² `y`, RPM² (what a stuck motor is modelled at):
+    /// over [`MEAN_TICKS`] until the test says stuck, over [`STUCK_TRACK_TICKS`] after. The
+    /// first finite sample takes it at once. Separate from [`Self::update`]'s `y`, which must
+    /// carry the fast fluctuations the test weighs: the level is best taken from a fit that
+    /// also knows what all four motors share ([`crate::tracking`]).
+    pub fn track_delivered(&mut self, y: f64) {
+        if !y.is_finite() {
+            return;
+        }
+        if !self.delivered_primed {
+            self.delivered = y;
+            self.delivered_primed = true;
+        }
+        self.delivered += (y - self.delivered)
+            / if self.verdict == Follow::Stuck {
+                self.at.stuck_track
+            } else {
+                self.at.mean
+            };
     }
 
     fn close_window(&mut self) {

@@ -723,16 +723,18 @@ impl Fdi {
                 torque: core::array::from_fn(|m| {
                     self.health.torque_loss(&obs.est, m, self.trim.value)
                 }),
+                common,
             };
             self.declared
                 .track(tick, &losses, &obs.est, self.trim.value);
             // With motors declared the trim goes on learning what all four share, from the
-            // joint fit, while nothing changes.
+            // joint fit, while nothing changes. A stuck motor does not stop it: it is modelled
+            // at what it delivers whatever the trim (`DeclaredMotors::modelled`), and with the
+            // trim held the three others' W carry all the battery has sagged since.
             let settled = !self.declared.mask().is_empty()
                 && !self.declared.any_unsettled()
                 && !self.isolator.suspicious()
                 && !self.declared.changing(tick)
-                && self.declared.stuck().is_none()
                 && self.declared.dead().is_none();
             if settled && common.is_finite() && self.carries_weight(&obs.est) {
                 let tau = self.cfg.trim_declared_tau_s;

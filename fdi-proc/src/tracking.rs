@@ -63,6 +63,9 @@ pub struct Losses {
     pub instant: [f64; 4],
     /// Each motor's loss by the roll and pitch torques alone.
     pub torque: [f64; 4],
+    /// The scale all four share that the joint fit of `sized` took out (a loss of all four by
+    /// this fraction).
+    pub common: f64,
 }
 
 /// The declared motors and what is known of each.
@@ -224,6 +227,7 @@ impl DeclaredMotors {
             sized,
             instant,
             torque,
+            common,
         } = losses;
         for m in self.mask.complement().iter() {
             let level = &mut self.healthy_level[m];
@@ -255,6 +259,14 @@ impl DeclaredMotors {
                 0
             };
             self.follow[m].update(commanded, delivered);
+            // What the motor is modelled at once stuck: its own loss from the joint fit, plus
+            // the scale all four share that the fit took out (`sized`, `common`), not the
+            // thrust channel's `delivered`. That one puts every collective error on this one
+            // motor four times over — a battery sagging under a trim the stuck motor holds
+            // still, a throttle map's shape, a payload — and a stuck motor modelled a few per
+            // cent off turns the vehicle the way its diagonal's loss does (docs/TUNING.md, "A
+            // stuck motor is modelled from the joint fit").
+            self.follow[m].track_delivered((1.0 - sized[m] - common) * modelled);
             let k = self.classify(m);
             if k != self.kinds.get(m) {
                 self.quiet_until = tick + self.cfg.reclassify_quiet_ticks;
@@ -353,6 +365,7 @@ mod tests {
             sized: [1.0, 0.0, 0.0, 0.0],
             instant: [1.0, 0.0, 0.0, 0.0],
             torque: [1.0, 0.0, 0.0, 0.0],
+            common: 0.0,
         };
         assert_eq!(kind_after(&dead, 5), FaultKind::Total);
         // The same collective shortfall with balanced torques (the ground effect fading under a
