@@ -34,7 +34,7 @@ fn main() {
             continue;
         }
         println!(
-            "t {t:7.3} z {:+.3} Wt [{}] W [{}] g [{}] r [{}] d [{}] dw {:.3} mask {} k {:08b} thr {:?} ph {}",
+            "t {t:7.3} z {:+.3} Wt [{}] W [{}] g [{}] r [{}] d [{}] dw {:.3} mask {} k {:08b} thr {:?} ph {} srpm {:.0} yaw {:+.3}",
             -r.pos[2],
             f3(&r.w_true.map(f64::from)),
             f3(&h.health_w),
@@ -45,7 +45,9 @@ fn main() {
             h.declared(),
             h.kind,
             c.throttle,
-            h.phase
+            h.phase,
+            h.stuck_rpm,
+            r.att[2]
         );
     }
 }
