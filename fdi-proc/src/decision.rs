@@ -103,6 +103,9 @@ pub struct IsolationInputs {
     pub delta_w: f64,
     /// Motors already declared.
     pub excluded: MotorSet,
+    /// A motor modelled stuck or dead, whose `w` is 1 by construction: the others' `w` come
+    /// from a fit of the three over thrust, roll and pitch ([`IsolationInputs::stands_out`]).
+    pub held: Option<usize>,
     /// A loss must show its reaction torque about yaw ([`IsolationInputs::shows_yaw`]):
     /// set while the centre-of-mass offset is not yet known, which makes the same roll and
     /// pitch pattern as a weak motor.
@@ -155,10 +158,32 @@ impl IsolationInputs {
     /// simulation; the median alone delayed 5–10 % steps from 29 to 64 ms, and the torques
     /// alone lost three of CrazyPAD E8's cut propellers (42–45 mm), whose torques the model
     /// of a Crazyflie sees short.
+    ///
+    /// With a motor held (stuck or dead), `m` must stand below each of the other two free
+    /// motors instead: the fit of three motors has no column for what all four share, so a
+    /// payload picked up (a thrust deficit that turns nothing) comes out as an equal loss of
+    /// the two neighbours of the held motor, each standing below the held motor's 1 and the
+    /// diagonal's ≈ 1 by half the deficit — the median of the others then names either
+    /// neighbour. A loss of one free motor stands below both others by all of itself.
     fn stands_out(&self, m: usize) -> bool {
-        let below = below_others(&self.w, m);
+        let below = self.below(m);
         below > self.delta_w
             || (below > BEFORE_YAW_SHARE * self.delta_w && self.torque_loss[m] > self.delta_w)
+    }
+
+    /// How far `m`'s W stands below the others: their median, or with a motor held the lowest
+    /// of the other two free motors ([`Self::stands_out`]).
+    fn below(&self, m: usize) -> f64 {
+        match self.held {
+            Some(j) => below_free(&self.w, m, j),
+            None => below_others(&self.w, m),
+        }
+    }
+
+    /// What `m`'s W lacks that the others do not: the smaller of its loss against the trim and
+    /// how far it stands below the others ([`Self::below`]).
+    fn own_loss(&self, m: usize) -> f64 {
+        (1.0 - self.w[m]).min(self.below(m))
     }
 
     /// True unless `yaw_required` and motor `m`'s reaction torque about yaw is missing: both the
@@ -211,15 +236,19 @@ impl IsolationInputs {
     }
 }
 
-/// What `m`'s W lacks that the others do not: the smaller of its loss against the trim and
-/// its distance below the other three W's median.
-fn own_loss(w: &[f64; 4], m: usize) -> f64 {
-    (1.0 - w[m]).min(below_others(w, m))
-}
-
 /// How far `m`'s W stands below the other three W's median (negative above it).
 fn below_others(w: &[f64; 4], m: usize) -> f64 {
     median_of_others(w, m) - w[m]
+}
+
+/// How far `m`'s W stands below the lowest of the W other than `m`'s and the held motor
+/// `held`'s.
+fn below_free(w: &[f64; 4], m: usize, held: usize) -> f64 {
+    (0..4)
+        .filter(|&j| j != m && j != held)
+        .map(|j| w[j])
+        .fold(f64::INFINITY, f64::min)
+        - w[m]
 }
 
 /// The median of the three W other than `m`'s.
@@ -429,7 +458,7 @@ impl Isolator {
         for m in 0..4 {
             let shows = i.shows_yaw(m);
             let step = if consistent[m] && shows && i.w[m].is_finite() && i.thrust_loss[m] > 0.0 {
-                own_loss(&i.w, m).clamp(-1.0, 1.0)
+                i.own_loss(m).clamp(-1.0, 1.0)
             } else {
                 0.0
             };
@@ -472,6 +501,7 @@ mod tests {
             torque_loss: w.map(|w| 1.0 - w),
             delta_w: 0.05,
             excluded,
+            held: None,
             yaw_required: false,
             yaw_rate: 0.0,
             excess_allowed: true,
@@ -507,6 +537,7 @@ mod tests {
             torque_loss: [-0.4, 0.0, 0.4, 0.0],
             delta_w: 0.05,
             excluded: MotorSet::EMPTY,
+            held: None,
             yaw_required: false,
             yaw_rate: 0.0,
             excess_allowed: true,
@@ -550,6 +581,46 @@ mod tests {
             found,
             Some(Finding {
                 motor: 2,
+                excess: false
+            })
+        );
+    }
+
+    #[test]
+    fn with_a_motor_held_a_payload_is_no_loss_of_its_neighbours_but_one_free_motor_is() {
+        // Motor 1 stuck: the others' W come from a fit of three, which puts a payload's thrust
+        // deficit on motor 1's two neighbours alike (motors 2 and 4), the diagonal at 1.
+        let votes = [SIGN_TABLE[1][0], SIGN_TABLE[1][1], 0];
+        let payload = IsolationInputs {
+            held: Some(0),
+            ..inp(&votes, &[1.0, 0.86, 1.0, 0.86], MotorSet::single(0))
+        };
+        let declares = |i: &IsolationInputs| {
+            let mut iso = Isolator::new(8).with_cusum(0.01, 0.5);
+            (0..400).find_map(|_| iso.update(i))
+        };
+        assert_eq!(declares(&payload), None);
+        assert!(payload.own_loss(1) <= 0.0, "the slow path adds nothing");
+        // Judged against the other three's median (the held motor's 1 among them), motor 2
+        // would stand out by the whole 14 %.
+        let unheld = IsolationInputs {
+            held: None,
+            ..payload
+        };
+        assert_eq!(
+            declares(&unheld).map(|f| f.motor),
+            Some(1),
+            "what held prevents"
+        );
+        // A loss of motor 2 alone stands below both other free motors: declared.
+        let weak = IsolationInputs {
+            held: Some(0),
+            ..inp(&votes, &[1.0, 0.8, 1.0, 1.0], MotorSet::single(0))
+        };
+        assert_eq!(
+            declares(&weak),
+            Some(Finding {
+                motor: 1,
                 excess: false
             })
         );

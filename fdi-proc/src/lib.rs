@@ -689,6 +689,7 @@ impl Fdi {
             }),
             delta_w,
             excluded: self.declared.mask(),
+            held: self.declared.stuck().or_else(|| self.declared.dead()),
             yaw_required: !self.com.known(),
             yaw_rate: self.yaw_rate_share(obs),
             excess_allowed: tick >= self.monitoring_since + self.rate.ticks(EXCESS_AFTER_TICKS),
