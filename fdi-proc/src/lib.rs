@@ -443,7 +443,7 @@ impl Fdi {
     pub fn step(&mut self, s: &SensorSample, cmd: Option<&CommandSample>) -> HealthSample {
         let cmd = cmd.filter(|c| c.validate().is_ok());
         let drive = self.motors.advance(cmd);
-        let omega_sq = self.declared.modelled(drive.omega_sq, self.trim.value);
+        let omega_sq = self.declared.modelled(drive.omega_sq);
         if s.validate().is_err() {
             return self.repeat_last(s);
         }
@@ -724,14 +724,14 @@ impl Fdi {
                 torque: core::array::from_fn(|m| {
                     self.health.torque_loss(&obs.est, m, self.trim.value)
                 }),
-                common,
             };
             self.declared
                 .track(tick, &losses, &obs.est, self.trim.value);
             // With motors declared the trim goes on learning what all four share, from the
-            // joint fit, while nothing changes. A stuck motor does not stop it: it is modelled
-            // at what it delivers whatever the trim (`DeclaredMotors::modelled`), and with the
-            // trim held the three others' W carry all the battery has sagged since.
+            // joint fit, while nothing changes. A stuck motor does not stop it: its level is
+            // held in the model's units and scaled by the trim with the others
+            // (`DeclaredMotors::modelled`), its own part tracked from the fit beyond the shared
+            // scale; with the trim held, a payload or a sag showed on the three others alone.
             let settled = !self.declared.mask().is_empty()
                 && !self.declared.any_unsettled()
                 && !self.isolator.suspicious()
@@ -1055,7 +1055,7 @@ impl Fdi {
             health_delta: self.thresholds.w_delta(),
             gamma: *self.declared.gamma(),
             rejected: self.rejected,
-            stuck_rpm: self.declared.stuck_rpm() as f32,
+            stuck_rpm: self.declared.stuck_rpm(self.trim.value) as f32,
         };
         self.last = h;
         if h.validate().is_ok() {

@@ -63,9 +63,6 @@ pub struct Losses {
     pub instant: [f64; 4],
     /// Each motor's loss by the roll and pitch torques alone.
     pub torque: [f64; 4],
-    /// The scale all four share that the joint fit of `sized` took out (a loss of all four by
-    /// this fraction).
-    pub common: f64,
 }
 
 /// The declared motors and what is known of each.
@@ -182,21 +179,23 @@ impl DeclaredMotors {
     }
 
     /// The speeds the observers should assume: a stuck motor turns at its own speed, not its
-    /// command's (`trim` converts the delivered effective ω² back to the model's); a dead rotor
-    /// gives nothing.
-    pub fn modelled(&self, mut omega_sq: [f64; 4], trim: f64) -> [f64; 4] {
+    /// command's (its level in the model's units: the trim scales it as it scales the others,
+    /// so a scale all four share — a payload, the model's k_t — moves them together); a dead
+    /// rotor gives nothing.
+    pub fn modelled(&self, mut omega_sq: [f64; 4]) -> [f64; 4] {
         if let Some(j) = self.stuck() {
-            omega_sq[j] = self.follow[j].delivered() / trim.max(0.1);
+            omega_sq[j] = self.follow[j].delivered();
         } else if let Some(j) = self.dead() {
             omega_sq[j] = 0.0;
         }
         omega_sq
     }
 
-    /// Effective speed of the first motor classified stuck, RPM (0 if none).
-    pub fn stuck_rpm(&self) -> f64 {
+    /// Effective speed of the first motor classified stuck under thrust trim `trim`, RPM (0 if
+    /// none).
+    pub fn stuck_rpm(&self, trim: f64) -> f64 {
         self.stuck()
-            .map_or(0.0, |m| self.follow[m].delivered().max(0.0).sqrt())
+            .map_or(0.0, |m| (trim * self.follow[m].delivered()).max(0.0).sqrt())
     }
 
     /// True before `quiet_until` (a kind changed a moment ago).
@@ -227,7 +226,6 @@ impl DeclaredMotors {
             sized,
             instant,
             torque,
-            common,
         } = losses;
         for m in self.mask.complement().iter() {
             let level = &mut self.healthy_level[m];
@@ -259,14 +257,14 @@ impl DeclaredMotors {
                 0
             };
             self.follow[m].update(commanded, delivered);
-            // What the motor is modelled at once stuck: its own loss from the joint fit, plus
-            // the scale all four share that the fit took out (`sized`, `common`), not the
-            // thrust channel's `delivered`. That one puts every collective error on this one
-            // motor four times over — a battery sagging under a trim the stuck motor holds
-            // still, a throttle map's shape, a payload — and a stuck motor modelled a few per
+            // What the motor is modelled at once stuck, in the model's units (the trim scales
+            // it with the others): its own loss from the joint fit, beyond the scale all four
+            // share, which the trim takes (`sized`), not the thrust channel's `delivered`. That
+            // one puts every collective error on this one motor four times over — a battery
+            // sagging, a throttle map's shape, a payload — and a stuck motor modelled a few per
             // cent off turns the vehicle the way its diagonal's loss does (docs/TUNING.md, "A
             // stuck motor is modelled from the joint fit").
-            self.follow[m].track_delivered((1.0 - sized[m] - common) * modelled);
+            self.follow[m].track_delivered((1.0 - sized[m]) * est.omega_sq_exp[m]);
             let k = self.classify(m);
             if k != self.kinds.get(m) {
                 self.quiet_until = tick + self.cfg.reclassify_quiet_ticks;
@@ -365,7 +363,6 @@ mod tests {
             sized: [1.0, 0.0, 0.0, 0.0],
             instant: [1.0, 0.0, 0.0, 0.0],
             torque: [1.0, 0.0, 0.0, 0.0],
-            common: 0.0,
         };
         assert_eq!(kind_after(&dead, 5), FaultKind::Total);
         // The same collective shortfall with balanced torques (the ground effect fading under a
