@@ -225,3 +225,40 @@ fn forty_random_flights_without_faults_declare_nothing() {
         .collect();
     assert!(bad.is_empty(), "{}", bad.join("\n"));
 }
+
+/// A payload picked up or dropped (±15 % of the mass at 16 s) while a motor is held stuck (from
+/// 10 s, at 0.9, 0.97 and 1.02× the hover speed), each motor, hovering in the disturbed
+/// conditions: the stuck motor is found, on its motor, classified stuck, and nothing else is
+/// declared. The payload moves all four W together; with one motor held, the isolation's fit of
+/// the other three and the stuck motor's own level must both take it as shared (docs/TUNING.md,
+/// "A stuck motor is modelled from the joint fit, and held out of the median"). With session
+/// 19's FDI, 6 of these 24 flights declared a loss on another motor.
+#[test]
+fn a_payload_with_a_motor_stuck_is_no_loss_of_another() {
+    let hover = shared_types::VehicleParams::default().hover_rpm();
+    let mut bad = Vec::new();
+    for m in 1..=4u8 {
+        for fraction in [0.15, -0.15] {
+            for (k, scale) in [0.9, 0.97, 1.02].into_iter().enumerate() {
+                let seed = 2000 + u64::from(m) * 10 + k as u64;
+                let text = format!(
+                    "name = \"stuck-payload\"\nduration_s = 30.0\nseed = {seed}\n[mission]\nkind = \"hover\"\n{DISTURBED}\n[effects]\npayload_step_at_s = 16.0\npayload_step_fraction = {fraction}\n[[fault]]\nmotor = {m}\nkind = \"stuck\"\nstart_s = 10.0\nrpm = {:.1}\n",
+                    hover * scale
+                );
+                let s = Scenario::from_toml_str(&text, "stuck payload").expect("valid scenario");
+                let r = run(&s, RunOptions::default()).report;
+                let f = &r.faults[0];
+                if !f.isolation_correct
+                    || f.kind_classified.as_deref() != Some("stuck")
+                    || r.false_alarms > 0
+                {
+                    bad.push(format!(
+                        "m{m} stuck at {scale}× hover, payload {fraction:+}: isolated {}, kind {:?}, {} false alarm(s) {:?}",
+                        f.isolation_correct, f.kind_classified, r.false_alarms, r.declarations
+                    ));
+                }
+            }
+        }
+    }
+    assert!(bad.is_empty(), "{}", bad.join("\n"));
+}
