@@ -104,7 +104,8 @@ pub struct IsolationInputs {
     /// Motors already declared.
     pub excluded: MotorSet,
     /// A motor modelled stuck or dead, whose `w` is 1 by construction: the others' `w` come
-    /// from a fit of the three over thrust, roll and pitch (a loss must then stand below both other free motors).
+    /// from a fit of the three over thrust, roll and pitch, and a loss must then stand below
+    /// both other free motors.
     pub held: Option<usize>,
     /// A loss must show its reaction torque about yaw ([`IsolationInputs::shows_yaw`]):
     /// set while the centre-of-mass offset is not yet known, which makes the same roll and
