@@ -159,9 +159,9 @@ impl StuckTest {
         self.verdict
     }
 
-    /// Track the motor's delivered effective ω² `y`, RPM² (what a stuck motor is modelled at):
-    /// over [`MEAN_TICKS`] until the test says stuck, over [`STUCK_TRACK_TICKS`] after. The
-    /// first finite sample takes it at once. Separate from [`Self::update`]'s `y`, which must
+    /// Track the motor's delivered ω² `y` in the model's units (before the thrust trim), RPM²
+    /// (what a stuck motor is modelled at): over [`MEAN_TICKS`] until the test says stuck, over
+    /// [`STUCK_TRACK_TICKS`] after. The first finite sample takes it at once. Separate from [`Self::update`]'s `y`, which must
     /// carry the fast fluctuations the test weighs: the level is best taken from a fit that
     /// also knows what all four motors share ([`crate::tracking`]).
     pub fn track_delivered(&mut self, y: f64) {
@@ -234,7 +234,8 @@ impl StuckTest {
         self.excitation
     }
 
-    /// Delivered effective ω², running mean, RPM² (slow once stuck: the model of its speed).
+    /// Delivered ω² in the model's units, running mean, RPM² (slow once stuck: the model of its
+    /// speed).
     pub fn delivered(&self) -> f64 {
         self.delivered
     }

@@ -689,7 +689,7 @@ impl Fdi {
             }),
             delta_w,
             excluded: self.declared.mask(),
-            held: self.declared.stuck().or_else(|| self.declared.dead()),
+            held: self.declared.held(),
             yaw_required: !self.com.known(),
             yaw_rate: self.yaw_rate_share(obs),
             excess_allowed: tick >= self.monitoring_since + self.rate.ticks(EXCESS_AFTER_TICKS),
@@ -999,7 +999,7 @@ impl Fdi {
             decision::votes(&obs.rate, &self.thresholds.rate_delta())
         };
         let mut w = obs.est.w_new;
-        if let Some(j) = self.declared.stuck().or_else(|| self.declared.dead()) {
+        if let Some(j) = self.declared.held() {
             votes[2] = 0;
             let others = MotorSet::ALL.without(j).minus(stopped);
             let g = self.health.losses(&obs.est, others, self.trim.value);

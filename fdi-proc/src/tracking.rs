@@ -173,6 +173,12 @@ impl DeclaredMotors {
         self.first_of(FaultKind::Stuck)
     }
 
+    /// The motor the observers hold at a speed of its own — the first stuck, else the first
+    /// dead — whose W the isolation takes as 1 while it fits the other three.
+    pub fn held(&self) -> Option<usize> {
+        self.stuck().or_else(|| self.dead())
+    }
+
     /// The first motor classified as a total loss.
     pub fn dead(&self) -> Option<usize> {
         self.first_of(FaultKind::Total)
@@ -263,7 +269,7 @@ impl DeclaredMotors {
             // one puts every collective error on this one motor four times over — a battery
             // sagging, a throttle map's shape, a payload — and a stuck motor modelled a few per
             // cent off turns the vehicle the way its diagonal's loss does (docs/TUNING.md, "A
-            // stuck motor is modelled from the joint fit").
+            // stuck motor is modelled from the joint fit, and held out of the median").
             self.follow[m].track_delivered((1.0 - sized[m]) * est.omega_sq_exp[m]);
             let k = self.classify(m);
             if k != self.kinds.get(m) {

@@ -7,6 +7,7 @@
 
 use monitor_proc::campaign::DISTURBED;
 use monitor_proc::inprocess::{RunOptions, run};
+use monitor_proc::montecarlo::{self, DrawConfig, FaultClass};
 use shared_types::Scenario;
 
 const EFFECTS: &[(&str, &str)] = &[
@@ -132,26 +133,33 @@ fn the_rotor_drag_moment_is_learned_in_cruise() {
     assert!(bad.is_empty(), "{}", bad.join("\n"));
 }
 
+/// 40 flights of `montecarlo --effects` under `master_seed`, each with a fault of `class` (or
+/// none), flown on two threads.
+fn forty_random_flights(master_seed: u64, class: FaultClass) -> Vec<montecarlo::Verdict> {
+    let cfg = DrawConfig {
+        classes: vec![class],
+        effects: true,
+        ..DrawConfig::default()
+    };
+    let v = montecarlo::study(master_seed, 40, &cfg, 2, None, &|_| {}).expect("the study flies");
+    assert_eq!(v.len(), 40);
+    v
+}
+
 /// Issue 18's short Monte-Carlo: 40 random flights of `montecarlo --effects` with one step loss
 /// each (5–60 %, any motor, any moment, every plant effect drawn within its realistic range).
 /// Asserted, the detection aims: no panic; every step of 10 % or more declared with the FDI's
 /// first declaration on its motor; steps of 20 % or more declared after at most 30 ms median
 /// and 60 ms at the 95th percentile, 10–20 % after at most 100 ms median; magnitude error
 /// median at most 2 pp. Not asserted here: no false alarm. With a fault the FDI still declares
-/// a healthy motor in some flights (4 of these 40 in session 19; in `montecarlo --effects` 12–18
-/// of 200 flights, most of them after a motor stuck near the hover command; docs/TUNING.md, "A
-/// marginal loss must last"); the count is printed. No false alarm without faults is asserted by
+/// a healthy motor in some flights (4 of these 40 in session 19; in `montecarlo --effects` 5–9
+/// of 200 flights on five seeds in session 20, what is left by class in docs/TUNING.md, "A
+/// stuck motor is modelled from the joint fit, and held out of the median"); the count is
+/// printed. No false alarm without faults is asserted by
 /// `forty_random_flights_without_faults_declare_nothing`.
 #[test]
 fn forty_random_steps_with_every_plant_effect_are_found_in_time() {
-    use monitor_proc::montecarlo::{self, DrawConfig, FaultClass};
-    let cfg = DrawConfig {
-        classes: vec![FaultClass::Step],
-        effects: true,
-        ..DrawConfig::default()
-    };
-    let v = montecarlo::study(18_2212, 40, &cfg, 2, None, &|_| {}).expect("the study flies");
-    assert_eq!(v.len(), 40);
+    let v = forty_random_flights(18_2212, FaultClass::Step);
     let median = |x: &mut Vec<f64>| {
         x.sort_by(f64::total_cmp);
         x[x.len() / 2]
@@ -205,14 +213,7 @@ fn forty_random_steps_with_every_plant_effect_are_found_in_time() {
 /// drawn within its realistic range). Asserted: no panic, no declaration at all, and no crash.
 #[test]
 fn forty_random_flights_without_faults_declare_nothing() {
-    use monitor_proc::montecarlo::{self, DrawConfig, FaultClass};
-    let cfg = DrawConfig {
-        classes: vec![FaultClass::None],
-        effects: true,
-        ..DrawConfig::default()
-    };
-    let v = montecarlo::study(19_2212, 40, &cfg, 2, None, &|_| {}).expect("the study flies");
-    assert_eq!(v.len(), 40);
+    let v = forty_random_flights(19_2212, FaultClass::None);
     let bad: Vec<String> = v
         .iter()
         .filter(|f| f.panicked.is_some() || f.false_alarms > 0 || f.outcome == "crashed")
