@@ -373,7 +373,7 @@ impl Fdi {
             thau: Thau::new(&model, cfg.thau),
             rate_lpf: [Lpf1::new(cfg.residual_tau_s, h); 3],
             health: HealthObserver::new(&model, h),
-            thresholds: Thresholds::new(&cfg, h),
+            thresholds: Thresholds::new(&cfg, rate),
             trim: Trim {
                 value: 1.0,
                 primed: false,

@@ -2,8 +2,8 @@
 //!
 //! σ is learned on the ground while disarmed (Welford mean/variance of the residual, §5.1.1) and
 //! then updated online in flight from the residual's **fast fluctuations**: the exponentially
-//! weighted mean of `(x_k − x_{k−D})²/2` ([`DIFF_TICKS`] apart), which is σ² for noise and is
-//! blind to anything that drifts slowly, while δ is compared with the raw residual. Four rules
+//! weighted mean of `(x_k − x_{k−D})²/2` (D = [`DIFF_TICKS`] at 1 kHz, the same 20 ms at any
+//! rate: [`diff_span`]), which is σ² for noise and is blind to anything that drifts slowly, while δ is compared with the raw residual. Four rules
 //! keep a developing fault from teaching the threshold to accept it:
 //! 0. a drifting residual — a motor wearing from healthy, a loosening propeller — does not move
 //!    σ at all (a variance about a running mean would take in the mean's lag behind the drift:
@@ -16,14 +16,28 @@
 //!
 //! A floor keeps δ meaningful in the noise-free "normal" condition.
 
-/// Ticks between the two samples whose difference measures the noise (the residual filters'
-/// correlation is a few ticks; a drift moves by next to nothing in 20 ms).
+/// Ticks at 1 kHz between the two samples whose difference measures the noise (the residual
+/// filters' correlation is a few ticks; a drift moves by next to nothing in 20 ms). Also the
+/// longest span a [`Delay`] holds.
 pub const DIFF_TICKS: usize = 20;
 
-/// A residual's last [`DIFF_TICKS`] samples.
+/// The span of the noise differences at `rate`: the same 20 ms as [`DIFF_TICKS`] at 1 kHz (at
+/// least one tick; at most [`DIFF_TICKS`], so above 1 kHz the span is shorter than 20 ms).
+///
+/// Why a duration and not a count: at a Crazyflie log's 101 Hz, 20 ticks are 0.2 s, over which
+/// a W still converging after the lift-off moves by tenths. A propeller cut from take-off then
+/// taught δ_w its own convergence as noise — up to the cap, four times the floor (0.48 against
+/// 0.12) — and its declaration waited 1–2 s for δ_w to come back down (docs/TUNING.md, "The
+/// noise span is a duration").
+pub fn diff_span(rate: crate::rate::Rate) -> usize {
+    rate.ticks_usize(DIFF_TICKS).clamp(1, DIFF_TICKS)
+}
+
+/// A residual's last `span` samples.
 #[derive(Debug, Clone, Copy)]
 pub struct Delay {
     v: [f64; DIFF_TICKS],
+    span: usize,
     head: usize,
     n: usize,
 }
@@ -35,21 +49,34 @@ impl Default for Delay {
 }
 
 impl Delay {
-    /// Empty.
+    /// Empty, spanning [`DIFF_TICKS`].
     pub const fn new() -> Self {
+        Self::spanning(DIFF_TICKS)
+    }
+
+    /// Empty, spanning `span` samples (1 to [`DIFF_TICKS`]; clamped).
+    pub const fn spanning(span: usize) -> Self {
+        let span = if span < 1 {
+            1
+        } else if span > DIFF_TICKS {
+            DIFF_TICKS
+        } else {
+            span
+        };
         Self {
             v: [0.0; DIFF_TICKS],
+            span,
             head: 0,
             n: 0,
         }
     }
 
-    /// Push `x`; the sample it displaces ([`DIFF_TICKS`] old), once there is one.
+    /// Push `x`; the sample it displaces (`span` old), once there is one.
     pub fn push(&mut self, x: f64) -> Option<f64> {
-        let old = (self.n == DIFF_TICKS).then_some(self.v[self.head]);
+        let old = (self.n == self.span).then_some(self.v[self.head]);
         self.v[self.head] = x;
-        self.head = (self.head + 1) % DIFF_TICKS;
-        self.n = (self.n + 1).min(DIFF_TICKS);
+        self.head = (self.head + 1) % self.span;
+        self.n = (self.n + 1).min(self.span);
         old
     }
 }
@@ -70,7 +97,8 @@ pub struct AdaptiveThreshold {
 }
 
 impl AdaptiveThreshold {
-    /// `k_sigma` multiplier, `floor` smallest δ, `tau_s`/`h_s` online time constant and step.
+    /// `k_sigma` multiplier, `floor` smallest δ, `tau_s`/`h_s` online time constant and step;
+    /// the noise differences [`DIFF_TICKS`] apart ([`Self::spanning`] for another span).
     pub fn new(k_sigma: f64, floor: f64, tau_s: f64, h_s: f64) -> Self {
         Self {
             k_sigma,
@@ -84,6 +112,12 @@ impl AdaptiveThreshold {
             flight_var: 0.0,
             delay: Delay::new(),
         }
+    }
+
+    /// The same threshold with its noise differences `span` samples apart ([`diff_span`]).
+    pub fn spanning(mut self, span: usize) -> Self {
+        self.delay = Delay::spanning(span);
+        self
     }
 
     /// Ground σ (0 before any sample).
@@ -153,16 +187,17 @@ pub struct Thresholds {
 }
 
 impl Thresholds {
-    /// From the FDI's tuning, step `h_s`.
-    pub fn new(cfg: &crate::FdiConfig, h_s: f64) -> Self {
-        let rate =
-            AdaptiveThreshold::new(cfg.k_sigma_rate, cfg.floor_rate_radps, cfg.learn_tau_s, h_s);
-        let att = AdaptiveThreshold::new(cfg.k_sigma_att, cfg.floor_att_rad, cfg.learn_tau_s, h_s);
+    /// From the FDI's tuning, stepped at `rate`.
+    pub fn new(cfg: &crate::FdiConfig, rate: crate::rate::Rate) -> Self {
+        let (h_s, span) = (rate.h(), diff_span(rate));
+        let threshold = |k_sigma, floor| {
+            AdaptiveThreshold::new(k_sigma, floor, cfg.learn_tau_s, h_s).spanning(span)
+        };
         Self {
-            rate: [rate; 3],
-            att: [att; 3],
-            w: AdaptiveThreshold::new(cfg.k_sigma_w, cfg.floor_w, cfg.learn_tau_s, h_s),
-            w_delay: [Delay::new(); 4],
+            rate: [threshold(cfg.k_sigma_rate, cfg.floor_rate_radps); 3],
+            att: [threshold(cfg.k_sigma_att, cfg.floor_att_rad); 3],
+            w: threshold(cfg.k_sigma_w, cfg.floor_w),
+            w_delay: [Delay::spanning(span); 4],
         }
     }
 
@@ -222,6 +257,32 @@ mod tests {
             t.learn_ground(if i % 2 == 0 { 0.01 } else { -0.01 });
         }
         assert!((t.delta() - 0.05).abs() < 1e-4, "{}", t.delta());
+    }
+
+    #[test]
+    fn the_noise_differences_span_20_ms_at_any_rate() {
+        use crate::rate::Rate;
+        let at = |hz| diff_span(Rate::new(hz).unwrap());
+        assert_eq!(diff_span(Rate::THESIS), DIFF_TICKS);
+        assert_eq!(
+            (at(101.0), at(500.0), at(50.0), at(4000.0)),
+            (2, 10, 1, DIFF_TICKS)
+        );
+        // A Crazyflie log's W rocking at 2 Hz by ±0.15 for two seconds after the lift-off (the
+        // vehicle leaving its feet, the position controller's first climb) over its noise
+        // (±0.01): 20 samples apart (0.2 s at 101 Hz) the rocking reads as noise and lifts δ
+        // to four times its 0.12 floor; 20 ms apart it leaves δ at the floor.
+        let h = 1.0 / 101.0;
+        let delta_after = |span| {
+            let mut t = AdaptiveThreshold::new(5.0, 0.12, 2.0, h).spanning(span);
+            for k in 0..200 {
+                let rocking = 0.15 * (core::f64::consts::TAU * 2.0 * k as f64 * h).sin();
+                t.learn_flight(0.7 + rocking + if k % 2 == 0 { 0.01 } else { -0.01 }, true);
+            }
+            t.delta()
+        };
+        assert_eq!(delta_after(at(101.0)), 0.12);
+        assert!(delta_after(DIFF_TICKS) > 0.4, "{}", delta_after(DIFF_TICKS));
     }
 
     #[test]

@@ -103,6 +103,8 @@ fn a_cut_propeller_is_declared_on_its_motor_and_its_loss_grows_with_the_cut() {
     let dir = out_dir("crazypad-cut");
     let v = vehicle("crazyflie21-e8");
     let mut mean_loss = Vec::new();
+    let mut within_2_s = 0;
+    let mut flights = 0;
     for (class, logs) in [
         (
             "cut_propeller_M3_2.5mm_2.5mm_42mm",
@@ -131,17 +133,27 @@ fn a_cut_propeller_is_declared_on_its_motor_and_its_loss_grows_with_the_cut() {
                 "{class} {log}: {}",
                 r.summary
             );
+            // Decisions start 1 s after the lift-off (the vehicle file's tuning); the issue's
+            // aim is a declaration within 2 s of it.
             let dt = after_liftoff(&path, &v, &r);
             assert!(
-                (1.0..=5.0).contains(&dt),
+                (1.0..=3.0).contains(&dt),
                 "{class} {log}: declared {dt:.2} s after lift-off"
             );
+            flights += 1;
+            within_2_s += usize::from(dt <= 2.0);
             let g = r.end.gamma_flying[3];
             assert!((0.05..=0.6).contains(&g), "{class} {log}: γ̂ {g}");
             losses.push(g);
         }
         mean_loss.push(losses.iter().sum::<f64>() / losses.len() as f64);
     }
+    // Two thirds at least (with δ_w's noise measured over 0.2 s at the log's 101 Hz, the
+    // take-off's rocking held it high and 4 of these 9 were declared within 2 s).
+    assert!(
+        3 * within_2_s >= 2 * flights,
+        "{within_2_s} of {flights} declared within 2 s of the lift-off"
+    );
     assert!(
         mean_loss.windows(2).all(|w| w[0] < w[1]),
         "mean γ̂ per cut 42, 40, 39 mm: {mean_loss:?}"
