@@ -221,10 +221,12 @@ impl IsolationInputs {
     /// votes agree with its row negated, its W is above 1 + δ_w and above the others' median by
     /// δ_w (a collective swing in turbulence lifts all four; before the yaw channel shows it, a
     /// stuck motor stands above them by half its excess, after by all of it: an excess under
-    /// 10 % waits ~0.15 s for the yaw channel), the thrust is too high and the
-    /// roll and pitch torques turn the vehicle the way `m`'s excess does, by at least
-    /// [`TORQUE_SHARE`] of it (a lighter vehicle, a payload dropped, lifts more with all four W
-    /// high together and turns nothing).
+    /// 10 % waits ~0.15 s for the yaw channel), the thrust is too high by at least
+    /// [`THRUST_SHARE`] of the excess and the roll and pitch torques turn the vehicle the way
+    /// `m`'s excess does, by at least [`TORQUE_SHARE`] of it (a lighter vehicle, a payload
+    /// dropped, lifts more with all four W high together and turns nothing; an offset load, or
+    /// a declared intermittent motor's estimate behind a payload step, turns the vehicle with
+    /// next to no extra lift: docs/TUNING.md, "An excess lifts by half of itself").
     fn excess_candidate(&self, m: usize, opposed: &[bool; 4]) -> bool {
         let excess = (self.w[m] - 1.0).max(self.delta_w);
         self.excess_allowed
@@ -232,7 +234,7 @@ impl IsolationInputs {
             && opposed[m]
             && self.w[m] > 1.0 + self.delta_w
             && self.w[m] > median_of_others(&self.w, m) + self.delta_w
-            && self.thrust_loss[m] < -0.5 * self.delta_w
+            && self.thrust_loss[m] < -THRUST_SHARE * excess
             && self.torque_loss[m] < -TORQUE_SHARE * excess
     }
 }
@@ -569,6 +571,16 @@ mod tests {
         };
         let mut iso = Isolator::new(8);
         assert_eq!((0..100).find_map(|_| iso.update(&swing)), None);
+        // Nor is a load near motor 3 that turns the vehicle like motor 1's excess while the
+        // vehicle lifts only a little more than commanded (here a tenth of motor 1's 0.4: an
+        // offset load lifts nothing, and the trim's lag or a gust lifts all four alike): an
+        // excess lifts by half of itself at least, as a loss lacks half of itself.
+        let load = IsolationInputs {
+            thrust_loss: [-0.04; 4],
+            ..inputs
+        };
+        let mut iso = Isolator::new(8);
+        assert_eq!((0..100).find_map(|_| iso.update(&load)), None);
         // A real loss of motor 3 (the thrust falls short) is a loss.
         let inputs = IsolationInputs {
             w: [1.0, 1.0, 0.75, 1.0],
