@@ -40,6 +40,16 @@ pub fn consistent_motors(v: &[i8; 3]) -> [bool; 4] {
     })
 }
 
+/// The motor across the vehicle from `m` (0-based): the one whose Table 4.1 roll and pitch signs
+/// are both opposite to `m`'s. On an X quadrotor it spins the same way, so its yaw sign is
+/// `m`'s: a loss of `m` turns roll and pitch as an excess of its diagonal does, and only yaw
+/// (and thrust) tells the two apart.
+pub fn diagonal(m: usize) -> usize {
+    (0..4)
+        .find(|&j| (0..2).all(|a| SIGN_TABLE[j][a] == -SIGN_TABLE[m][a]))
+        .unwrap_or(m)
+}
+
 /// How long learning stays frozen after the Thau votes last pointed at one motor for the
 /// persistence window, ticks (their votes come and go with a small loss; the slow path needs
 /// ~0.2–0.4 s to add a 4–5 % loss up).
@@ -115,6 +125,14 @@ pub struct IsolationInputs {
     /// `yaw_required`, a loss on `m` must also lean this residual its way
     /// ([`IsolationInputs::shows_yaw`]).
     pub yaw_rate: f64,
+    /// Motors whose loss or excess must lean the yaw rate residual its way whatever
+    /// `yaw_required` says: the diagonal of a motor declared intermittent. That motor's
+    /// estimate follows it on and off with a lag, and what the lag leaves — the motor off while
+    /// modelled on, or on while modelled off — turns roll and pitch as the diagonal's excess or
+    /// loss does. A payload dropped or picked up in the same second gives the thrust the sign
+    /// either needs. Yaw, which the two diagonal rotors share in sign, leans the other way
+    /// (docs/TUNING.md, "The diagonal of an intermittent motor").
+    pub yaw_needed: MotorSet,
     /// An excess may be declared (not in the first second of monitoring: the lift-off
     /// transient of a weak motor makes its diagonal look like one, with the trim still
     /// converging).
@@ -132,6 +150,18 @@ impl IsolationInputs {
             && self.w[m] < 1.0 - self.delta_w
             && self.deficits_show(m)
             && self.shows_yaw(m)
+            && self.leans_yaw(m, false)
+    }
+
+    /// True unless `m` is in `yaw_needed` and the yaw rate residual does not lean at least
+    /// [`YAW_RATE_SHARE`] of its threshold the way a loss of `m` turns the vehicle (the other
+    /// way for an `excess`).
+    fn leans_yaw(&self, m: usize, excess: bool) -> bool {
+        if !self.yaw_needed.contains(m) {
+            return true;
+        }
+        let sign = if excess { -1.0 } else { 1.0 };
+        sign * f64::from(SIGN_TABLE[m][2]) * self.yaw_rate >= YAW_RATE_SHARE
     }
 
     /// Both the thrust and the roll and pitch torques fall short by at least their share
@@ -236,6 +266,7 @@ impl IsolationInputs {
             && self.w[m] > median_of_others(&self.w, m) + self.delta_w
             && self.thrust_loss[m] < -THRUST_SHARE * excess
             && self.torque_loss[m] < -TORQUE_SHARE * excess
+            && self.leans_yaw(m, true)
     }
 }
 
@@ -507,6 +538,7 @@ mod tests {
             held: None,
             yaw_required: false,
             yaw_rate: 0.0,
+            yaw_needed: MotorSet::EMPTY,
             excess_allowed: true,
         }
     }
@@ -530,6 +562,81 @@ mod tests {
     }
 
     #[test]
+    fn the_diagonal_turns_roll_and_pitch_the_other_way_and_yaw_the_same_way() {
+        assert_eq!((0..4).map(diagonal).collect::<Vec<_>>(), [2, 3, 0, 1]);
+        for m in 0..4 {
+            let d = diagonal(m);
+            assert_eq!(
+                SIGN_TABLE[d][2],
+                SIGN_TABLE[m][2],
+                "m{} and m{}",
+                m + 1,
+                d + 1
+            );
+        }
+    }
+
+    #[test]
+    fn the_diagonal_of_an_intermittent_motor_must_show_its_own_yaw() {
+        // Motor 2 declared intermittent and off while modelled on: what is left of its loss turns
+        // roll and pitch as motor 4's excess does, and a payload just dropped lifts the vehicle.
+        // The yaw rate residual leans motor 2's loss way (its sign, motor 4's too).
+        let lag = IsolationInputs {
+            votes: [1, -1, 0],
+            w: [1.0, 1.0, 1.0, 1.4],
+            thrust_loss: [-0.4; 4],
+            torque_loss: [0.0, 0.4, 0.0, -0.4],
+            delta_w: 0.05,
+            excluded: MotorSet::EMPTY.with(1),
+            held: None,
+            yaw_required: false,
+            yaw_rate: -0.5,
+            yaw_needed: MotorSet::EMPTY.with(3),
+            excess_allowed: true,
+        };
+        let mut iso = Isolator::new(8);
+        assert_eq!((0..100).find_map(|_| iso.update(&lag)), None);
+        // Motor 4 stuck high turns yaw its own way (against its loss's sign): found.
+        let stuck = IsolationInputs {
+            yaw_rate: 0.5,
+            ..lag
+        };
+        let mut iso = Isolator::new(8);
+        assert_eq!(
+            (0..100).find_map(|_| iso.update(&stuck)),
+            Some(Finding {
+                motor: 3,
+                excess: true
+            })
+        );
+        // The same for a loss: motor 2 back on while modelled off looks like motor 4 weak (with a
+        // payload picked up the thrust falls short), its yaw the other way; a weak motor 4 leans
+        // yaw its own way.
+        let back_on = IsolationInputs {
+            votes: [-1, 1, 0],
+            w: [1.0, 1.0, 1.0, 0.6],
+            thrust_loss: [0.4; 4],
+            torque_loss: [0.0, -0.4, 0.0, 0.4],
+            yaw_rate: 0.5,
+            ..lag
+        };
+        let mut iso = Isolator::new(8);
+        assert_eq!((0..100).find_map(|_| iso.update(&back_on)), None);
+        let weak = IsolationInputs {
+            yaw_rate: -0.5,
+            ..back_on
+        };
+        let mut iso = Isolator::new(8);
+        assert_eq!(
+            (0..100).find_map(|_| iso.update(&weak)),
+            Some(Finding {
+                motor: 3,
+                excess: false
+            })
+        );
+    }
+
+    #[test]
     fn a_motor_stuck_high_is_found_as_an_excess_and_not_as_a_loss_of_its_diagonal() {
         // Motor 1 gives more than asked: roll and pitch look like a loss of motor 3, the slow
         // yaw channel smears a low W onto motor 3, but the vehicle lifts more than commanded.
@@ -543,6 +650,7 @@ mod tests {
             held: None,
             yaw_required: false,
             yaw_rate: 0.0,
+            yaw_needed: MotorSet::EMPTY,
             excess_allowed: true,
         };
         let mut iso = Isolator::new(8);

@@ -692,6 +692,7 @@ impl Fdi {
             held: self.declared.held(),
             yaw_required: !self.com.known(),
             yaw_rate: self.yaw_rate_share(obs),
+            yaw_needed: self.declared.intermittent_diagonals(),
             excess_allowed: tick >= self.monitoring_since + self.rate.ticks(EXCESS_AFTER_TICKS),
         };
         if let Some(finding) = self.isolator.update(&inputs) {

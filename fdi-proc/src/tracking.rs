@@ -52,7 +52,14 @@ const HEALTHY_LEVEL_TICKS: f64 = 200.0;
 /// false declaration at lift-off, the ground effect fading under a trim primed in it reads as
 /// that motor losing everything, and relaxed hover on two rotors would follow; a stopped rotor
 /// takes its torques with it at once.
-pub const TOTAL_TORQUE_SHARE: f64 = 0.5;
+///
+/// Seven tenths, not half: a declared loss of 35–50 % and a payload picked up (+12–20 %, the trim
+/// behind it) made the thrust channel read 0.7 and more while the torques showed the motor's own
+/// 0.36–0.46. At half the fast level (0.35) that was a dead rotor and relaxed hover, in 2–5 of
+/// every 200 faulty Monte-Carlo flights per seed with every effect on. A dead rotor's torques show
+/// all of it. At the full level (1.0) the classification came later on a real total loss, and
+/// one more such flight crashed (docs/TUNING.md, "The diagonal of an intermittent motor").
+pub const TOTAL_TORQUE_SHARE: f64 = 0.7;
 
 /// What the health observer makes of the declared motors' losses in one tick.
 #[derive(Debug, Clone, Copy, Default)]
@@ -166,6 +173,17 @@ impl DeclaredMotors {
     /// The first declared motor of kind `k` (0-based).
     fn first_of(&self, k: FaultKind) -> Option<usize> {
         self.kinds.motors_of(k, self.mask).first()
+    }
+
+    /// The diagonals of the motors declared intermittent, undeclared themselves
+    /// ([`crate::decision::IsolationInputs::yaw_needed`]).
+    pub fn intermittent_diagonals(&self) -> MotorSet {
+        self.kinds
+            .motors_of(FaultKind::Intermittent, self.mask)
+            .iter()
+            .map(crate::decision::diagonal)
+            .filter(|&d| !self.mask.contains(d))
+            .fold(MotorSet::EMPTY, MotorSet::with)
     }
 
     /// The first motor classified stuck.

@@ -263,3 +263,44 @@ fn a_payload_with_a_motor_stuck_is_no_loss_of_another() {
     }
     assert!(bad.is_empty(), "{}", bad.join("\n"));
 }
+
+/// An intermittent motor's estimate follows it on and off with a lag, and what the lag leaves
+/// turns roll and pitch the way its diagonal's excess (the motor off, modelled on) or loss (on,
+/// modelled off) does; a payload dropped or picked up gives the thrust the sign either needs.
+/// Four motors × payload ±15 % × two cycles (70 % for 40 % of 2.6 s, the payload at 16 s; 75 %
+/// for half of 1.8 s, at 17.3 s), disturbed hover: the motor is isolated and classified
+/// intermittent, and its diagonal is neither stuck nor weak. With the FDI before session 21,
+/// 13 of these 16 flights declared the diagonal (docs/TUNING.md, "The diagonal of an
+/// intermittent motor").
+#[test]
+fn a_payload_with_a_motor_intermittent_is_no_fault_of_its_diagonal() {
+    let mut bad = Vec::new();
+    for m in 1..=4u8 {
+        for fraction in [0.15, -0.15] {
+            for (k, (at, effectiveness, period, duty)) in
+                [(16.0, 0.7, 2.6, 0.4), (17.3, 0.75, 1.8, 0.5)]
+                    .into_iter()
+                    .enumerate()
+            {
+                let seed = 3000 + u64::from(m) * 10 + k as u64 * 2 + u64::from(fraction < 0.0);
+                let text = format!(
+                    "name = \"intermittent-payload\"\nduration_s = 30.0\nseed = {seed}\n[mission]\nkind = \"hover\"\n{DISTURBED}\n[effects]\npayload_step_at_s = {at}\npayload_step_fraction = {fraction}\n[[fault]]\nmotor = {m}\nkind = \"intermittent\"\nstart_s = 10.0\neffectiveness = {effectiveness}\nperiod_s = {period}\nduty = {duty}\n"
+                );
+                let s =
+                    Scenario::from_toml_str(&text, "intermittent payload").expect("valid scenario");
+                let r = run(&s, RunOptions::default()).report;
+                let f = &r.faults[0];
+                if !f.isolation_correct
+                    || f.kind_classified.as_deref() != Some("intermittent")
+                    || r.false_alarms > 0
+                {
+                    bad.push(format!(
+                        "m{m} intermittent, payload {fraction:+} at {at} s: isolated {}, kind {:?}, {} false alarm(s) {:?}",
+                        f.isolation_correct, f.kind_classified, r.false_alarms, r.declarations
+                    ));
+                }
+            }
+        }
+    }
+    assert!(bad.is_empty(), "{}", bad.join("\n"));
+}
