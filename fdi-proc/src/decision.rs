@@ -133,6 +133,13 @@ pub struct IsolationInputs {
     /// either needs. Yaw, which the two diagonal rotors share in sign, leans the other way
     /// (docs/TUNING.md, "The diagonal of an intermittent motor").
     pub yaw_needed: MotorSet,
+    /// Motors whose excess (not loss) must lean the yaw rate residual its way: the diagonal of
+    /// any motor declared as a loss. While that loss grows (a ramp, a stage, the first tenths
+    /// of a second of a step) its estimate lags it, and the part left turns roll and pitch as
+    /// the diagonal's excess does; a real stuck-high diagonal turns yaw its own way and is only
+    /// delayed until it does. A loss of the diagonal is not held back: two losses 80 ms apart
+    /// on a diagonal pair (`scenarios/beyond`) were found 0.5 s late when it was.
+    pub excess_yaw_needed: MotorSet,
     /// An excess may be declared (not in the first second of monitoring: the lift-off
     /// transient of a weak motor makes its diagonal look like one, with the trim still
     /// converging).
@@ -157,7 +164,8 @@ impl IsolationInputs {
     /// [`YAW_RATE_SHARE`] of its threshold the way a loss of `m` turns the vehicle (the other
     /// way for an `excess`).
     fn leans_yaw(&self, m: usize, excess: bool) -> bool {
-        if !self.yaw_needed.contains(m) {
+        let needed = self.yaw_needed.contains(m) || (excess && self.excess_yaw_needed.contains(m));
+        if !needed {
             return true;
         }
         let sign = if excess { -1.0 } else { 1.0 };
@@ -539,6 +547,7 @@ mod tests {
             yaw_required: false,
             yaw_rate: 0.0,
             yaw_needed: MotorSet::EMPTY,
+            excess_yaw_needed: MotorSet::EMPTY,
             excess_allowed: true,
         }
     }
@@ -577,7 +586,7 @@ mod tests {
     }
 
     #[test]
-    fn the_diagonal_of_an_intermittent_motor_must_show_its_own_yaw() {
+    fn the_diagonal_of_a_declared_motor_must_show_its_own_yaw() {
         // Motor 2 declared intermittent and off while modelled on: what is left of its loss turns
         // roll and pitch as motor 4's excess does, and a payload just dropped lifts the vehicle.
         // The yaw rate residual leans motor 2's loss way (its sign, motor 4's too).
@@ -592,6 +601,7 @@ mod tests {
             yaw_required: false,
             yaw_rate: -0.5,
             yaw_needed: MotorSet::EMPTY.with(3),
+            excess_yaw_needed: MotorSet::EMPTY,
             excess_allowed: true,
         };
         let mut iso = Isolator::new(8);
@@ -622,6 +632,29 @@ mod tests {
         };
         let mut iso = Isolator::new(8);
         assert_eq!((0..100).find_map(|_| iso.update(&back_on)), None);
+        // Motor 2 declared as a plain loss whose estimate lags it (a ramp, a stage, a step's
+        // first tenths of a second): the diagonal's excess must show its yaw too, its loss not
+        // (a second loss on the diagonal is not held back).
+        let lagging_loss = IsolationInputs {
+            yaw_needed: MotorSet::EMPTY,
+            excess_yaw_needed: MotorSet::EMPTY.with(3),
+            ..lag
+        };
+        let mut iso = Isolator::new(8);
+        assert_eq!((0..100).find_map(|_| iso.update(&lagging_loss)), None);
+        let second_loss = IsolationInputs {
+            yaw_needed: MotorSet::EMPTY,
+            excess_yaw_needed: MotorSet::EMPTY.with(3),
+            ..back_on
+        };
+        let mut iso = Isolator::new(8);
+        assert_eq!(
+            (0..100).find_map(|_| iso.update(&second_loss)),
+            Some(Finding {
+                motor: 3,
+                excess: false
+            })
+        );
         let weak = IsolationInputs {
             yaw_rate: -0.5,
             ..back_on
@@ -651,6 +684,7 @@ mod tests {
             yaw_required: false,
             yaw_rate: 0.0,
             yaw_needed: MotorSet::EMPTY,
+            excess_yaw_needed: MotorSet::EMPTY,
             excess_allowed: true,
         };
         let mut iso = Isolator::new(8);

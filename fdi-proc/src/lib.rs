@@ -693,6 +693,7 @@ impl Fdi {
             yaw_required: !self.com.known(),
             yaw_rate: self.yaw_rate_share(obs),
             yaw_needed: self.declared.intermittent_diagonals(),
+            excess_yaw_needed: self.declared.loss_diagonals(),
             excess_allowed: tick >= self.monitoring_since + self.rate.ticks(EXCESS_AFTER_TICKS),
         };
         if let Some(finding) = self.isolator.update(&inputs) {

@@ -186,6 +186,17 @@ impl DeclaredMotors {
             .fold(MotorSet::EMPTY, MotorSet::with)
     }
 
+    /// The diagonals of the motors declared as a loss, plain or intermittent, undeclared
+    /// themselves ([`crate::decision::IsolationInputs::excess_yaw_needed`]).
+    pub fn loss_diagonals(&self) -> MotorSet {
+        self.mask
+            .iter()
+            .filter(|&m| matches!(self.kinds.get(m), FaultKind::Loss | FaultKind::Intermittent))
+            .map(crate::decision::diagonal)
+            .filter(|&d| !self.mask.contains(d))
+            .fold(MotorSet::EMPTY, MotorSet::with)
+    }
+
     /// The first motor classified stuck.
     pub fn stuck(&self) -> Option<usize> {
         self.first_of(FaultKind::Stuck)
