@@ -160,9 +160,9 @@ impl IsolationInputs {
             && self.leans_yaw(m, false)
     }
 
-    /// True unless `m` is in `yaw_needed` and the yaw rate residual does not lean at least
-    /// [`YAW_RATE_SHARE`] of its threshold the way a loss of `m` turns the vehicle (the other
-    /// way for an `excess`).
+    /// True unless `m` is in `yaw_needed` (or, for an `excess`, in `excess_yaw_needed`) and the
+    /// yaw rate residual does not lean at least [`YAW_RATE_SHARE`] of its threshold the way a
+    /// loss of `m` turns the vehicle (the other way for an `excess`).
     fn leans_yaw(&self, m: usize, excess: bool) -> bool {
         let needed = self.yaw_needed.contains(m) || (excess && self.excess_yaw_needed.contains(m));
         if !needed {

@@ -178,20 +178,20 @@ impl DeclaredMotors {
     /// The diagonals of the motors declared intermittent, undeclared themselves
     /// ([`crate::decision::IsolationInputs::yaw_needed`]).
     pub fn intermittent_diagonals(&self) -> MotorSet {
-        self.kinds
-            .motors_of(FaultKind::Intermittent, self.mask)
-            .iter()
-            .map(crate::decision::diagonal)
-            .filter(|&d| !self.mask.contains(d))
-            .fold(MotorSet::EMPTY, MotorSet::with)
+        self.diagonals_of(|k| k == FaultKind::Intermittent)
     }
 
     /// The diagonals of the motors declared as a loss, plain or intermittent, undeclared
     /// themselves ([`crate::decision::IsolationInputs::excess_yaw_needed`]).
     pub fn loss_diagonals(&self) -> MotorSet {
+        self.diagonals_of(|k| matches!(k, FaultKind::Loss | FaultKind::Intermittent))
+    }
+
+    /// The undeclared diagonals of the declared motors whose kind passes `kind`.
+    fn diagonals_of(&self, kind: impl Fn(FaultKind) -> bool) -> MotorSet {
         self.mask
             .iter()
-            .filter(|&m| matches!(self.kinds.get(m), FaultKind::Loss | FaultKind::Intermittent))
+            .filter(|&m| kind(self.kinds.get(m)))
             .map(crate::decision::diagonal)
             .filter(|&d| !self.mask.contains(d))
             .fold(MotorSet::EMPTY, MotorSet::with)
