@@ -570,6 +570,12 @@ mod tests {
         );
     }
 
+    /// What an isolator with an 8-tick window declares first over 100 ticks of `i`.
+    fn first_finding(i: &IsolationInputs) -> Option<Finding> {
+        let mut iso = Isolator::new(8);
+        (0..100).find_map(|_| iso.update(i))
+    }
+
     #[test]
     fn the_diagonal_turns_roll_and_pitch_the_other_way_and_yaw_the_same_way() {
         assert_eq!((0..4).map(diagonal).collect::<Vec<_>>(), [2, 3, 0, 1]);
@@ -604,16 +610,14 @@ mod tests {
             excess_yaw_needed: MotorSet::EMPTY,
             excess_allowed: true,
         };
-        let mut iso = Isolator::new(8);
-        assert_eq!((0..100).find_map(|_| iso.update(&lag)), None);
+        assert_eq!(first_finding(&lag), None);
         // Motor 4 stuck high turns yaw its own way (against its loss's sign): found.
         let stuck = IsolationInputs {
             yaw_rate: 0.5,
             ..lag
         };
-        let mut iso = Isolator::new(8);
         assert_eq!(
-            (0..100).find_map(|_| iso.update(&stuck)),
+            first_finding(&stuck),
             Some(Finding {
                 motor: 3,
                 excess: true
@@ -630,8 +634,7 @@ mod tests {
             yaw_rate: 0.5,
             ..lag
         };
-        let mut iso = Isolator::new(8);
-        assert_eq!((0..100).find_map(|_| iso.update(&back_on)), None);
+        assert_eq!(first_finding(&back_on), None);
         // Motor 2 declared as a plain loss whose estimate lags it (a ramp, a stage, a step's
         // first tenths of a second): the diagonal's excess must show its yaw too, its loss not
         // (a second loss on the diagonal is not held back).
@@ -640,16 +643,14 @@ mod tests {
             excess_yaw_needed: MotorSet::EMPTY.with(3),
             ..lag
         };
-        let mut iso = Isolator::new(8);
-        assert_eq!((0..100).find_map(|_| iso.update(&lagging_loss)), None);
+        assert_eq!(first_finding(&lagging_loss), None);
         let second_loss = IsolationInputs {
             yaw_needed: MotorSet::EMPTY,
             excess_yaw_needed: MotorSet::EMPTY.with(3),
             ..back_on
         };
-        let mut iso = Isolator::new(8);
         assert_eq!(
-            (0..100).find_map(|_| iso.update(&second_loss)),
+            first_finding(&second_loss),
             Some(Finding {
                 motor: 3,
                 excess: false
@@ -659,9 +660,8 @@ mod tests {
             yaw_rate: -0.5,
             ..back_on
         };
-        let mut iso = Isolator::new(8);
         assert_eq!(
-            (0..100).find_map(|_| iso.update(&weak)),
+            first_finding(&weak),
             Some(Finding {
                 motor: 3,
                 excess: false
@@ -687,10 +687,8 @@ mod tests {
             excess_yaw_needed: MotorSet::EMPTY,
             excess_allowed: true,
         };
-        let mut iso = Isolator::new(8);
-        let found = (0..100).find_map(|_| iso.update(&inputs));
         assert_eq!(
-            found,
+            first_finding(&inputs),
             Some(Finding {
                 motor: 0,
                 excess: true
@@ -703,16 +701,14 @@ mod tests {
             torque_loss: [0.01, -0.01, 0.01, -0.01],
             ..inputs
         };
-        let mut iso = Isolator::new(8);
-        assert_eq!((0..100).find_map(|_| iso.update(&lighter)), None);
+        assert_eq!(first_finding(&lighter), None);
         // Nor is a W just over 1 + δ_w when the others rise with it (a collective swing in
         // turbulence): an excess stands above the others by δ_w.
         let swing = IsolationInputs {
             w: [1.06, 1.03, 1.01, 1.02],
             ..inputs
         };
-        let mut iso = Isolator::new(8);
-        assert_eq!((0..100).find_map(|_| iso.update(&swing)), None);
+        assert_eq!(first_finding(&swing), None);
         // Nor is a load near motor 3 that turns the vehicle like motor 1's excess while the
         // vehicle lifts only a little more than commanded (here a tenth of motor 1's 0.4: an
         // offset load lifts nothing, and the trim's lag or a gust lifts all four alike): an
@@ -721,8 +717,7 @@ mod tests {
             thrust_loss: [-0.04; 4],
             ..inputs
         };
-        let mut iso = Isolator::new(8);
-        assert_eq!((0..100).find_map(|_| iso.update(&load)), None);
+        assert_eq!(first_finding(&load), None);
         // A real loss of motor 3 (the thrust falls short) is a loss.
         let inputs = IsolationInputs {
             w: [1.0, 1.0, 0.75, 1.0],
@@ -730,10 +725,8 @@ mod tests {
             torque_loss: [-0.25, 0.0, 0.25, 0.0],
             ..inputs
         };
-        let mut iso = Isolator::new(8);
-        let found = (0..100).find_map(|_| iso.update(&inputs));
         assert_eq!(
-            found,
+            first_finding(&inputs),
             Some(Finding {
                 motor: 2,
                 excess: false

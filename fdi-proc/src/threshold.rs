@@ -3,8 +3,9 @@
 //! σ is learned on the ground while disarmed (Welford mean/variance of the residual, §5.1.1) and
 //! then updated online in flight from the residual's **fast fluctuations**: the exponentially
 //! weighted mean of `(x_k − x_{k−D})²/2` (D = [`DIFF_TICKS`] at 1 kHz, the same 20 ms at any
-//! rate: [`diff_span`]), which is σ² for noise and is blind to anything that drifts slowly, while δ is compared with the raw residual. Four rules
-//! keep a developing fault from teaching the threshold to accept it:
+//! rate: [`diff_span`]), which is σ² for noise and is blind to anything that drifts slowly,
+//! while δ is compared with the raw residual. Four rules keep a developing fault from teaching
+//! the threshold to accept it:
 //! 0. a drifting residual — a motor wearing from healthy, a loosening propeller — does not move
 //!    σ at all (a variance about a running mean would take in the mean's lag behind the drift:
 //!    a 1 %/s loss ramp grew the roll-rate threshold 2.3× and δ_w 3× before it was declared),
@@ -25,8 +26,8 @@ pub const DIFF_TICKS: usize = 20;
 /// least one tick; at most [`DIFF_TICKS`], so above 1 kHz the span is shorter than 20 ms).
 ///
 /// Why a duration and not a count: at a Crazyflie log's 101 Hz, 20 ticks are 0.2 s, over which
-/// a W still converging after the lift-off moves by tenths. A propeller cut from take-off then
-/// taught δ_w its own convergence as noise — up to the cap, four times the floor (0.48 against
+/// the W of a vehicle rocking off its feet after the lift-off swing by tenths. A propeller cut
+/// from take-off then taught δ_w that swing as noise — up to the cap, four times the floor (0.48 against
 /// 0.12) — and its declaration waited 1–2 s for δ_w to come back down (docs/TUNING.md, "The
 /// noise span is a duration").
 pub fn diff_span(rate: crate::rate::Rate) -> usize {
@@ -50,22 +51,15 @@ impl Default for Delay {
 
 impl Delay {
     /// Empty, spanning [`DIFF_TICKS`].
-    pub const fn new() -> Self {
+    pub fn new() -> Self {
         Self::spanning(DIFF_TICKS)
     }
 
     /// Empty, spanning `span` samples (1 to [`DIFF_TICKS`]; clamped).
-    pub const fn spanning(span: usize) -> Self {
-        let span = if span < 1 {
-            1
-        } else if span > DIFF_TICKS {
-            DIFF_TICKS
-        } else {
-            span
-        };
+    pub fn spanning(span: usize) -> Self {
         Self {
             v: [0.0; DIFF_TICKS],
-            span,
+            span: span.clamp(1, DIFF_TICKS),
             head: 0,
             n: 0,
         }
@@ -283,6 +277,22 @@ mod tests {
         };
         assert_eq!(delta_after(at(101.0)), 0.12);
         assert!(delta_after(DIFF_TICKS) > 0.4, "{}", delta_after(DIFF_TICKS));
+        // And the FDI's own thresholds at that rate take the span from it: four W rocking so
+        // leave δ_w at its floor.
+        let rate = Rate::new(101.0).unwrap();
+        let cfg = crate::FdiConfig {
+            k_sigma_w: 5.0,
+            floor_w: 0.12,
+            learn_tau_s: 2.0,
+            ..Default::default()
+        };
+        let mut fdi = Thresholds::new(&cfg, rate);
+        for k in 0..200 {
+            let rocking = 0.15 * (core::f64::consts::TAU * 2.0 * k as f64 * h).sin();
+            let w = 0.7 + rocking + if k % 2 == 0 { 0.01 } else { -0.01 };
+            fdi.learn_flight(&[0.0; 3], &[0.0; 3], &[w; 4], true);
+        }
+        assert_eq!(fdi.w_delta(), 0.12);
     }
 
     #[test]

@@ -53,10 +53,11 @@ const HEALTHY_LEVEL_TICKS: f64 = 200.0;
 /// that motor losing everything, and relaxed hover on two rotors would follow; a stopped rotor
 /// takes its torques with it at once.
 ///
-/// Seven tenths, not half: a declared loss of 35–50 % and a payload picked up (+12–20 %, the trim
-/// behind it) made the thrust channel read 0.7 and more while the torques showed the motor's own
-/// 0.36–0.46. At half the fast level (0.35) that was a dead rotor and relaxed hover, in 2–5 of
-/// every 200 faulty Monte-Carlo flights per seed with every effect on. A dead rotor's torques show
+/// Seven tenths, not half: a declared loss of 32–52 % and a payload picked up (+12–20 % in the
+/// eight such flights looked at, the trim behind it) made the thrust channel read 0.7 and more
+/// while the torques showed about the motor's own loss (0.36 in 2468 #138, a 32 % intermittent
+/// motor). At half the fast level (0.35) that was a dead rotor and relaxed hover, in 2–5 of every
+/// 200 faulty Monte-Carlo flights per seed with every effect on. A dead rotor's torques show
 /// all of it. At the full level (1.0) the classification came later on a real total loss, and
 /// one more such flight crashed (docs/TUNING.md, "The diagonal of an intermittent motor").
 pub const TOTAL_TORQUE_SHARE: f64 = 0.7;

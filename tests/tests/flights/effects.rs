@@ -227,6 +227,36 @@ fn forty_random_flights_without_faults_declare_nothing() {
     assert!(bad.is_empty(), "{}", bad.join("\n"));
 }
 
+/// Hover 30 s in the disturbed conditions with one motor's `fault` (a `[[fault]]` body, motor
+/// and kind included) and the mass stepping by `fraction` at `at_s`: what is wrong, if the fault
+/// is not isolated on its motor, classified `kind`, with nothing else declared.
+fn payload_step_problem(
+    seed: u64,
+    at_s: f64,
+    fraction: f64,
+    fault: &str,
+    kind: &str,
+) -> Option<String> {
+    let text = format!(
+        "name = \"payload-step\"\nduration_s = 30.0\nseed = {seed}\n[mission]\nkind = \"hover\"\n{DISTURBED}\n[effects]\npayload_step_at_s = {at_s}\npayload_step_fraction = {fraction}\n[[fault]]\n{fault}"
+    );
+    let s = Scenario::from_toml_str(&text, "payload step").expect("valid scenario");
+    let r = run(&s, RunOptions::default()).report;
+    let f = &r.faults[0];
+    let right =
+        f.isolation_correct && f.kind_classified.as_deref() == Some(kind) && r.false_alarms == 0;
+    (!right).then(|| {
+        format!(
+            "{}, payload {fraction:+} at {at_s} s: isolated {}, kind {:?}, {} false alarm(s) {:?}",
+            fault.replace('\n', " "),
+            f.isolation_correct,
+            f.kind_classified,
+            r.false_alarms,
+            r.declarations
+        )
+    })
+}
+
 /// A payload picked up or dropped (±15 % of the mass at 16 s) while a motor is held stuck (from
 /// 10 s, at 0.9, 0.97 and 1.02× the hover speed), each motor, hovering in the disturbed
 /// conditions: the stuck motor is found, on its motor, classified stuck, and nothing else is
@@ -242,22 +272,11 @@ fn a_payload_with_a_motor_stuck_is_no_loss_of_another() {
         for fraction in [0.15, -0.15] {
             for (k, scale) in [0.9, 0.97, 1.02].into_iter().enumerate() {
                 let seed = 2000 + u64::from(m) * 10 + k as u64;
-                let text = format!(
-                    "name = \"stuck-payload\"\nduration_s = 30.0\nseed = {seed}\n[mission]\nkind = \"hover\"\n{DISTURBED}\n[effects]\npayload_step_at_s = 16.0\npayload_step_fraction = {fraction}\n[[fault]]\nmotor = {m}\nkind = \"stuck\"\nstart_s = 10.0\nrpm = {:.1}\n",
+                let fault = format!(
+                    "motor = {m}\nkind = \"stuck\"\nstart_s = 10.0\nrpm = {:.1}\n",
                     hover * scale
                 );
-                let s = Scenario::from_toml_str(&text, "stuck payload").expect("valid scenario");
-                let r = run(&s, RunOptions::default()).report;
-                let f = &r.faults[0];
-                if !f.isolation_correct
-                    || f.kind_classified.as_deref() != Some("stuck")
-                    || r.false_alarms > 0
-                {
-                    bad.push(format!(
-                        "m{m} stuck at {scale}× hover, payload {fraction:+}: isolated {}, kind {:?}, {} false alarm(s) {:?}",
-                        f.isolation_correct, f.kind_classified, r.false_alarms, r.declarations
-                    ));
-                }
+                bad.extend(payload_step_problem(seed, 16.0, fraction, &fault, "stuck"));
             }
         }
     }
@@ -283,22 +302,16 @@ fn a_payload_with_a_motor_intermittent_is_no_fault_of_its_diagonal() {
                     .enumerate()
             {
                 let seed = 3000 + u64::from(m) * 10 + k as u64 * 2 + u64::from(fraction < 0.0);
-                let text = format!(
-                    "name = \"intermittent-payload\"\nduration_s = 30.0\nseed = {seed}\n[mission]\nkind = \"hover\"\n{DISTURBED}\n[effects]\npayload_step_at_s = {at}\npayload_step_fraction = {fraction}\n[[fault]]\nmotor = {m}\nkind = \"intermittent\"\nstart_s = 10.0\neffectiveness = {effectiveness}\nperiod_s = {period}\nduty = {duty}\n"
+                let fault = format!(
+                    "motor = {m}\nkind = \"intermittent\"\nstart_s = 10.0\neffectiveness = {effectiveness}\nperiod_s = {period}\nduty = {duty}\n"
                 );
-                let s =
-                    Scenario::from_toml_str(&text, "intermittent payload").expect("valid scenario");
-                let r = run(&s, RunOptions::default()).report;
-                let f = &r.faults[0];
-                if !f.isolation_correct
-                    || f.kind_classified.as_deref() != Some("intermittent")
-                    || r.false_alarms > 0
-                {
-                    bad.push(format!(
-                        "m{m} intermittent, payload {fraction:+} at {at} s: isolated {}, kind {:?}, {} false alarm(s) {:?}",
-                        f.isolation_correct, f.kind_classified, r.false_alarms, r.declarations
-                    ));
-                }
+                bad.extend(payload_step_problem(
+                    seed,
+                    at,
+                    fraction,
+                    &fault,
+                    "intermittent",
+                ));
             }
         }
     }
