@@ -54,11 +54,7 @@ fn run(cli: &Cli, stop: &AtomicBool) -> Result<u64> {
     let args = &cli.args;
     let scenario = args.load_scenario()?;
     // Real-time set-up before the ports exist, so peers never see us half-ready.
-    args.apply_rt(
-        "controller-proc",
-        shared_types::rt::priority::CONTROLLER,
-        Some(0),
-    );
+    args.apply_rt("controller-proc", shared_types::rt::placement::CONTROLLER);
     let t = Transport::new("controller", &args.domain)?;
     let realtime = args.mode == PipelineMode::Realtime;
     let mut sensor = SensorFeed::new(

@@ -69,7 +69,7 @@ fn main() -> std::process::ExitCode {
 fn run(args: &ProcessArgs, stop: &AtomicBool) -> Result<u64> {
     let scenario = args.load_scenario()?;
     // Real-time set-up before the ports exist, so peers never see us half-ready.
-    args.apply_rt("fdi-proc", shared_types::rt::priority::FDI, Some(1));
+    args.apply_rt("fdi-proc", shared_types::rt::placement::FDI);
     let t = Transport::new("fdi", &args.domain)?;
     let realtime = args.mode == PipelineMode::Realtime;
     let mut sensor = SensorFeed::new(

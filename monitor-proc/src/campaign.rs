@@ -334,14 +334,27 @@ fn write_summary(out: &Path, reports: &[Report], wall: f64, mode: RunMode) -> Re
 }
 
 /// How many scenarios a campaign flies at once when not told: one per core in-process and in
-/// lockstep (two lockstep pipelines on two cores flew the thesis campaign 1.25× faster than one:
-/// README, "Performance"); one realtime pipeline at a time, which wants the machine to itself.
+/// lockstep (two lockstep pipelines on two cores, each within its own CPU, flew the thesis
+/// campaign in 29.7–33.1 s against 34.3–44.0 s for one at a time: README, "Performance"); one
+/// realtime pipeline at a time, which wants the machine to itself.
 pub fn default_jobs(mode: RunMode) -> usize {
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
     match mode.pipeline() {
         Some(PipelineMode::Realtime) => 1,
         _ => cores,
     }
+}
+
+/// Lockstep with several workers: worker `w` holds its thread to its share of the CPUs
+/// ([`shared_types::rt::cpu_share`]) while it flies, so that each pipeline places itself
+/// within its own share (its processes inherit the worker's mask).
+fn share_cpus(mode: RunMode, w: usize, workers: usize) -> Option<shared_types::rt::PinnedThread> {
+    if mode.pipeline() != Some(PipelineMode::Lockstep) || workers < 2 {
+        return None;
+    }
+    shared_types::rt::PinnedThread::new(&shared_types::rt::cpu_share(w, workers))
+        .map_err(|e| eprintln!("campaign: warning: {e}"))
+        .ok()
 }
 
 /// Fly scenario `i` of a campaign into its own folder of `out` (writing the scenario as flown
@@ -468,9 +481,11 @@ fn fly_all(
     let next = std::sync::atomic::AtomicUsize::new(0);
     let (tx, rx) = std::sync::mpsc::channel();
     std::thread::scope(|scope| {
-        for _ in 0..o.jobs.clamp(1, n.max(1)) {
+        let workers = o.jobs.clamp(1, n.max(1));
+        for w in 0..workers {
             let (tx, next) = (tx.clone(), &next);
             scope.spawn(move || {
+                let _share = share_cpus(o.mode, w, workers);
                 while !stop.load(Relaxed) {
                     let i = next.fetch_add(1, Relaxed);
                     let Some(s) = list.get(i) else { break };

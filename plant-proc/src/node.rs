@@ -312,7 +312,7 @@ pub fn run(
     let scenario = args.load_scenario()?;
     // Real-time set-up first: a peer that sees our ports must find us ready (mlockall faults in
     // every mapping, including the shared memory the ports create).
-    args.apply_rt("plant-proc", shared_types::rt::priority::PLANT, Some(0));
+    args.apply_rt("plant-proc", shared_types::rt::placement::PLANT);
     let t = Transport::new("plant", &args.domain)?;
     let delivery = args.mode.delivery();
     let ports = Ports {

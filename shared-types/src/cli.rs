@@ -2,7 +2,7 @@
 //! SIGTERM set.
 
 use crate::Scenario;
-use crate::rt::RtRequest;
+use crate::rt::{Placement, RtRequest};
 use crate::transport::{Delivery, Wake};
 use std::path::PathBuf;
 use std::sync::Arc;
@@ -56,7 +56,8 @@ pub struct ProcessArgs {
     /// in lockstep memory locking and affinity only: its waits poll).
     #[arg(long)]
     pub rt: bool,
-    /// CPU to pin to with --rt (default: the process's own choice).
+    /// CPU to pin to, with --rt or in lockstep (default: the process's own choice,
+    /// `shared_types::rt::placement`).
     #[arg(long)]
     pub cpu: Option<usize>,
     /// SCHED_FIFO priority with --rt (default: the process's own choice).
@@ -84,17 +85,27 @@ impl ProcessArgs {
         }
     }
 
-    /// Apply `--rt` with the process's defaults; prints one warning line per refusal.
-    pub fn apply_rt(&self, who: &str, priority: i32, cpu: Option<usize>) {
-        if !self.rt {
-            return;
-        }
-        let req = RtRequest {
-            priority: (self.mode == PipelineMode::Realtime)
-                .then(|| self.priority.unwrap_or(priority)),
-            cpu: self.cpu.or(cpu),
+    /// Place the process as its [`Placement`] says: with `--rt`, lock memory, pin and (in
+    /// realtime) switch to SCHED_FIFO; in lockstep, pin to its slot's CPU even without `--rt`.
+    /// `--cpu` and `--priority` override. Prints one warning line per refusal.
+    pub fn apply_rt(&self, who: &str, place: Placement) {
+        let lockstep = self.mode == PipelineMode::Lockstep;
+        let cpu = self.cpu.or(if lockstep {
+            crate::rt::lockstep_cpu(place.lockstep_slot)
+        } else {
+            place.rt_cpu
+        });
+        let warnings = if self.rt {
+            crate::rt::apply_rt(RtRequest {
+                priority: (!lockstep).then(|| self.priority.unwrap_or(place.priority)),
+                cpu,
+            })
+        } else if lockstep {
+            cpu.and_then(crate::rt::pin).into_iter().collect()
+        } else {
+            Vec::new()
         };
-        for w in crate::rt::apply_rt(req) {
+        for w in warnings {
             eprintln!("{who}: warning: {w}");
         }
     }

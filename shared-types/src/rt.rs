@@ -62,17 +62,124 @@ pub struct RtRequest {
     pub cpu: Option<usize>,
 }
 
-/// Default SCHED_FIFO priorities: the plant is the clock and must wake first; the FDI and the
-/// controller answer it; the monitor only watches.
-pub mod priority {
+/// Where each flight process runs: its SCHED_FIFO priority and CPU under `--rt` in realtime,
+/// and its slot in lockstep's placement ([`lockstep_cpu`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Placement {
+    /// SCHED_FIFO priority under `--rt` in realtime.
+    pub priority: i32,
+    /// CPU under `--rt` in realtime (`None`: wherever the scheduler puts it).
+    pub rt_cpu: Option<usize>,
+    /// Position in lockstep's round of the allowed CPUs.
+    pub lockstep_slot: usize,
+}
+
+/// Each process's [`Placement`]. Realtime `--rt`: the plant is the clock and must wake first,
+/// the FDI and the controller answer it, the monitor only watches; the FDI has a CPU of its
+/// own. Lockstep: the slots follow a tick's hand-offs (plant → controller and FDI → plant), so
+/// that on two CPUs the plant shares its CPU with the FDI and the controller with the monitor,
+/// and with four or more every process has a CPU to itself.
+pub mod placement {
+    use super::Placement;
     /// plant-proc.
-    pub const PLANT: i32 = 80;
+    pub const PLANT: Placement = Placement {
+        priority: 80,
+        rt_cpu: Some(0),
+        lockstep_slot: 0,
+    };
     /// controller-proc.
-    pub const CONTROLLER: i32 = 70;
+    pub const CONTROLLER: Placement = Placement {
+        priority: 70,
+        rt_cpu: Some(0),
+        lockstep_slot: 1,
+    };
     /// fdi-proc.
-    pub const FDI: i32 = 70;
+    pub const FDI: Placement = Placement {
+        priority: 70,
+        rt_cpu: Some(1),
+        lockstep_slot: 2,
+    };
     /// monitor-proc.
-    pub const MONITOR: i32 = 40;
+    pub const MONITOR: Placement = Placement {
+        priority: 40,
+        rt_cpu: None,
+        lockstep_slot: 3,
+    };
+}
+
+/// Lockstep's CPU for `slot`: the allowed CPUs (this process's affinity mask, so a `taskset`
+/// around the run is kept) taken round robin; `None` with a single CPU, where there is nothing
+/// to place. Unpinned, the four polling processes of a lockstep run migrate and a tick's
+/// hand-offs land on a busy CPU in some runs and not in others (60 s in 0.73–0.93 s against
+/// 0.69–0.74 s placed, interleaved runs; docs/TUNING.md, "Transport").
+pub fn lockstep_cpu(slot: usize) -> Option<usize> {
+    let cpus = allowed_cpus();
+    (cpus.len() > 1).then(|| cpus[slot % cpus.len()])
+}
+
+/// The CPUs the calling thread may run on, in order (empty if the mask cannot be read).
+pub fn allowed_cpus() -> Vec<usize> {
+    nix::sched::sched_getaffinity(nix::unistd::Pid::from_raw(0)).map_or(Vec::new(), |allowed| {
+        (0..nix::sched::CpuSet::count())
+            .filter(|&c| allowed.is_set(c).unwrap_or(false))
+            .collect()
+    })
+}
+
+/// Pin the calling thread to `cpu`; a warning if refused.
+pub fn pin(cpu: usize) -> Option<String> {
+    let mut set = nix::sched::CpuSet::new();
+    match set.set(cpu) {
+        Ok(()) => nix::sched::sched_setaffinity(nix::unistd::Pid::from_raw(0), &set)
+            .err()
+            .map(|e| format!("pinning to CPU {cpu} refused ({e})")),
+        Err(e) => Some(format!("CPU {cpu} cannot be used ({e})")),
+    }
+}
+
+/// The calling thread held to some CPUs until this is dropped; then its previous mask is back
+/// (a thread that starts one pipeline after another must not hand its pin to the next one's
+/// processes: a child inherits the mask of the thread that starts it).
+pub struct PinnedThread {
+    previous: nix::sched::CpuSet,
+}
+
+impl PinnedThread {
+    /// Hold the calling thread to `cpus`; a warning if refused.
+    pub fn new(cpus: &[usize]) -> Result<Self, String> {
+        let me = nix::unistd::Pid::from_raw(0);
+        let previous = nix::sched::sched_getaffinity(me)
+            .map_err(|e| format!("reading the CPU mask refused ({e})"))?;
+        let mut set = nix::sched::CpuSet::new();
+        for &c in cpus {
+            set.set(c)
+                .map_err(|e| format!("CPU {c} cannot be used ({e})"))?;
+        }
+        nix::sched::sched_setaffinity(me, &set)
+            .map_err(|e| format!("holding to CPUs {cpus:?} refused ({e})"))?;
+        Ok(Self { previous })
+    }
+}
+
+/// Worker `w`'s share of the allowed CPUs when `of` workers each start lockstep pipelines:
+/// consecutive CPUs, as many as divide evenly (at least one; workers wrap round when there are
+/// more of them than CPUs). Every pipeline then places itself within its own share instead of
+/// all of them over the same first CPUs.
+pub fn cpu_share(w: usize, of: usize) -> Vec<usize> {
+    let cpus = allowed_cpus();
+    if cpus.is_empty() || of <= 1 {
+        return cpus;
+    }
+    let per = (cpus.len() / of).max(1);
+    let start = (w * per) % cpus.len();
+    cpus[start..(start + per).min(cpus.len())].to_vec()
+}
+
+impl Drop for PinnedThread {
+    fn drop(&mut self) {
+        // Widening a mask back to what it was cannot be refused by a kernel that narrowed it.
+        let _ = nix::sched::sched_setaffinity(nix::unistd::Pid::from_raw(0), &self.previous);
+    }
 }
 
 /// Apply `--rt`: lock memory, pin the CPU, switch to SCHED_FIFO. Each refusal becomes one line of
@@ -84,16 +191,8 @@ pub fn apply_rt(req: RtRequest) -> Vec<String> {
             "--rt: mlockall refused ({e}); pages may fault on the hot path"
         ));
     }
-    if let Some(cpu) = req.cpu {
-        let mut set = nix::sched::CpuSet::new();
-        match set.set(cpu) {
-            Ok(()) => {
-                if let Err(e) = nix::sched::sched_setaffinity(nix::unistd::Pid::from_raw(0), &set) {
-                    warnings.push(format!("--rt: pinning to CPU {cpu} refused ({e})"));
-                }
-            }
-            Err(e) => warnings.push(format!("--rt: CPU {cpu} cannot be used ({e})")),
-        }
+    if let Some(w) = req.cpu.and_then(pin) {
+        warnings.push(format!("--rt: {w}"));
     }
     if let Some(priority) = req.priority
         && let Err(e) = set_fifo(priority)
@@ -124,6 +223,69 @@ pub fn set_fifo(priority: i32) -> Result<(), std::io::Error> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn lockstep_spreads_a_tick_over_the_allowed_cpus_and_a_pinned_thread_gets_its_mask_back() {
+        // A thread of its own: the pin must not leak into the other tests.
+        std::thread::spawn(|| {
+            let cpus = allowed_cpus();
+            let slot = |p: Placement| lockstep_cpu(p.lockstep_slot);
+            if cpus.len() < 2 {
+                assert_eq!(slot(placement::PLANT), None, "one CPU: nothing to place");
+                return;
+            }
+            // The plant's answerers never share its CPU when there is another.
+            assert_ne!(slot(placement::PLANT), slot(placement::CONTROLLER));
+            assert_ne!(slot(placement::CONTROLLER), slot(placement::FDI));
+            for p in [
+                placement::PLANT,
+                placement::CONTROLLER,
+                placement::FDI,
+                placement::MONITOR,
+            ] {
+                assert!(cpus.contains(&slot(p).unwrap()), "{p:?} outside {cpus:?}");
+            }
+            if cpus.len() == 2 {
+                assert_eq!(slot(placement::PLANT), slot(placement::FDI));
+                assert_eq!(slot(placement::CONTROLLER), slot(placement::MONITOR));
+            } else if cpus.len() >= 4 {
+                let mut all = [
+                    placement::PLANT,
+                    placement::CONTROLLER,
+                    placement::FDI,
+                    placement::MONITOR,
+                ]
+                .map(|p| slot(p).unwrap());
+                all.sort_unstable();
+                assert!(
+                    all.windows(2).all(|w| w[0] != w[1]),
+                    "each its own CPU: {all:?}"
+                );
+            }
+            {
+                let _pinned = PinnedThread::new(&[cpus[1]]).expect("pinning to an allowed CPU");
+                assert_eq!(allowed_cpus(), vec![cpus[1]]);
+                assert_eq!(slot(placement::FDI), None, "pinned: nothing left to place");
+            }
+            assert_eq!(
+                allowed_cpus(),
+                cpus,
+                "the mask comes back when the pin is dropped"
+            );
+            // Two campaign workers take disjoint shares; one takes everything.
+            let (a, b) = (cpu_share(0, 2), cpu_share(1, 2));
+            assert!(!a.is_empty() && !b.is_empty() && a.iter().all(|c| !b.contains(c)));
+            assert_eq!(a.len() + b.len(), cpus.len() - cpus.len() % 2);
+            assert_eq!(cpu_share(0, 1), cpus);
+            assert_eq!(
+                cpu_share(cpus.len(), cpus.len()),
+                vec![cpus[0]],
+                "workers wrap"
+            );
+        })
+        .join()
+        .unwrap();
+    }
 
     #[test]
     fn absolute_sleep_reaches_its_deadline_and_the_clock_is_monotonic() {

@@ -11,7 +11,7 @@ use std::sync::atomic::{AtomicBool, Ordering::Relaxed};
 /// The probe's period, ns (the pipeline's tick).
 pub const PERIOD_NS: u64 = shared_types::TICK_NS;
 /// The probe's SCHED_FIFO priority (cyclictest `-p 80`, the plant's).
-pub const PRIORITY: i32 = shared_types::rt::priority::PLANT;
+pub const PRIORITY: i32 = shared_types::rt::placement::PLANT.priority;
 /// A wake-up this late is "late" (a tenth of the tick).
 pub const LATE_NS: u64 = 100_000;
 

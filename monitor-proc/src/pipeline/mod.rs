@@ -134,7 +134,7 @@ pub fn run(
         // Low real-time priority: above ordinary processes, below every flight process.
         let req = shared_types::rt::RtRequest {
             priority: (o.mode == PipelineMode::Realtime)
-                .then_some(shared_types::rt::priority::MONITOR),
+                .then_some(shared_types::rt::placement::MONITOR.priority),
             cpu: None,
         };
         for w in shared_types::rt::apply_rt(req) {
@@ -147,6 +147,7 @@ pub fn run(
     let mut plant_extra = vec!["--wait-for", "controller,fdi,monitor"];
     plant_extra.extend(o.plant_args.iter().map(String::as_str));
     let mut procs = Supervisor::start(scenario_file, o, &plant_extra)?;
+    let _placed = place_in_lockstep(o.mode);
     std::fs::create_dir_all(&o.out).with_context(|| format!("creating {}", o.out.display()))?;
     let (mut col, mut scorer) = open_records(scenario, o)?;
     let state = supervise(
@@ -160,6 +161,20 @@ pub fn run(
     )?;
     col.flush(&mut scorer, true, false);
     outcome(scenario, o, procs, col, scorer, state, stop)
+}
+
+/// Lockstep: this thread takes the monitor's CPU ([`shared_types::rt::placement`]) once the
+/// flight processes are started, so that they place themselves over every allowed CPU (a
+/// child inherits the mask of the thread that starts it), until the returned guard is dropped
+/// at the end of the run (a campaign's thread starts the next run with its mask as before).
+fn place_in_lockstep(mode: PipelineMode) -> Option<shared_types::rt::PinnedThread> {
+    if mode != PipelineMode::Lockstep {
+        return None;
+    }
+    let cpu = shared_types::rt::lockstep_cpu(shared_types::rt::placement::MONITOR.lockstep_slot)?;
+    shared_types::rt::PinnedThread::new(&[cpu])
+        .map_err(|w| eprintln!("monitor-proc: warning: {w}"))
+        .ok()
 }
 
 /// A second run on a live domain would fight the first for its streams: refuse it before
