@@ -151,6 +151,18 @@ pub enum Command {
         #[arg(long, default_value = "runs/bench-scaling")]
         out: PathBuf,
     },
+    /// (internal) One of the answering processes of bench's lockstep floor.
+    #[command(hide = true)]
+    HandoffPeer {
+        #[arg(long, value_enum)]
+        peer: monitor_proc::bench::handoff::Peer,
+        #[arg(long)]
+        domain: String,
+        #[arg(long)]
+        ticks: u64,
+        #[arg(long)]
+        placed: bool,
+    },
     /// (internal) The echoing side of bench-transport.
     #[command(hide = true)]
     TransportEcho {

@@ -76,6 +76,12 @@ fn dispatch(cli: Cli) -> Result<ExitCode> {
             out,
         } => bench::scaling::run(max_n, duration_s, rt, scenario.as_deref(), &out, &stop)
             .map(|()| ExitCode::SUCCESS),
+        Command::HandoffPeer {
+            peer,
+            domain,
+            ticks,
+            placed,
+        } => bench::handoff::peer(peer, &domain, ticks, placed).map(|()| ExitCode::SUCCESS),
         Command::TransportEcho {
             kind,
             domain,

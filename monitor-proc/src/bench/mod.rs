@@ -2,13 +2,15 @@
 //! machine named above it (docs/ARCHITECTURE.md §7).
 //!
 //! - [`pipeline`]: the four processes in realtime, per wake-up strategy and with/without `--rt`,
-//!   between two runs of the platform's own timer [`probe`], and lockstep's speed;
+//!   between two runs of the platform's own timer [`probe`], and lockstep's speed beside its
+//!   floor on this machine ([`handoff`]);
 //! - [`scaling`]: N vehicles at once;
 //! - [`campaign`]: the thesis campaign flown one and several scenarios at a time;
 //! - [`transport`]: 1 kHz ping-pong over iceoryx2, a Unix socket and an in-process channel;
 //! - [`payload`]: the detection loop in miniature against payload size.
 
 pub mod campaign;
+pub mod handoff;
 pub mod payload;
 pub mod pipeline;
 pub mod probe;

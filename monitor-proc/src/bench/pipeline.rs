@@ -2,6 +2,7 @@
 //! once per wake-up strategy, with and without `--rt`; then once in lockstep for its speed.
 //! Each run's report and histograms go to `DIR/<config>/`.
 
+use super::handoff::{self, Spread};
 use super::{bench_scenario, load, machine, us};
 use crate::artifacts;
 use crate::inprocess::{self, RunOptions};
@@ -211,10 +212,25 @@ fn lockstep_speed(scenario: Option<&Path>, out: &Path, stop: &AtomicBool) -> Res
     let _ = inprocess::run(&ls, RunOptions::default());
     let wall_in = t1.elapsed().as_secs_f64();
     println!(
-        "lockstep, four processes: 60 s simulated in {wall:.2} s = {:.1}× real time ({:.0} ticks/s); in-process: {wall_in:.3} s = {:.0}× real time",
+        "lockstep, four processes: 60 s simulated in {wall:.2} s = {:.1}× real time ({:.0} ticks/s, start-up and report included); in-process: {wall_in:.3} s = {:.0}× real time",
         60.0 / wall,
         60_000.0 / wall,
         60.0 / wall_in
     );
+    lockstep_floor(stop)
+}
+
+/// The hand-offs of 60 s of lockstep with no flight code ([`handoff`]), placed and unplaced.
+fn lockstep_floor(stop: &AtomicBool) -> Result<()> {
+    const TICKS: u64 = 60_000;
+    for spread in [Spread::Placed, Spread::Unplaced] {
+        let wall = handoff::measure(TICKS, spread, stop)?;
+        println!(
+            "lockstep floor, {:<8}: the same hand-offs with no flight code, 60,000 ticks in {wall:.2} s = {:.1} µs a tick = {:.0}× real time",
+            spread.name(),
+            wall * 1e6 / TICKS as f64,
+            60.0 / wall
+        );
+    }
     Ok(())
 }

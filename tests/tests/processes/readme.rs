@@ -165,13 +165,37 @@ fn campaign_and_montecarlo_write_their_summaries() {
     let dir = out_dir("readme-campaign");
     let scen = dir.join("scenarios");
     std::fs::create_dir_all(&scen).unwrap();
-    std::fs::copy(short_scenario(&dir), scen.join("short.toml")).unwrap();
+    let short = std::fs::read_to_string(short_scenario(&dir)).unwrap();
+    std::fs::write(scen.join("short.toml"), &short).unwrap();
+    let other = short
+        .replace("readme-short", "readme-short-m3")
+        .replace("motor = 1", "motor = 3");
+    std::fs::write(scen.join("short-m3.toml"), other).unwrap();
     let mut c = monitor(&["campaign", "--scenarios"]);
     c.arg(&scen).arg("--out").arg(dir.join("out"));
     exits_0(c, "monitor-proc campaign", 60);
     wrote(
         &dir.join("out"),
         &["summary.json", "summary.txt", "summary.html"],
+    );
+    // Two lockstep pipelines at once, each within its own share of the CPUs: the in-process
+    // campaign's summary, motor for motor.
+    let mut c = monitor(&[
+        "campaign",
+        "--mode",
+        "lockstep",
+        "--jobs",
+        "2",
+        "--scenarios",
+    ]);
+    c.arg(&scen).arg("--out").arg(dir.join("lockstep"));
+    exits_0(c, "monitor-proc campaign --mode lockstep", 120);
+    let summary = |d: &str| std::fs::read_to_string(dir.join(d).join("summary.txt")).unwrap();
+    assert_eq!(summary("lockstep"), summary("out"));
+    assert!(
+        summary("out").contains("readme-short-m3"),
+        "{}",
+        summary("out")
     );
     let mc = out_dir("readme-montecarlo");
     let mut c = monitor(&["montecarlo", "--flights", "2", "--seed", "3", "--out"]);
@@ -215,7 +239,14 @@ fn the_benches_print_their_tables() {
     let t = exits_0(c, "monitor-proc bench", 120);
     assert!(t.contains("event"), "{t}");
     // The platform's floor, before and after, and the configuration set against it.
-    for line in ["timer before", "timer after", "deadline misses"] {
+    for line in [
+        "timer before",
+        "timer after",
+        "deadline misses",
+        "lockstep, four processes",
+        "lockstep floor, placed",
+        "lockstep floor, unplaced",
+    ] {
         assert!(t.contains(line), "{line}: {t}");
     }
     let mut c = monitor(&["bench-transport", "--round-trips", "200", "--out"]);
