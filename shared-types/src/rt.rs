@@ -110,8 +110,7 @@ pub mod placement {
 /// Lockstep's CPU for `slot`: the allowed CPUs (this process's affinity mask, so a `taskset`
 /// around the run is kept) taken round robin; `None` with a single CPU, where there is nothing
 /// to place. Unpinned, the four polling processes of a lockstep run migrate and a tick's
-/// hand-offs land on a busy CPU in some runs and not in others (60 s in 0.73–0.93 s against
-/// 0.69–0.74 s placed, interleaved runs; docs/TUNING.md, "Transport").
+/// hand-offs land on a busy CPU in some runs and not in others (docs/TUNING.md, "Transport").
 pub fn lockstep_cpu(slot: usize) -> Option<usize> {
     let cpus = allowed_cpus();
     (cpus.len() > 1).then(|| cpus[slot % cpus.len()])
@@ -126,15 +125,20 @@ pub fn allowed_cpus() -> Vec<usize> {
     })
 }
 
+/// Hold the calling thread to `cpus`; why not, if refused.
+fn hold_to(cpus: &[usize]) -> Result<(), String> {
+    let mut set = nix::sched::CpuSet::new();
+    for &c in cpus {
+        set.set(c)
+            .map_err(|e| format!("CPU {c} cannot be used ({e})"))?;
+    }
+    nix::sched::sched_setaffinity(nix::unistd::Pid::from_raw(0), &set)
+        .map_err(|e| format!("pinning to CPUs {cpus:?} refused ({e})"))
+}
+
 /// Pin the calling thread to `cpu`; a warning if refused.
 pub fn pin(cpu: usize) -> Option<String> {
-    let mut set = nix::sched::CpuSet::new();
-    match set.set(cpu) {
-        Ok(()) => nix::sched::sched_setaffinity(nix::unistd::Pid::from_raw(0), &set)
-            .err()
-            .map(|e| format!("pinning to CPU {cpu} refused ({e})")),
-        Err(e) => Some(format!("CPU {cpu} cannot be used ({e})")),
-    }
+    hold_to(&[cpu]).err()
 }
 
 /// The calling thread held to some CPUs until this is dropped; then its previous mask is back
@@ -147,17 +151,17 @@ pub struct PinnedThread {
 impl PinnedThread {
     /// Hold the calling thread to `cpus`; a warning if refused.
     pub fn new(cpus: &[usize]) -> Result<Self, String> {
-        let me = nix::unistd::Pid::from_raw(0);
-        let previous = nix::sched::sched_getaffinity(me)
+        let previous = nix::sched::sched_getaffinity(nix::unistd::Pid::from_raw(0))
             .map_err(|e| format!("reading the CPU mask refused ({e})"))?;
-        let mut set = nix::sched::CpuSet::new();
-        for &c in cpus {
-            set.set(c)
-                .map_err(|e| format!("CPU {c} cannot be used ({e})"))?;
-        }
-        nix::sched::sched_setaffinity(me, &set)
-            .map_err(|e| format!("holding to CPUs {cpus:?} refused ({e})"))?;
+        hold_to(cpus)?;
         Ok(Self { previous })
+    }
+}
+
+impl Drop for PinnedThread {
+    fn drop(&mut self) {
+        // Widening a mask back to what it was cannot be refused by a kernel that narrowed it.
+        let _ = nix::sched::sched_setaffinity(nix::unistd::Pid::from_raw(0), &self.previous);
     }
 }
 
@@ -173,13 +177,6 @@ pub fn cpu_share(w: usize, of: usize) -> Vec<usize> {
     let per = (cpus.len() / of).max(1);
     let start = (w * per) % cpus.len();
     cpus[start..(start + per).min(cpus.len())].to_vec()
-}
-
-impl Drop for PinnedThread {
-    fn drop(&mut self) {
-        // Widening a mask back to what it was cannot be refused by a kernel that narrowed it.
-        let _ = nix::sched::sched_setaffinity(nix::unistd::Pid::from_raw(0), &self.previous);
-    }
 }
 
 /// Apply `--rt`: lock memory, pin the CPU, switch to SCHED_FIFO. Each refusal becomes one line of

@@ -196,33 +196,17 @@ pub fn peer(peer: Peer, domain: &str, ticks: u64, placed: bool) -> Result<()> {
     let t = Transport::new(peer.arg(), domain)?;
     match peer {
         Peer::Controller => {
-            let mut health = Follow::<HealthSample>::open(&t, Stream::Health, FLIGHT_BUFFER)?;
-            let mut out = t.outbox::<CommandSample>(Stream::Command, Delivery::Lossless)?;
-            let mut sensor = Follow::<SensorSample>::open(&t, Stream::Sensor, FLIGHT_BUFFER)?;
-            for k in 0..ticks {
-                sensor.reach(&t, &never, k)?;
-                if k > 0 {
-                    health.reach(&t, &never, k - 1)?;
-                }
+            answer::<HealthSample, _>(&t, ticks, Stream::Health, Stream::Command, |k| {
                 let mut c = CommandSample::zeroed();
                 c.tick = k;
-                out.send(c)?;
-            }
+                c
+            })?
         }
-        Peer::Fdi => {
-            let mut command = Follow::<CommandSample>::open(&t, Stream::Command, FLIGHT_BUFFER)?;
-            let mut out = t.outbox::<HealthSample>(Stream::Health, Delivery::Lossless)?;
-            let mut sensor = Follow::<SensorSample>::open(&t, Stream::Sensor, FLIGHT_BUFFER)?;
-            for k in 0..ticks {
-                sensor.reach(&t, &never, k)?;
-                if k > 0 {
-                    command.reach(&t, &never, k - 1)?;
-                }
-                let mut h = HealthSample::zeroed();
-                h.tick = k;
-                out.send(h)?;
-            }
-        }
+        Peer::Fdi => answer::<CommandSample, _>(&t, ticks, Stream::Command, Stream::Health, |k| {
+            let mut h = HealthSample::zeroed();
+            h.tick = k;
+            h
+        })?,
         Peer::Monitor => {
             let mut command = Follow::<CommandSample>::open(&t, Stream::Command, MONITOR_BUFFER)?;
             let mut health = Follow::<HealthSample>::open(&t, Stream::Health, MONITOR_BUFFER)?;
@@ -240,6 +224,30 @@ pub fn peer(peer: Peer, domain: &str, ticks: u64, placed: bool) -> Result<()> {
                 health.drain()?;
             }
         }
+    }
+    Ok(())
+}
+
+/// The controller's and the FDI's part: answer Sensor_k with `make(k)` on `out` once `other`
+/// (the other answerer's stream) has delivered tick k−1. The sensor stream is subscribed last:
+/// the plant takes three sensor subscribers as every peer ready.
+fn answer<P: Ticked, O: Ticked>(
+    t: &Transport,
+    ticks: u64,
+    other: Stream,
+    out: Stream,
+    make: impl Fn(u64) -> O,
+) -> Result<()> {
+    let never = AtomicBool::new(false);
+    let mut other = Follow::<P>::open(t, other, FLIGHT_BUFFER)?;
+    let mut out = t.outbox::<O>(out, Delivery::Lossless)?;
+    let mut sensor = Follow::<SensorSample>::open(t, Stream::Sensor, FLIGHT_BUFFER)?;
+    for k in 0..ticks {
+        sensor.reach(t, &never, k)?;
+        if k > 0 {
+            other.reach(t, &never, k - 1)?;
+        }
+        out.send(make(k))?;
     }
     Ok(())
 }
