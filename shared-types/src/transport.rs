@@ -660,6 +660,21 @@ impl<T: Debug + Copy + ZeroCopySend + 'static, S: Service> Inbox<T, S> {
         }
     }
 
+    /// Block until a sample comes, with no give-up: the event's untimed wait, which for the
+    /// semaphore variant ([`crate::semaphore`]) is `sem_wait` on a futex (its timed wait is
+    /// iceoryx2's adaptive wait, a poll loop). For `bench-transport` only: a flight process
+    /// never waits without a deadline.
+    pub fn recv_untimed(&self) -> Result<T, TransportError> {
+        loop {
+            if let Some(v) = self.try_recv()? {
+                return Ok(v);
+            }
+            self.listener
+                .blocking_wait(|_| {})
+                .map_err(|e| err("untimed wait", e))?;
+        }
+    }
+
     /// Block on the stream's event for at most `timeout`; true if notified.
     pub fn wait_event(&self, timeout: Duration) -> bool {
         self.listener

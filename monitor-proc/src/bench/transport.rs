@@ -1,7 +1,8 @@
 //! Transport comparison: one ping-pong harness, the real SensorSample payload, paced
 //! at 1 kHz like the pipeline, the same wake-up strategy on both sides ([`BenchWake`]: `block`
 //! in the kernel, `hybrid` — sleep on the clock until shortly before the sample is due, poll a
-//! short window, then block, as the pipeline's FDI does —, or `spin`):
+//! short window, then block, as the pipeline's FDI does —, or `spin`; and `futex`, the echo
+//! asleep in `sem_wait` with no timeout while the pinger polls, for the semaphore event only):
 //!
 //! - **iceoryx2** publish-subscribe (zero-copy shared memory) across a process boundary, woken by
 //!   its default event (a Unix datagram socket) or by a semaphore in shared memory (a futex,
@@ -28,7 +29,9 @@ use shared_types::transport::{Delivery, FLIGHT_BUFFER, Svc, TransportOf, Wake};
 use std::os::unix::net::UnixDatagram;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command};
-use std::sync::atomic::AtomicBool;
+use std::sync::Arc;
+use std::sync::atomic::Ordering::Relaxed;
+use std::sync::atomic::{AtomicBool, AtomicU64};
 
 /// Which transport.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -62,6 +65,11 @@ pub enum BenchWake {
     Hybrid,
     /// Poll all the time.
     Spin,
+    /// The echoing side sleeps in the kernel with no timeout until the ping's event wakes it
+    /// (for the semaphore event: `sem_wait` on a futex, the wait a futex-based FDI would use);
+    /// the pinging side polls for the answer, so a round trip pays one kernel wake-up, as
+    /// `hybrid`'s pays one timer wake-up. Run for the semaphore event only.
+    Futex,
 }
 
 impl BenchWake {
@@ -70,14 +78,17 @@ impl BenchWake {
             Self::Block => "block",
             Self::Hybrid => "hybrid",
             Self::Spin => "spin",
+            Self::Futex => "futex",
         }
     }
 
+    /// The pipeline's wake-up for the same role (`futex`: the pinger's poll; its echo waits
+    /// with [`shared_types::transport::Inbox::recv_untimed`]).
     fn iceoryx2(self) -> Wake {
         match self {
             Self::Block => Wake::Event,
             Self::Hybrid => Wake::HYBRID,
-            Self::Spin => Wake::Spin,
+            Self::Spin | Self::Futex => Wake::Spin,
         }
     }
 }
@@ -130,16 +141,48 @@ fn echo_iceoryx2<S: Service>(domain: &str, wake: BenchWake, n: u64) -> Result<()
     let ping = t.inbox::<SensorSample>(Stream::Sensor, FLIGHT_BUFFER)?;
     let mut pong = t.outbox::<SensorSample>(Stream::Command, Delivery::Drop)?;
     let mut arrival = Arrival::default();
+    let progress = give_up_when_silent(wake);
     for i in 0..n {
-        let due = arrival.due(i).unwrap_or(0);
-        let Some(s) = ping.recv_until(wake.iceoryx2(), due, now_ns() + 10_000_000_000, &never)?
-        else {
-            bail!("echo: no ping for 10 s");
+        let s = if wake == BenchWake::Futex {
+            ping.recv_untimed()?
+        } else {
+            let due = arrival.due(i).unwrap_or(0);
+            let deadline = now_ns() + ECHO_GIVE_UP_NS;
+            let Some(s) = ping.recv_until(wake.iceoryx2(), due, deadline, &never)? else {
+                bail!("echo: no ping for 10 s");
+            };
+            s
         };
         pong.send(s)?;
+        progress.store(i + 1, Relaxed);
         arrival.note(s.tick, s.stamp_ns);
     }
     Ok(())
+}
+
+/// The echo gives up after this long without a ping, ns.
+const ECHO_GIVE_UP_NS: u64 = 10_000_000_000;
+
+/// For the `futex` echo, whose wait has no timeout: a watchdog thread that ends the process if
+/// the returned count of pings answered stops moving for [`ECHO_GIVE_UP_NS`] (the pinger gone).
+fn give_up_when_silent(wake: BenchWake) -> Arc<AtomicU64> {
+    let progress = Arc::new(AtomicU64::new(0));
+    if wake == BenchWake::Futex {
+        let seen = Arc::clone(&progress);
+        std::thread::spawn(move || {
+            let mut last = u64::MAX;
+            loop {
+                std::thread::sleep(std::time::Duration::from_nanos(ECHO_GIVE_UP_NS));
+                let now = seen.load(Relaxed);
+                if now == last {
+                    eprintln!("transport-echo: no ping for 10 s, giving up");
+                    std::process::exit(1);
+                }
+                last = now;
+            }
+        });
+    }
+    progress
 }
 
 /// A socket receive with `wake`: `due_ns` is when the datagram is due (0: unknown).
@@ -155,7 +198,7 @@ fn recv_uds(sock: &UnixDatagram, wake: BenchWake, due_ns: u64, buf: &mut [u8]) -
         _ => (0, 0),
     };
     let poll_until = match wake {
-        BenchWake::Spin => u64::MAX,
+        BenchWake::Spin | BenchWake::Futex => u64::MAX,
         BenchWake::Block => 0,
         BenchWake::Hybrid => {
             if due_ns > lead && now_ns() < due_ns - lead {
@@ -361,6 +404,20 @@ pub fn run(n: u64, dir: &Path) -> Result<Vec<Row>> {
             )?,
         ));
         rows.push(row("Unix datagram socket", ping_uds(wake, n, dir)?));
+        if wake == BenchWake::Spin {
+            // The futex wait, against the hybrid row's timer wake-up (module doc).
+            rows.push(Row {
+                transport: "iceoryx2, semaphore ev.",
+                wake: BenchWake::Futex.name(),
+                rtt: ping_iceoryx2::<semaphore::Service>(
+                    Kind::Iceoryx2Semaphore,
+                    BenchWake::Futex,
+                    n,
+                    dir,
+                    "futex",
+                )?,
+            });
+        }
         if wake != BenchWake::Hybrid {
             rows.push(row(
                 "in-process channel",

@@ -265,6 +265,11 @@ fn the_benches_print_their_tables() {
             );
         }
     }
+    assert!(
+        t.lines()
+            .any(|l| l.starts_with("iceoryx2, semaphore ev.") && l.contains("futex")),
+        "the futex row: {t}"
+    );
     // Campaigns on every core: the same summary, whatever the number flown at once.
     let mut c = monitor(&[
         "bench-campaign",
