@@ -897,14 +897,31 @@ impl Fdi {
     }
 
     /// True when the offset learned so far is a load's, not a loss's: the W show no yaw pattern
-    /// ([`ComEstimate::gate`]), nothing is suspected or declared, and the lift-off is
+    /// ([`ComEstimate::gate`]), nothing is declared or a candidate, and the lift-off is
     /// [`com::YAW_CATCH_UP_S`] past, so that the yaw channel could show a loss's reaction torque
     /// (a loss from before the lift-off, or one in its first tenths of a second, looks like an
-    /// offset toward its motor until then).
+    /// offset toward its motor until then). Within the fast window ([`com::FAST_WINDOW_S`]) the
+    /// Thau votes alone pointing at one motor ([`Isolator::suspicious`]) also keep it untrusted:
+    /// a motor weak from the lift-off is seen there before its W crosses the threshold, and what
+    /// the offset learns of it must go back at its declaration.
+    ///
+    /// Why not after the fast window: the votes can stay on one motor for seconds without a
+    /// loss (the residual an offset or a rotor-drag moment leaves near its threshold), and the
+    /// offset learned in the first second was then never marked. A real loss declared later gave
+    /// the offset back to zero (traced: flight 222 of `montecarlo --effects --seed 20261223`, a
+    /// −3.3 mm offset learned 5 s before a 10 % step; after the give-back its pitch moment sat in
+    /// the W, γ̂ read 16.5 %, the Thau residual stood at 2–3× its threshold, and a payload step
+    /// 11 s later declared a neighbour). A loss growing under the threshold after the fast
+    /// window, a ramp, is held off by the yaw gate once it shows (docs/TUNING.md, "What a
+    /// declaration gives back").
     fn offset_trusted(&self, tick: u64, est: &HealthEstimate) -> bool {
+        let past_fast_window = self
+            .airborne_s(tick)
+            .is_some_and(|t| t >= com::FAST_WINDOW_S);
         ComEstimate::gate(&est.w_new)
-            && !self.isolator.suspicious()
             && self.declared.mask().is_empty()
+            && self.isolator.candidate().is_none()
+            && (!self.isolator.suspicious() || past_fast_window)
             && self
                 .airborne_s(tick)
                 .is_some_and(|t| t >= com::YAW_CATCH_UP_S)

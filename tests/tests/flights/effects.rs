@@ -317,3 +317,22 @@ fn a_payload_with_a_motor_intermittent_is_no_fault_of_its_diagonal() {
     }
     assert!(bad.is_empty(), "{}", bad.join("\n"));
 }
+
+#[test]
+fn a_declaration_keeps_the_offset_learned_long_before_it() {
+    // scenarios/regressions/offset-given-back-m3.toml: a 10 % step on motor 3 seconds after the
+    // offset was learned, then a payload picked up. The declaration once gave the offset back
+    // to zero; the loss was sized 16.5 % and the payload step declared motor 4.
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../scenarios/regressions/offset-given-back-m3.toml");
+    let s = Scenario::from_file(&path).expect("shipped scenario parses");
+    let r = run(&s, RunOptions::default()).report;
+    assert_eq!(r.declarations.len(), 1, "{:?}", r.declarations);
+    assert_eq!(r.declarations[0].motor, 3);
+    let f = &r.faults[0];
+    assert!(f.detection_time_s.is_some_and(|t| t <= 0.1), "{f:?}");
+    assert!(f.isolation_correct, "{f:?}");
+    let e = f.magnitude_error_pp.expect("a loss is sized");
+    assert!(e <= 2.0, "magnitude error {e} pp");
+    assert_eq!(r.false_alarms, 0);
+}
