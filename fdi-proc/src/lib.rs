@@ -915,16 +915,13 @@ impl Fdi {
     /// window, a ramp, is held off by the yaw gate once it shows (docs/TUNING.md, "What a
     /// declaration gives back").
     fn offset_trusted(&self, tick: u64, est: &HealthEstimate) -> bool {
-        let past_fast_window = self
-            .airborne_s(tick)
-            .is_some_and(|t| t >= com::FAST_WINDOW_S);
+        let airborne = self.airborne_s(tick);
+        let past_fast_window = airborne.is_some_and(|t| t >= com::FAST_WINDOW_S);
         ComEstimate::gate(&est.w_new)
             && self.declared.mask().is_empty()
             && self.isolator.candidate().is_none()
             && (!self.isolator.suspicious() || past_fast_window)
-            && self
-                .airborne_s(tick)
-                .is_some_and(|t| t >= com::YAW_CATCH_UP_S)
+            && airborne.is_some_and(|t| t >= com::YAW_CATCH_UP_S)
     }
 
     /// Whether the collective against the trim shows no loss beyond what is declared on the

@@ -227,6 +227,12 @@ mod tests {
         std::thread::spawn(|| {
             let cpus = allowed_cpus();
             let slot = |p: Placement| lockstep_cpu(p.lockstep_slot);
+            let every = [
+                placement::PLANT,
+                placement::CONTROLLER,
+                placement::FDI,
+                placement::MONITOR,
+            ];
             if cpus.len() < 2 {
                 assert_eq!(slot(placement::PLANT), None, "one CPU: nothing to place");
                 return;
@@ -234,25 +240,14 @@ mod tests {
             // The plant's answerers never share its CPU when there is another.
             assert_ne!(slot(placement::PLANT), slot(placement::CONTROLLER));
             assert_ne!(slot(placement::CONTROLLER), slot(placement::FDI));
-            for p in [
-                placement::PLANT,
-                placement::CONTROLLER,
-                placement::FDI,
-                placement::MONITOR,
-            ] {
+            for p in every {
                 assert!(cpus.contains(&slot(p).unwrap()), "{p:?} outside {cpus:?}");
             }
             if cpus.len() == 2 {
                 assert_eq!(slot(placement::PLANT), slot(placement::FDI));
                 assert_eq!(slot(placement::CONTROLLER), slot(placement::MONITOR));
             } else if cpus.len() >= 4 {
-                let mut all = [
-                    placement::PLANT,
-                    placement::CONTROLLER,
-                    placement::FDI,
-                    placement::MONITOR,
-                ]
-                .map(|p| slot(p).unwrap());
+                let mut all = every.map(|p| slot(p).unwrap());
                 all.sort_unstable();
                 assert!(
                     all.windows(2).all(|w| w[0] != w[1]),
