@@ -528,6 +528,12 @@ impl Isolator {
     pub fn suspicious(&self) -> bool {
         self.candidate.is_some() || self.hold > 0
     }
+
+    /// True while the Thau votes alone point at one undeclared motor this tick (not the
+    /// freeze that outlasts them, [`Self::suspicious`]).
+    pub fn pointing(&self) -> bool {
+        self.pointed.is_some()
+    }
 }
 
 #[cfg(test)]

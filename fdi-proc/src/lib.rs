@@ -901,9 +901,14 @@ impl Fdi {
     /// [`com::YAW_CATCH_UP_S`] past, so that the yaw channel could show a loss's reaction torque
     /// (a loss from before the lift-off, or one in its first tenths of a second, looks like an
     /// offset toward its motor until then). Within the fast window ([`com::FAST_WINDOW_S`]) the
-    /// Thau votes alone pointing at one motor ([`Isolator::suspicious`]) also keep it untrusted:
-    /// a motor weak from the lift-off is seen there before its W crosses the threshold, and what
-    /// the offset learns of it must go back at its declaration.
+    /// Thau votes alone pointing at one motor this tick ([`Isolator::pointing`]) also keep it
+    /// untrusted: a motor weak from the lift-off is seen there before its W crosses the
+    /// threshold, and what the offset learns of it must go back at its declaration. The votes,
+    /// not the 0.5 s freeze they start ([`Isolator::suspicious`]): the lift-off's own residuals,
+    /// before the offset is learned, start that freeze, and a step half a second later gave back
+    /// an offset learned right (flight 250 of `montecarlo --effects --seed 20261224`: (3.9,
+    /// −4.2) mm learned, reset to zero, γ̂ 31.5 % for a 23.5 % step, a payload step 63 s later
+    /// declared a neighbour; docs/TUNING.md, "What a declaration gives back").
     ///
     /// Why not after the fast window: the votes can stay on one motor for seconds without a
     /// loss (the residual an offset or a rotor-drag moment leaves near its threshold), and the
@@ -920,7 +925,7 @@ impl Fdi {
         ComEstimate::gate(&est.w_new)
             && self.declared.mask().is_empty()
             && self.isolator.candidate().is_none()
-            && (!self.isolator.suspicious() || past_fast_window)
+            && (!self.isolator.pointing() || past_fast_window)
             && airborne.is_some_and(|t| t >= com::YAW_CATCH_UP_S)
     }
 

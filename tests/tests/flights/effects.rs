@@ -319,20 +319,32 @@ fn a_payload_with_a_motor_intermittent_is_no_fault_of_its_diagonal() {
 }
 
 #[test]
-fn a_declaration_keeps_the_offset_learned_long_before_it() {
-    // scenarios/regressions/offset-given-back-m3.toml: a 10 % step on motor 3 seconds after the
-    // offset was learned, then a payload picked up. The declaration once gave the offset back
-    // to zero; the loss was sized 16.5 % and the payload step declared motor 4.
-    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../scenarios/regressions/offset-given-back-m3.toml");
-    let s = Scenario::from_file(&path).expect("shipped scenario parses");
-    let r = run(&s, RunOptions::default()).report;
-    assert_eq!(r.declarations.len(), 1, "{:?}", r.declarations);
-    assert_eq!(r.declarations[0].motor, 3);
-    let f = &r.faults[0];
-    assert!(f.detection_time_s.is_some_and(|t| t <= 0.1), "{f:?}");
-    assert!(f.isolation_correct, "{f:?}");
-    let e = f.magnitude_error_pp.expect("a loss is sized");
-    assert!(e <= 2.0, "magnitude error {e} pp");
-    assert_eq!(r.false_alarms, 0);
+fn a_declaration_keeps_the_offset_learned_before_it() {
+    // Two regressions (scenarios/regressions/), each a step after the offset was learned and a
+    // payload picked up later. The declaration once gave the offset back to zero, the loss was
+    // sized several points off, and the payload step declared a neighbour:
+    // - offset-given-back-m3: a 10 % step on motor 3 seconds after the lift-off (sized 16.5 %);
+    // - offset-given-back-at-liftoff-m1: a 23.5 % step on motor 1 half a second after it, while
+    //   the lift-off's Thau votes still held their freeze (sized 31.5 %).
+    for (file, motor) in [
+        ("offset-given-back-m3.toml", 3),
+        ("offset-given-back-at-liftoff-m1.toml", 1),
+    ] {
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../scenarios/regressions")
+            .join(file);
+        let s = Scenario::from_file(&path).expect("shipped scenario parses");
+        let r = run(&s, RunOptions::default()).report;
+        assert_eq!(r.declarations.len(), 1, "{file}: {:?}", r.declarations);
+        assert_eq!(r.declarations[0].motor, motor, "{file}");
+        let f = &r.faults[0];
+        assert!(
+            f.detection_time_s.is_some_and(|t| t <= 0.1),
+            "{file}: {f:?}"
+        );
+        assert!(f.isolation_correct, "{file}: {f:?}");
+        let e = f.magnitude_error_pp.expect("a loss is sized");
+        assert!(e <= 2.0, "{file}: magnitude error {e} pp");
+        assert_eq!(r.false_alarms, 0, "{file}");
+    }
 }
