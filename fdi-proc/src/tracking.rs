@@ -20,7 +20,8 @@ pub struct KindConfig {
     /// See [`KindConfig::fast_total_loss`], ticks.
     pub fast_total_ticks: u32,
     /// See [`KindConfig::fast_total_loss`]: a stuck motor's apparent loss grows as large while
-    /// its command rises, but it keeps its thrust; a dead rotor's falls to nothing.
+    /// its command rises, but it keeps its thrust; a dead rotor's falls to nothing. Judged both
+    /// by the thrust channel and by the roll and pitch torques.
     pub fast_total_delivered: f64,
     /// No new declaration for this long after a motor's kind changed, ticks (the allocation
     /// changes its law and the vehicle settles into it).
@@ -284,8 +285,14 @@ impl DeclaredMotors {
             let modelled = trim * est.omega_sq_exp[m];
             let delivered = (1.0 - g) * modelled;
             let commanded = trim * est.omega_sq_cmd[m];
+            // The same "delivers at most half" by the roll and pitch torques: the thrust
+            // channel's `g` puts a payload picked up on this motor whole, and a ~50 % loss
+            // then reads as dead while its torques still show it giving what it did when
+            // declared (docs/TUNING.md, "A payload is not a dead rotor").
+            let delivered_by_torques = (1.0 - torque[m]) * modelled;
             self.total_ticks[m] = if g >= self.cfg.fast_total_loss
                 && delivered <= self.cfg.fast_total_delivered * self.declared_level[m]
+                && delivered_by_torques <= self.cfg.fast_total_delivered * self.declared_level[m]
                 && torque[m] >= TOTAL_TORQUE_SHARE * self.cfg.fast_total_loss
             {
                 self.total_ticks[m].saturating_add(1)

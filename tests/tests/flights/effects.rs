@@ -348,3 +348,24 @@ fn a_declaration_keeps_the_offset_learned_before_it() {
         assert_eq!(r.false_alarms, 0, "{file}");
     }
 }
+
+#[test]
+fn a_payload_picked_up_does_not_kill_a_declared_motor() {
+    // scenarios/regressions/payload-is-not-a-dead-rotor-m3.toml: a 48.6 % step on motor 3, then
+    // a payload picked up 29 s later. The motor was once classified dead at the payload step,
+    // and relaxed hover on two rotors crashed a vehicle whose four rotors could still fly it.
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../scenarios/regressions/payload-is-not-a-dead-rotor-m3.toml");
+    let s = Scenario::from_file(&path).expect("shipped scenario parses");
+    let r = run(&s, RunOptions::default()).report;
+    assert_eq!(r.declarations.len(), 1, "{:?}", r.declarations);
+    assert_eq!(r.declarations[0].motor, 3);
+    let f = &r.faults[0];
+    assert!(f.detection_time_s.is_some_and(|t| t <= 0.05), "{f:?}");
+    assert_eq!(f.kind_classified.as_deref(), Some("loss"), "{f:?}");
+    let e = f.magnitude_error_pp.expect("a loss is sized");
+    assert!(e <= 2.0, "magnitude error {e} pp");
+    assert_eq!(r.false_alarms, 0);
+    assert!(!r.tracking.crashed, "{:?}", r.tracking);
+    assert!(r.tracking.mission_completed, "{:?}", r.tracking);
+}
