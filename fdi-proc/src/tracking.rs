@@ -290,9 +290,10 @@ impl DeclaredMotors {
             // then reads as dead while its torques still show it giving what it did when
             // declared (docs/TUNING.md, "A payload is not a dead rotor").
             let delivered_by_torques = (1.0 - torque[m]) * modelled;
+            let at_most = self.cfg.fast_total_delivered * self.declared_level[m];
             self.total_ticks[m] = if g >= self.cfg.fast_total_loss
-                && delivered <= self.cfg.fast_total_delivered * self.declared_level[m]
-                && delivered_by_torques <= self.cfg.fast_total_delivered * self.declared_level[m]
+                && delivered <= at_most
+                && delivered_by_torques <= at_most
                 && torque[m] >= TOTAL_TORQUE_SHARE * self.cfg.fast_total_loss
             {
                 self.total_ticks[m].saturating_add(1)

@@ -8,6 +8,7 @@
 use monitor_proc::campaign::DISTURBED;
 use monitor_proc::inprocess::{RunOptions, run};
 use monitor_proc::montecarlo::{self, DrawConfig, FaultClass};
+use monitor_proc::report::Report;
 use shared_types::Scenario;
 
 const EFFECTS: &[(&str, &str)] = &[
@@ -318,6 +319,15 @@ fn a_payload_with_a_motor_intermittent_is_no_fault_of_its_diagonal() {
     assert!(bad.is_empty(), "{}", bad.join("\n"));
 }
 
+/// Fly a shipped regression scenario (scenarios/regressions/) in-process.
+fn fly_regression(file: &str) -> Report {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../scenarios/regressions")
+        .join(file);
+    let s = Scenario::from_file(&path).expect("shipped scenario parses");
+    run(&s, RunOptions::default()).report
+}
+
 #[test]
 fn a_declaration_keeps_the_offset_learned_before_it() {
     // Two regressions (scenarios/regressions/), each a step after the offset was learned and a
@@ -330,11 +340,7 @@ fn a_declaration_keeps_the_offset_learned_before_it() {
         ("offset-given-back-m3.toml", 3),
         ("offset-given-back-at-liftoff-m1.toml", 1),
     ] {
-        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
-            .join("../scenarios/regressions")
-            .join(file);
-        let s = Scenario::from_file(&path).expect("shipped scenario parses");
-        let r = run(&s, RunOptions::default()).report;
+        let r = fly_regression(file);
         assert_eq!(r.declarations.len(), 1, "{file}: {:?}", r.declarations);
         assert_eq!(r.declarations[0].motor, motor, "{file}");
         let f = &r.faults[0];
@@ -354,10 +360,7 @@ fn a_payload_picked_up_does_not_kill_a_declared_motor() {
     // scenarios/regressions/payload-is-not-a-dead-rotor-m3.toml: a 48.6 % step on motor 3, then
     // a payload picked up 29 s later. The motor was once classified dead at the payload step,
     // and relaxed hover on two rotors crashed a vehicle whose four rotors could still fly it.
-    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../scenarios/regressions/payload-is-not-a-dead-rotor-m3.toml");
-    let s = Scenario::from_file(&path).expect("shipped scenario parses");
-    let r = run(&s, RunOptions::default()).report;
+    let r = fly_regression("payload-is-not-a-dead-rotor-m3.toml");
     assert_eq!(r.declarations.len(), 1, "{:?}", r.declarations);
     assert_eq!(r.declarations[0].motor, 3);
     let f = &r.faults[0];
