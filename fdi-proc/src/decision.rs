@@ -78,6 +78,23 @@ pub const TORQUE_SHARE: f64 = 0.5;
 /// through against 0.3 are few (19.8 against 17.6 per flight hour, master seed 5252).
 pub const YAW_RATE_SHARE: f64 = 0.1;
 
+/// Time constant of the sustained yaw rate residual ([`IsolationInputs::yaw_rate_sustained`]),
+/// s. The turbulence and the lift-off swing the residual by ±0.4 of its threshold from one
+/// 10 ms to the next; a loss holds it to one side (about 0.16 of the threshold per 10 % of
+/// loss on the thesis vehicle). Over 0.1 s the swings average out to about ±0.05 and a loss's
+/// lean stays (docs/TUNING.md, "A yaw lean must last").
+pub const YAW_SUSTAIN_TAU_S: f64 = 0.1;
+
+/// How long after the lift-off the W's yaw part may still hold the spin-up, s: the 2 Hz yaw
+/// filter's memory, within which the sustained yaw rate residual must show a loss's reaction
+/// torque as well ([`IsolationInputs::spin_up_in_yaw`]). Half a second: the filter has then
+/// forgotten 98 % of the spin-up, and every false declaration it caught came 0.06–0.23 s after
+/// the lift-off. For the rest of the flight the yaw rate residual is not held to it: in steady
+/// flight the controller's yaw integral cancels a loss's reaction torque, and a 10 % loss from
+/// before the lift-off held the sustained residual at 0.05 of its threshold for 9 s while its W
+/// showed it plainly (docs/TUNING.md, "A yaw lean must last").
+pub const SPIN_UP_MEMORY_S: f64 = 0.5;
+
 /// The share of its loss by which a weak motor's W stands below the other three before the
 /// 2 Hz yaw channel shows its reaction torque (all of it after): a loss of γ moves each of the
 /// four parts of the W by γ/4, and without the yaw part the others' median sits γ/4 low and the
@@ -125,6 +142,12 @@ pub struct IsolationInputs {
     /// `yaw_required`, a loss on `m` must also lean this residual its way
     /// ([`IsolationInputs::shows_yaw`]).
     pub yaw_rate: f64,
+    /// The same residual low-passed over [`YAW_SUSTAIN_TAU_S`]: with `yaw_required` it must
+    /// lean `m`'s way too ([`IsolationInputs::shows_yaw`]).
+    pub yaw_rate_sustained: f64,
+    /// Within [`SPIN_UP_MEMORY_S`] of the lift-off: with `yaw_required`, the sustained yaw rate
+    /// residual must lean `m`'s way as well as this tick's.
+    pub spin_up_in_yaw: bool,
     /// Motors whose loss or excess must lean the yaw rate residual its way whatever
     /// `yaw_required` says: the diagonal of a motor declared intermittent. That motor's
     /// estimate follows it on and off with a lag, and what the lag leaves — the motor off while
@@ -228,7 +251,8 @@ impl IsolationInputs {
     /// True unless `yaw_required` and motor `m`'s reaction torque about yaw is missing: both the
     /// yaw part of the four W ([`crate::com::ComEstimate::yaw_shows`]) and the Thau observer's
     /// yaw rate residual (at least [`YAW_RATE_SHARE`] of its threshold, with `m`'s sign of Table
-    /// 4.1) must show it.
+    /// 4.1; this tick, and within [`SPIN_UP_MEMORY_S`] of the lift-off sustained over
+    /// [`YAW_SUSTAIN_TAU_S`] too) must show it.
     ///
     /// Why both: the W's yaw part comes through the 2 Hz yaw filter, which in the first 0.1–0.2
     /// s in the air still holds the spin-up and the lift-off. In nominal flights with every
@@ -236,12 +260,26 @@ impl IsolationInputs {
     /// the false declaration then named, while the rate residual, which integrates the same
     /// torque without that memory, sat within a few thousandths of a rad/s of zero (measured
     /// in docs/TUNING.md, "The yaw channel's memory of the spin-up").
+    ///
+    /// Why the rate residual sustained as well as this tick near the lift-off: turbulence swings
+    /// it past a tenth of its threshold either way within a few milliseconds, and with the
+    /// offset still unlearned and the W's yaw part holding the spin-up, the ticks it happened to
+    /// lean the weak-looking motor's way were enough. All five nominal flights with a false
+    /// declaration in 60 flight hours of `montecarlo --nominal --effects` (six master seeds)
+    /// were declared so, 0.06–0.44 s after the lift-off, the residual leaning that way on the
+    /// declaring tick and its 0.1 s mean not. Sustained alone, it kept a declared motor's lean
+    /// for its diagonal after the declaration, and declared the diagonal; held to it for the
+    /// whole flight, a 10 % loss from the ground was not declared for 9 s ([`SPIN_UP_MEMORY_S`];
+    /// docs/TUNING.md, "A yaw lean must last").
     pub fn shows_yaw(&self, m: usize) -> bool {
         if !self.yaw_required {
             return true;
         }
-        let lean = f64::from(SIGN_TABLE[m][2]) * self.yaw_rate;
-        crate::com::ComEstimate::yaw_shows(&self.w, m) && lean >= YAW_RATE_SHARE
+        let sign = f64::from(SIGN_TABLE[m][2]);
+        let leans = |share: f64| sign * share >= YAW_RATE_SHARE;
+        crate::com::ComEstimate::yaw_shows(&self.w, m)
+            && leans(self.yaw_rate)
+            && (!self.spin_up_in_yaw || leans(self.yaw_rate_sustained))
     }
 
     /// How far `m`'s W stands from 1 in health thresholds, the way `excess` points: below for
@@ -552,6 +590,8 @@ mod tests {
             held: None,
             yaw_required: false,
             yaw_rate: 0.0,
+            yaw_rate_sustained: 0.0,
+            spin_up_in_yaw: true,
             yaw_needed: MotorSet::EMPTY,
             excess_yaw_needed: MotorSet::EMPTY,
             excess_allowed: true,
@@ -612,6 +652,8 @@ mod tests {
             held: None,
             yaw_required: false,
             yaw_rate: -0.5,
+            yaw_rate_sustained: -0.5,
+            spin_up_in_yaw: true,
             yaw_needed: MotorSet::EMPTY.with(3),
             excess_yaw_needed: MotorSet::EMPTY,
             excess_allowed: true,
@@ -689,6 +731,8 @@ mod tests {
             held: None,
             yaw_required: false,
             yaw_rate: 0.0,
+            yaw_rate_sustained: 0.0,
+            spin_up_in_yaw: true,
             yaw_needed: MotorSet::EMPTY,
             excess_yaw_needed: MotorSet::EMPTY,
             excess_allowed: true,
@@ -798,18 +842,42 @@ mod tests {
         let yaw_seen = IsolationInputs {
             yaw_required: true,
             yaw_rate: 0.5,
+            yaw_rate_sustained: 0.5,
             ..weak
         };
         assert_eq!(declares(&yaw_seen), loss);
         // The W's yaw part alone (what the 2 Hz yaw filter still holds from the spin-up) is
-        // not enough, nor a rate residual leaning the other way.
-        for yaw_rate in [0.0, YAW_RATE_SHARE * 0.9, -0.5] {
+        // not enough, nor a rate residual leaning the other way, this tick or sustained: a
+        // turbulent swing that leans this tick only, or the lean a motor declared a moment ago
+        // left in the sustained residual.
+        for (yaw_rate, yaw_rate_sustained) in [
+            (0.0, 0.0),
+            (YAW_RATE_SHARE * 0.9, 0.5),
+            (-0.5, -0.5),
+            (0.5, YAW_RATE_SHARE * 0.9),
+            (0.5, -0.5),
+            (-0.5, 0.5),
+        ] {
             let i = IsolationInputs {
                 yaw_rate,
+                yaw_rate_sustained,
                 ..yaw_seen
             };
-            assert_eq!(declares(&i), None, "yaw rate {yaw_rate}");
+            assert_eq!(
+                declares(&i),
+                None,
+                "yaw rate {yaw_rate}, sustained {yaw_rate_sustained}"
+            );
         }
+        // Past the spin-up's memory in the W's yaw part, this tick's lean is enough: in steady
+        // flight the controller cancels a loss's reaction torque and the sustained residual
+        // stays small.
+        let steady = IsolationInputs {
+            yaw_rate_sustained: 0.0,
+            spin_up_in_yaw: false,
+            ..yaw_seen
+        };
+        assert_eq!(declares(&steady), loss);
         // An offset's roll and pitch pattern: W as low, the collective as commanded.
         let offset = IsolationInputs {
             w: [1.2, 1.0, 0.8, 1.0],

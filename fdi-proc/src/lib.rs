@@ -312,6 +312,9 @@ pub struct Fdi {
     motors: MotorModel,
     thau: Thau,
     rate_lpf: [Lpf1; 3],
+    /// The yaw rate residual in units of its threshold, sustained
+    /// ([`decision::YAW_SUSTAIN_TAU_S`]).
+    yaw_sustained: Lpf1,
     health: HealthObserver,
     thresholds: Thresholds,
     trim: Trim,
@@ -372,6 +375,7 @@ impl Fdi {
             motors: MotorModel::new(&model, h),
             thau: Thau::new(&model, cfg.thau),
             rate_lpf: [Lpf1::new(cfg.residual_tau_s, h); 3],
+            yaw_sustained: Lpf1::new(decision::YAW_SUSTAIN_TAU_S, h),
             health: HealthObserver::new(&model, h),
             thresholds: Thresholds::new(&cfg, rate),
             trim: Trim {
@@ -449,6 +453,7 @@ impl Fdi {
         }
         self.update_phase(s, drive.armed);
         let obs = self.observe(s, &omega_sq, &drive);
+        self.yaw_sustained.update(self.yaw_rate_share(&obs));
         match self.phase {
             FdiPhase::Learning => self.learn_on_ground(&obs),
             FdiPhase::Settling => self.settle(s, &obs),
@@ -480,6 +485,7 @@ impl Fdi {
             .initialise(s.pos_ned_m, s.vel_ned_mps, s.euler_rad, s.gyro_radps);
         self.health.reset();
         self.rate_lpf = [Lpf1::new(self.cfg.residual_tau_s, self.rate.h()); 3];
+        self.yaw_sustained = Lpf1::new(decision::YAW_SUSTAIN_TAU_S, self.rate.h());
         self.isolator = Self::isolator(&self.cfg, self.rate);
         match self.phase {
             FdiPhase::Learning => {}
@@ -692,6 +698,10 @@ impl Fdi {
             held: self.declared.held(),
             yaw_required: !self.com.known(),
             yaw_rate: self.yaw_rate_share(obs),
+            yaw_rate_sustained: self.yaw_sustained.value(),
+            spin_up_in_yaw: self
+                .airborne_s(tick)
+                .is_none_or(|t| t < decision::SPIN_UP_MEMORY_S),
             yaw_needed: self.declared.intermittent_diagonals(),
             excess_yaw_needed: self.declared.loss_diagonals(),
             excess_allowed: tick >= self.monitoring_since + self.rate.ticks(EXCESS_AFTER_TICKS),
