@@ -80,16 +80,16 @@ pub const YAW_RATE_SHARE: f64 = 0.1;
 
 /// Time constant of the sustained yaw rate residual ([`IsolationInputs::yaw_rate_sustained`]),
 /// s. The turbulence and the lift-off swing the residual by ±0.4 of its threshold from one
-/// 10 ms to the next; a loss holds it to one side (about 0.16 of the threshold per 10 % of
-/// loss on the thesis vehicle). Over 0.1 s the swings average out to about ±0.05 and a loss's
-/// lean stays (docs/TUNING.md, "A yaw lean must last").
+/// 10 ms to the next (traced in nominal flights with every plant effect). Of the five nominal
+/// flights it was chosen on, two still declared at 0.03 s and one at 0.05 s, none at 0.1 s
+/// (docs/TUNING.md, "A yaw lean must last").
 pub const YAW_SUSTAIN_TAU_S: f64 = 0.1;
 
 /// How long after the lift-off the W's yaw part may still hold the spin-up, s: the 2 Hz yaw
 /// filter's memory, within which the sustained yaw rate residual must show a loss's reaction
-/// torque as well ([`IsolationInputs::spin_up_in_yaw`]). Half a second: the filter has then
-/// forgotten 98 % of the spin-up, and every false declaration it caught came 0.06–0.23 s after
-/// the lift-off. For the rest of the flight the yaw rate residual is not held to it: in steady
+/// torque as well ([`IsolationInputs::spin_up_in_yaw`]). Half a second: more than six time
+/// constants of a 2 Hz filter (0.08 s), and every false declaration it caught came 0.06–0.24 s
+/// after the lift-off. For the rest of the flight the yaw rate residual is not held to it: in steady
 /// flight the controller's yaw integral cancels a loss's reaction torque, and a 10 % loss from
 /// before the lift-off held the sustained residual at 0.05 of its threshold for 9 s while its W
 /// showed it plainly (docs/TUNING.md, "A yaw lean must last").
@@ -266,7 +266,7 @@ impl IsolationInputs {
     /// offset still unlearned and the W's yaw part holding the spin-up, the ticks it happened to
     /// lean the weak-looking motor's way were enough. All five nominal flights with a false
     /// declaration in 60 flight hours of `montecarlo --nominal --effects` (six master seeds)
-    /// were declared so, 0.06–0.44 s after the lift-off, the residual leaning that way on the
+    /// were declared so, 0.06–0.24 s after the lift-off, the residual leaning that way on the
     /// declaring tick and its 0.1 s mean not. Sustained alone, it kept a declared motor's lean
     /// for its diagonal after the declaration, and declared the diagonal; held to it for the
     /// whole flight, a 10 % loss from the ground was not declared for 9 s ([`SPIN_UP_MEMORY_S`];

@@ -217,6 +217,8 @@ struct Observation {
     att: [f64; 3],
     /// Low-passed Thau rate residuals, rad/s.
     rate: [f64; 3],
+    /// The yaw one in units of its threshold ([`Fdi::yaw_rate_share`]).
+    yaw_share: f64,
     /// The health observer's estimate.
     est: HealthEstimate,
     /// Clear of the ground ([`FdiConfig::clear_alt_m`]).
@@ -453,7 +455,7 @@ impl Fdi {
         }
         self.update_phase(s, drive.armed);
         let obs = self.observe(s, &omega_sq, &drive);
-        self.yaw_sustained.update(self.yaw_rate_share(&obs));
+        self.yaw_sustained.update(obs.yaw_share);
         match self.phase {
             FdiPhase::Learning => self.learn_on_ground(&obs),
             FdiPhase::Settling => self.settle(s, &obs),
@@ -591,6 +593,7 @@ impl Fdi {
         Observation {
             att: r.att_rad,
             rate,
+            yaw_share: self.yaw_rate_share(rate[2]),
             est,
             clear: alt > self.cfg.clear_alt_m,
             climbing: -s.vel_ned_mps[2] > self.cfg.liftoff_climb_mps,
@@ -602,10 +605,11 @@ impl Fdi {
         self.model.mass_kg * GRAVITY_MPS2
     }
 
-    /// The Thau yaw rate residual in units of its threshold (0 while there is no threshold).
-    fn yaw_rate_share(&self, obs: &Observation) -> f64 {
+    /// The Thau yaw rate residual `yaw_radps` in units of its threshold (0 while there is no
+    /// threshold).
+    fn yaw_rate_share(&self, yaw_radps: f64) -> f64 {
         let delta = self.thresholds.rate_delta()[2];
-        let share = obs.rate[2] / delta;
+        let share = yaw_radps / delta;
         if delta > 0.0 && share.is_finite() {
             share
         } else {
@@ -697,7 +701,7 @@ impl Fdi {
             excluded: self.declared.mask(),
             held: self.declared.held(),
             yaw_required: !self.com.known(),
-            yaw_rate: self.yaw_rate_share(obs),
+            yaw_rate: obs.yaw_share,
             yaw_rate_sustained: self.yaw_sustained.value(),
             spin_up_in_yaw: self
                 .airborne_s(tick)

@@ -378,7 +378,7 @@ fn a_lift_off_before_the_offset_is_learned_declares_nothing() {
     // Two nominal regressions (scenarios/regressions/), each a centre-of-mass offset of about
     // 4 mm that the FDI had not learned yet when decisions started after the lift-off. A loss
     // must then show its yaw reaction torque, and a yaw rate residual that swung the weak-looking
-    // motor's way for a few ticks was once taken for it: a healthy motor declared 0.08–0.17 s
+    // motor's way for a few ticks was once taken for it: a healthy motor declared 0.10–0.17 s
     // after the lift-off, and a second one after it.
     for file in [
         "liftoff-offset-turbulent-none.toml",
