@@ -4,7 +4,8 @@
 //! only that effect family on (`sag`, `payload`, `com`, `gyro`, `accel`, `ground`, `lag`, `map`,
 //! `drag`, `turb`; comma-separated); `OFF=family` switches one off; `WRITE=dir` writes each
 //! flight's scenario; `ALL=1` lists every declaration; `IDX=3,17` flies only those flights;
-//! `FAULTS=1` draws the flights of `montecarlo --effects` (with their faults) instead.
+//! `FAULTS=1` draws the flights of `montecarlo --effects` (with their faults) instead;
+//! `STEPS=1` only step losses (the draw of issue 18's short faulty Monte-Carlo test).
 //! `cargo run --release -p monitor-proc --example fa_times -- [flights] [seed]`
 use monitor_proc::inprocess::{RunOptions, run};
 use monitor_proc::montecarlo::{DrawConfig, FaultClass, draw};
@@ -50,6 +51,9 @@ fn main() {
     };
     if std::env::var_os("FAULTS").is_none() {
         cfg.classes = vec![FaultClass::None];
+    }
+    if std::env::var_os("STEPS").is_some() {
+        cfg.classes = vec![FaultClass::Step];
     }
     let picked: Option<Vec<u64>> = std::env::var("IDX")
         .ok()
