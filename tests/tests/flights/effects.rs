@@ -378,8 +378,9 @@ fn a_lift_off_before_the_offset_is_learned_declares_nothing() {
     // Two nominal regressions (scenarios/regressions/), each a centre-of-mass offset of about
     // 4 mm that the FDI had not learned yet when decisions started after the lift-off. A loss
     // must then show its yaw reaction torque, and a yaw rate residual that swung the weak-looking
-    // motor's way for a few ticks was once taken for it: a healthy motor declared 0.10–0.17 s
-    // after the lift-off, and a second one after it.
+    // motor's way for a few ticks was once taken for it. On the build before (846a53c) a healthy
+    // motor was declared within 0.1 s of the report's lift-off (0.07 s after it, and 0.02 s
+    // before it), and a second one 0.26 s and 11 s later.
     for file in [
         "liftoff-offset-turbulent-none.toml",
         "liftoff-offset-slow-climb-none.toml",
