@@ -44,8 +44,19 @@
 //! (it only has to follow a drift; slowly enough that a motor wearing at 0.33 %/s is not taken
 //! in), and held while a declared motor is changing, a motor is stuck or dead, or the observers
 //! were just started over.
+//!
+//! **Beside a declared motor.** With one motor's loss declared, its estimate's error (of either
+//! sign) moves all four channels by that motor's column, its reaction torque about yaw
+//! included, and the gates above would take it for a loss and stay shut: an offset wrong at the
+//! declaration stayed wrong for the flight, γ̂ took part of its torque, and a neighbour was
+//! declared seconds later. So the offset is then learned from the roll and pitch residual the
+//! yaw channel says that motor's error cannot explain
+//! ([`crate::health::HealthObserver::offset_residual_beyond`]), without the gates, whenever
+//! the offset error that residual implies, through a slow or a fast filter, is large
+//! ([`BesideDeclared`]).
 
 use crate::decision::SIGN_TABLE;
+use crate::filters::{Butter2, Lpf1};
 
 /// The evidence against an offset (the yaw part of the W, or the thrust deficit against the
 /// trim) must stay below this fraction of what the torques show for the offset to learn.
@@ -59,6 +70,47 @@ pub const FAST_TAU_S: f64 = 0.05;
 pub const FAST_WINDOW_S: f64 = 1.0;
 /// Learning time constant after that, s.
 pub const SLOW_TAU_S: f64 = 10.0;
+/// Beside one declared motor the offset's error is judged through two filters of the residual
+/// that motor's estimate cannot explain ([`crate::health::HealthObserver::offset_residual_beyond`]),
+/// both of what that residual would be were no offset believed, so that learning does not move
+/// their input and no filter delay sits in the learning loop:
+/// - a slow one at [`BESIDE_SLOW_FC_HZ`], learning once the error exceeds [`BESIDE_SLOW_ABOVE_M`]
+///   and until it is below [`BESIDE_SLOW_UNTIL_M`]. The residual carries the yaw channel's noise
+///   times `A[roll][m]/A[yaw][m]` (83 per axis on the thesis vehicle), and the yaw channel
+///   differentiates the gyro: with the thesis's 2 °/s of gyro noise the implied error is 1.5 mm
+///   (median) tick by tick, 0.09 mm (median, 0.32 mm at most over 40 s of flight) through this
+///   filter, 0.33 mm (2.0 mm at most) through a 1 Hz one;
+/// - a fast one at [`BESIDE_FAST_FC_HZ`], learning once the error exceeds [`BESIDE_FAST_ABOVE_M`]
+///   and until it is below [`BESIDE_FAST_UNTIL_M`]: a 4 mm offset left unlearned at a
+///   declaration near the lift-off has a neighbour declared within 1.5 s, before the slow filter
+///   has seen half of it.
+///
+/// Cut-off of the slow filter, Hz.
+pub const BESIDE_SLOW_FC_HZ: f64 = 0.3;
+/// See [`BESIDE_SLOW_FC_HZ`], m.
+pub const BESIDE_SLOW_ABOVE_M: f64 = 0.001;
+/// See [`BESIDE_SLOW_FC_HZ`], m.
+pub const BESIDE_SLOW_UNTIL_M: f64 = 0.0003;
+/// Cut-off of the fast filter ([`BESIDE_SLOW_FC_HZ`]), Hz.
+pub const BESIDE_FAST_FC_HZ: f64 = 1.0;
+/// See [`BESIDE_FAST_FC_HZ`], m.
+pub const BESIDE_FAST_ABOVE_M: f64 = 0.0025;
+/// See [`BESIDE_FAST_FC_HZ`], m.
+pub const BESIDE_FAST_UNTIL_M: f64 = 0.0005;
+/// Once the fast filter learns, it learns for at least this long, s: about its settling time,
+/// so that the offset follows the filter to the end of its step instead of stopping while the
+/// filter still rises.
+pub const BESIDE_FAST_HOLD_S: f64 = 1.0;
+/// The fast filter learns only while its error stands out this many times from the residual's
+/// spread about it (rms over [`BESIDE_SPREAD_TAU_S`], starting at [`BESIDE_FAST_ABOVE_M`]): an
+/// offset is a steady torque, while through the lift-off, with the rotors' speeds changing and
+/// the estimate of the declared motor still converging, the residual swung by ±8 mm within
+/// half a second, and the fast filter once followed it to an offset 6 mm wrong.
+pub const BESIDE_FAST_SNR: f64 = 1.5;
+/// See [`BESIDE_FAST_SNR`], s.
+pub const BESIDE_SPREAD_TAU_S: f64 = 0.25;
+/// Learning time constant beside a declared motor, s: the filters did the averaging.
+pub const BESIDE_TAU_S: f64 = FAST_TAU_S;
 /// Largest offset believed, as a fraction of the arm length (a 5 mm offset is 3.4 % of the
 /// 0.1475 m arm; a tenth of the arm is a vehicle badly out of balance).
 pub const MAX_OFFSET_ARMS: f64 = 0.1;
@@ -247,9 +299,213 @@ fn pattern_parts(w: &[f64; 4]) -> [f64; 3] {
     })
 }
 
+/// One filter of [`BesideDeclared`] with its thresholds and whether it is learning.
+#[derive(Debug, Clone, Copy)]
+struct Judge {
+    filter: [Butter2; 2],
+    above_m: f64,
+    until_m: f64,
+    /// Once on, on for at least this many ticks.
+    hold_ticks: u32,
+    on_ticks: Option<u32>,
+    /// Turning on also needs the error above this many times the residual's spread about the
+    /// filter's output ([`BESIDE_FAST_SNR`]; 0: no such test).
+    snr: f64,
+    /// Mean square of that spread, N²·m².
+    spread: Lpf1,
+}
+
+impl Judge {
+    fn new(fc_hz: f64, fs_hz: f64, above_m: f64, until_m: f64, hold_s: f64, snr: f64) -> Self {
+        Self {
+            filter: [Butter2::new(fc_hz, fs_hz); 2],
+            above_m,
+            until_m,
+            hold_ticks: (hold_s * fs_hz).round() as u32,
+            on_ticks: None,
+            snr,
+            spread: Lpf1::new(BESIDE_SPREAD_TAU_S, 1.0 / fs_hz),
+        }
+    }
+
+    /// Start at steady state on the open residual `open` (N·m), not learning, with a spread of
+    /// `spread` (N·m).
+    fn settle(&mut self, open: [f64; 2], spread: f64) {
+        for (f, o) in self.filter.iter_mut().zip(open) {
+            f.settle(o);
+        }
+        self.spread.reset(spread * spread);
+        self.on_ticks = None;
+    }
+
+    fn on(&self) -> bool {
+        self.on_ticks.is_some()
+    }
+
+    /// Filter `open` and add `believed` back: the residual against the offset now believed,
+    /// when this filter says the offset's error is large (hysteresis, and held on for
+    /// `hold_ticks`), at thrust `thrust_n`.
+    fn judge(&mut self, open: [f64; 2], believed: [f64; 2], thrust_n: f64) -> Option<[f64; 2]> {
+        let mean: [f64; 2] = core::array::from_fn(|i| self.filter[i].update(open[i]));
+        let spread_n2 = self
+            .spread
+            .update((open[0] - mean[0]).powi(2) + (open[1] - mean[1]).powi(2));
+        let r: [f64; 2] = core::array::from_fn(|i| mean[i] + believed[i]);
+        let error = r[0].hypot(r[1]);
+        let error_m = error / thrust_n;
+        let stands_out = error > self.snr * spread_n2.sqrt();
+        self.on_ticks = match self.on_ticks {
+            None => (error_m > self.above_m && stands_out).then_some(0),
+            Some(n) if n < self.hold_ticks || error_m > self.until_m => Some(n.saturating_add(1)),
+            Some(_) => None,
+        };
+        self.on().then_some(r)
+    }
+}
+
+/// Judges the offset's error beside one declared motor, from the residual that motor's
+/// estimate cannot explain, through a slow and a fast filter (see [`BESIDE_SLOW_FC_HZ`]).
+#[derive(Debug, Clone, Copy)]
+pub struct BesideDeclared {
+    slow: Judge,
+    fast: Judge,
+    running: bool,
+}
+
+impl BesideDeclared {
+    /// Both filters at sample rate `fs_hz`, stopped.
+    pub fn new(fs_hz: f64) -> Self {
+        Self {
+            slow: Judge::new(
+                BESIDE_SLOW_FC_HZ,
+                fs_hz,
+                BESIDE_SLOW_ABOVE_M,
+                BESIDE_SLOW_UNTIL_M,
+                0.0,
+                0.0,
+            ),
+            fast: Judge::new(
+                BESIDE_FAST_FC_HZ,
+                fs_hz,
+                BESIDE_FAST_ABOVE_M,
+                BESIDE_FAST_UNTIL_M,
+                BESIDE_FAST_HOLD_S,
+                BESIDE_FAST_SNR,
+            ),
+            running: false,
+        }
+    }
+
+    /// Forget: the next [`Self::judge`] starts both filters on no error (the residual right
+    /// after a declaration, or after the motor's level changed, is the transient's).
+    pub fn stop(&mut self) {
+        self.running = false;
+    }
+
+    /// One tick: `residual` beyond the declared motor (N·m), the torque of the offset believed
+    /// (N·m), thrust (N). The residual to learn from, when an offset error is large.
+    pub fn judge(
+        &mut self,
+        residual: [f64; 2],
+        believed: [f64; 2],
+        thrust_n: f64,
+    ) -> Option<[f64; 2]> {
+        let open: [f64; 2] = core::array::from_fn(|i| residual[i] - believed[i]);
+        if !self.running {
+            let none = believed.map(|b| -b);
+            self.slow.settle(none, 0.0);
+            self.fast.settle(none, BESIDE_FAST_ABOVE_M * thrust_n);
+            self.running = true;
+        }
+        if let Some(r) = self.fast.judge(open, believed, thrust_n) {
+            // The slow filter goes on from the fast one's estimate, not from behind it.
+            self.slow
+                .settle(core::array::from_fn(|i| r[i] - believed[i]), 0.0);
+            return Some(r);
+        }
+        self.slow.judge(open, believed, thrust_n)
+    }
+
+    /// True while either filter has the offset learned.
+    pub fn learning(&self) -> bool {
+        self.slow.on() || self.fast.on()
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// `n` samples of the yaw channel's noise as it reaches the residual beside a declared
+    /// motor, scaled to unit rms: white gyro noise (xorshift from `seed`, four uniforms summed)
+    /// differentiated and through the 2 Hz yaw filter at `fs` Hz.
+    fn yaw_channel_noise(n: usize, fs: f64, mut seed: u64) -> Vec<f64> {
+        let mut uniform = move || {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        };
+        let mut yaw = Butter2::new(2.0, fs);
+        yaw.settle(0.0);
+        let mut last = 0.0;
+        let x: Vec<f64> = (0..n)
+            .map(|_| {
+                let g = uniform() + uniform() + uniform() + uniform();
+                let y = yaw.update(g - last);
+                last = g;
+                y
+            })
+            .collect();
+        let rms = (x.iter().map(|v| v * v).sum::<f64>() / n as f64).sqrt();
+        x.into_iter().map(|v| v / rms).collect()
+    }
+
+    /// Flies [`BesideDeclared`] with the offset learned by it at 1 kHz for `seconds`: the true
+    /// offset `true_m`, thrust 22.6 N, and the yaw channel's noise ([`yaw_channel_noise`]) at
+    /// `noise_m` of implied offset rms on each axis — the same on both, as one yaw residual
+    /// feeds both (motor 1's column). The largest error of the offset after `settled_s`.
+    fn fly_beside(true_m: [f64; 2], noise_m: f64, seconds: f64, settled_s: f64) -> f64 {
+        const THRUST: f64 = 22.6;
+        let (fs, h) = (1000.0, 1e-3);
+        let ticks = (seconds * fs) as usize;
+        let mut com = ComEstimate::new(0.1475);
+        let mut judge = BesideDeclared::new(fs);
+        let truth = [true_m[1] * THRUST, -true_m[0] * THRUST];
+        let noise = yaw_channel_noise(ticks, fs, 0x9e37_79b9_7f4a_7c15);
+        let mut worst = 0.0_f64;
+        for k in 0..ticks {
+            let believed = com.torque(THRUST);
+            let residual =
+                core::array::from_fn(|i| believed[i] - truth[i] + noise[k] * noise_m * THRUST);
+            if let Some(r) = judge.judge(residual, believed, THRUST) {
+                com.learn(r, THRUST, BESIDE_TAU_S, h);
+            }
+            let o = com.offset_m();
+            if k as f64 * h >= settled_s {
+                worst = worst.max((o[0] - true_m[0]).hypot(o[1] - true_m[1]));
+            }
+        }
+        worst
+    }
+
+    #[test]
+    fn beside_a_declared_motor_a_large_offset_is_learned_in_a_second_and_yaw_noise_teaches_none() {
+        // 1.5 mm rms per axis tick by tick (2.1 mm together): more than the thesis's 2 °/s of
+        // gyro noise gives through the yaw channel (1.5 mm median together).
+        let noise = 0.0015;
+        // A 4.4 mm offset unlearned at the declaration (issue 18's short test, flight 31).
+        let worst = fly_beside([0.0, 0.0044], noise, 30.0, 1.0);
+        assert!(worst < 0.0008, "still {:.2} mm off after 1 s", worst * 1e3);
+        let worst = fly_beside([-0.003, 0.002], noise, 30.0, 1.0);
+        assert!(worst < 0.0008, "still {:.2} mm off after 1 s", worst * 1e3);
+        // No offset: the noise alone never moves the believed one by as much as 0.3 mm.
+        let worst = fly_beside([0.0, 0.0], noise, 60.0, 0.0);
+        assert!(worst < 0.0003, "noise taught {:.2} mm", worst * 1e3);
+        // 1.5 mm, below the fast filter's threshold: learned by the slow one within 3 s.
+        let worst = fly_beside([0.0015, 0.0], noise, 30.0, 3.0);
+        assert!(worst < 0.0008, "still {:.2} mm off after 3 s", worst * 1e3);
+    }
 
     #[test]
     fn a_declared_loss_takes_back_what_it_taught_the_offset() {

@@ -39,6 +39,11 @@ impl Butter2 {
         self.z[1] = self.b[2] * x - self.a[1] * y;
         y
     }
+    /// Start over at steady state for a constant input `x`, whatever came before.
+    pub fn settle(&mut self, x: f64) {
+        self.init = false;
+        self.update(x);
+    }
     /// Forget the history (the next sample re-initialises).
     pub fn reset(&mut self) {
         self.init = false;

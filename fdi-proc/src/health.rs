@@ -72,6 +72,13 @@ pub struct HealthEstimate {
     /// Roll and pitch torque the model (declared losses and torque bias included) gave beyond
     /// what was measured, N·m: what a centre-of-mass offset leaves ([`crate::com`]).
     pub torque_residual: [f64; 2],
+    /// [`Self::torque_residual`] through the yaw channel's 2 Hz filter, N·m: on the same time
+    /// base as [`Self::yaw_residual`], so that the two can be combined
+    /// ([`HealthObserver::offset_residual_beyond`]).
+    pub torque_residual_slow: [f64; 2],
+    /// Yaw torque the model (declared losses included) gave beyond what was measured, both
+    /// sides through the 2 Hz yaw filter, N·m.
+    pub yaw_residual: f64,
 }
 
 /// The dynamic-inversion health observer.
@@ -89,6 +96,7 @@ pub struct HealthObserver {
     acc_f: [Butter2; 4],
     yaw_est: Butter2,
     yaw_exp: Butter2,
+    torque_slow: [Butter2; 2],
     prev_w: [f64; 3],
     primed: bool,
     h: f64,
@@ -112,6 +120,7 @@ impl HealthObserver {
             acc_f: [fast; 4],
             yaw_est: Butter2::new(YAW_FC_HZ, fs),
             yaw_exp: Butter2::new(YAW_FC_HZ, fs),
+            torque_slow: [Butter2::new(YAW_FC_HZ, fs); 2],
             prev_w: [0.0; 3],
             primed: false,
             h,
@@ -126,6 +135,7 @@ impl HealthObserver {
             .chain(self.exp_f.iter_mut())
             .chain(self.cmd_f.iter_mut())
             .chain(self.acc_f.iter_mut())
+            .chain(self.torque_slow.iter_mut())
         {
             f.reset();
         }
@@ -210,7 +220,26 @@ impl HealthObserver {
                 trim * healthy(2) + torque_bias[1] - tau_est[1],
             ],
             torque_residual: [du[1], du[2]],
+            torque_residual_slow: core::array::from_fn(|i| self.torque_slow[i].update(du[1 + i])),
+            yaw_residual: du[3],
         }
+    }
+
+    /// The roll and pitch torque residual (N·m, [`HealthEstimate::torque_residual_slow`]) that
+    /// an error in motor `m`'s estimate cannot explain, by what the yaw channel says of it. An
+    /// error δγ in a declared motor's loss leaves `A[c][m]·s·ω²_m·δγ` in every channel `c` —
+    /// its reaction torque about yaw included — while a centre-of-mass offset leaves roll and
+    /// pitch alone; so `r_c − (A[c][m]/A[yaw][m])·r_yaw` is the offset's part whatever the
+    /// estimate's error, of either sign and however it changes (docs/TUNING.md, "The offset
+    /// beside a declared motor"). Both sides through the same 2 Hz filter.
+    pub fn offset_residual_beyond(&self, est: &HealthEstimate, m: usize) -> [f64; 2] {
+        let yaw = self.a[3][m];
+        if yaw.abs() < 1e-15 {
+            return est.torque_residual_slow;
+        }
+        core::array::from_fn(|i| {
+            est.torque_residual_slow[i] - self.a[1 + i][m] / yaw * est.yaw_residual
+        })
     }
 
     /// Thrust-channel estimate of the loss of motor `m` alone (0-based), assuming the other
@@ -464,6 +493,64 @@ mod tests {
         // ... where the same zero yaw rate in the air is a yaw torque the rotors did not make.
         let free = w_while_held(false, 2000);
         assert!(free.iter().any(|w| (w - 1.0).abs() > 0.05), "{free:?}");
+    }
+
+    /// Steady hover with motor `m` `gamma` weak and a centre-of-mass offset torque `tau_o`
+    /// (N·m, roll and pitch) that the rotors balance, observed with `gamma_hat` declared and no
+    /// offset known: the observer's estimate once its filters have settled.
+    fn hover_beside(m: usize, gamma: f64, gamma_hat: f64, tau_o: [f64; 2]) -> HealthEstimate {
+        let p = VehicleParams::default();
+        let (a_inv, weight) = (p.effectiveness_inverse(), p.mass_kg * 9.80665);
+        // What each rotor must give: thrust = weight, torques cancelling the offset's, no yaw.
+        let need = [weight, -tau_o[0], -tau_o[1], 0.0];
+        let given: [f64; 4] = core::array::from_fn(|r| (0..4).map(|c| a_inv[r][c] * need[c]).sum());
+        let mut v = given;
+        v[m] /= 1.0 - gamma;
+        let mut gamma_known = [0.0; 4];
+        gamma_known[m] = gamma_hat;
+        let known = Known {
+            gamma: gamma_known,
+            trim: 1.0,
+            torque_bias: [0.0; 2],
+            grounded: false,
+        };
+        let mut obs = HealthObserver::new(&p, 1e-3);
+        let mut est = HealthEstimate::default();
+        for _ in 0..5000 {
+            est = obs.update(&[0.0; 3], -weight / p.mass_kg, &v, &v, &known);
+        }
+        est
+    }
+
+    #[test]
+    fn the_yaw_channel_takes_a_declared_motors_error_out_of_the_offsets_residual() {
+        let p = VehicleParams::default();
+        let obs = HealthObserver::new(&p, 1e-3);
+        // A 4.8 mm offset forward and right at hover thrust: (c_y·T, −c_x·T).
+        let tau_o = [0.002 * 22.56, -0.0044 * 22.56];
+        for m in 0..4 {
+            for (gamma, gamma_hat) in [(0.256, 0.30), (0.256, 0.20), (0.4, 0.4)] {
+                let est = hover_beside(m, gamma, gamma_hat, tau_o);
+                let r = obs.offset_residual_beyond(&est, m);
+                // The model lacks the offset's torque: it gives −τ_o beyond what was measured.
+                for i in 0..2 {
+                    assert!(
+                        (r[i] + tau_o[i]).abs() < 1e-3 * tau_o[i].abs(),
+                        "motor {m}, γ {gamma}, γ̂ {gamma_hat}: {r:?} against {tau_o:?}"
+                    );
+                }
+                if gamma != gamma_hat {
+                    let raw = est.torque_residual_slow;
+                    let off = (0..2)
+                        .map(|i| (raw[i] + tau_o[i]).abs())
+                        .fold(0.0, f64::max);
+                    assert!(
+                        off > 0.01,
+                        "the estimate's error is in the raw residual: {raw:?}"
+                    );
+                }
+            }
+        }
     }
 
     #[test]

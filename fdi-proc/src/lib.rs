@@ -221,6 +221,9 @@ struct Observation {
     yaw_share: f64,
     /// The health observer's estimate.
     est: HealthEstimate,
+    /// Collective thrust the model gives, the declared losses included, N: the thrust the
+    /// offset's torque was added at.
+    thrust_n: f64,
     /// Clear of the ground ([`FdiConfig::clear_alt_m`]).
     clear: bool,
     /// The measured climb speed, unfiltered, above [`FdiConfig::liftoff_climb_mps`] (the
@@ -344,6 +347,8 @@ pub struct Fdi {
     resyncs: u32,
     /// No decision and no learning before this tick (the observers were started over).
     resync_until: u64,
+    /// Judges the offset's error beside one declared motor ([`com::BesideDeclared`]).
+    beside: com::BesideDeclared,
     last: HealthSample,
     last_good: HealthSample,
 }
@@ -401,6 +406,7 @@ impl Fdi {
             guarded: 0,
             resyncs: 0,
             resync_until: 0,
+            beside: com::BesideDeclared::new(rate.hz()),
             last: HealthSample::zeroed(),
             last_good: HealthSample::zeroed(),
         }
@@ -533,6 +539,7 @@ impl Fdi {
             self.armed_tick = s.tick;
             self.liftoff = None;
             self.com = ComEstimate::new(self.model.arm_m);
+            self.beside.stop();
             self.drag = RotorDrag::new(self.model.mass_kg, self.model.arm_m, self.rate.h());
             self.climb = Lpf1::new(LIFTOFF_CLIMB_TAU_S, self.rate.h());
             self.height = Lpf1::new(LIFTOFF_CLIMB_TAU_S, self.rate.h());
@@ -595,6 +602,7 @@ impl Fdi {
             rate,
             yaw_share: self.yaw_rate_share(rate[2]),
             est,
+            thrust_n: u[0],
             clear: alt > self.cfg.clear_alt_m,
             climbing: -s.vel_ned_mps[2] > self.cfg.liftoff_climb_mps,
         }
@@ -839,18 +847,24 @@ impl Fdi {
     /// Learn the centre-of-mass offset from what the torques show and the thrust does not
     /// ([`com`]): quickly in the first second after the lift-off, slowly after; not while a
     /// declared motor's estimate or kind is changing, or with a motor stuck or dead (its torque
-    /// is then what the model knows least).
+    /// is then what the model knows least). With one motor declared, beside it
+    /// ([`Self::learn_com_beside`]).
     fn learn_com(&mut self, tick: u64, obs: &Observation) {
         let est = &obs.est;
         let Some(airborne_s) = self.airborne_s(tick) else {
             return;
         };
         self.com.watch(&est.w_new, self.rate.h());
+        let thrust = self.trim.value * est.thrust_exp;
+        match self.declared.alone() {
+            Some(m) if self.learn_com_beside(m, tick, est, obs.thrust_n) => return,
+            Some(_) => {}
+            None => self.beside.stop(),
+        }
         if self.torques_unsure(tick) {
             return;
         }
         let no_yaw = ComEstimate::gate(&est.w_new);
-        let thrust = self.trim.value * est.thrust_exp;
         let fast = airborne_s < com::FAST_WINDOW_S;
         let nominal = !fast && self.declared.mask().is_empty();
         if nominal {
@@ -878,6 +892,37 @@ impl Fdi {
         };
         self.com
             .learn(est.torque_residual, thrust, tau, self.rate.h());
+    }
+
+    /// Learn the offset beside the one declared motor `m` (a loss) from the roll and pitch
+    /// residual its estimate's error cannot explain, by the yaw channel
+    /// ([`HealthObserver::offset_residual_beyond`]), at thrust `thrust` N, while the offset error
+    /// that residual implies is large ([`com::BesideDeclared`]); true while it does. No yaw
+    /// or collective gate: that error, of either sign, is what shut them — γ̂ took part of an
+    /// unlearned offset's torque and the rest read as a yaw pattern, so an offset wrong at the
+    /// declaration stayed wrong for the flight (docs/TUNING.md, "The offset beside a declared
+    /// motor"). Not while the motor's level or kind changes (an intermittent motor switching, a
+    /// kind just changed), nor with it stuck or dead, as before, nor while the thrust the
+    /// residual is divided by is below what carries the weight (a CrazyPAD log's motors
+    /// stopping at the landing left 3 % of it, and one tick moved the offset to its bound);
+    /// after those, the filters start over on no error.
+    fn learn_com_beside(&mut self, m: usize, tick: u64, est: &HealthEstimate, thrust: f64) -> bool {
+        let d = &self.declared;
+        let unsure = d.stuck().is_some()
+            || d.dead().is_some()
+            || d.changing(tick)
+            || d.reclassifying(tick)
+            || thrust <= self.cfg.trim_min_thrust * self.weight();
+        if unsure {
+            self.beside.stop();
+            return false;
+        }
+        let residual = self.health.offset_residual_beyond(est, m);
+        let believed = self.com.torque(thrust);
+        if let Some(r) = self.beside.judge(residual, believed, thrust) {
+            self.com.learn(r, thrust, com::BESIDE_TAU_S, self.rate.h());
+        }
+        self.beside.learning()
     }
 
     /// True while a declared motor's estimate or kind is changing, or a motor is stuck or dead:

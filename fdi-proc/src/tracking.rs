@@ -235,6 +235,11 @@ impl DeclaredMotors {
             .map_or(0.0, |m| (trim * self.follow[m].delivered()).max(0.0).sqrt())
     }
 
+    /// The declared motor when exactly one is declared.
+    pub fn alone(&self) -> Option<usize> {
+        (self.mask.len() == 1).then(|| self.mask.first()).flatten()
+    }
+
     /// True before `quiet_until` (a kind changed a moment ago).
     pub fn reclassifying(&self, tick: u64) -> bool {
         tick < self.quiet_until

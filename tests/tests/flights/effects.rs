@@ -152,11 +152,17 @@ fn forty_random_flights(master_seed: u64, class: FaultClass) -> Vec<montecarlo::
 /// Asserted, the detection aims: no panic; every step of 10 % or more declared with the FDI's
 /// first declaration on its motor; steps of 20 % or more declared after at most 30 ms median
 /// and 60 ms at the 95th percentile, 10–20 % after at most 100 ms median; magnitude error
-/// median at most 2 pp. Not asserted here: no false alarm. With a fault the FDI still declares
-/// a healthy motor in some flights (4 of these 40 in session 19; in `montecarlo --effects` 5–9
-/// of 200 flights on five seeds in session 20, what is left by class in docs/TUNING.md, "A
-/// stuck motor is modelled from the joint fit, and held out of the median"); the count is
-/// printed. No false alarm without faults is asserted by
+/// median at most 2 pp; and no healthy motor declared in any flight but flight 7.
+///
+/// Before the offset was learned beside a declared motor (session 27; docs/TUNING.md, "The
+/// offset beside a declared motor") flights 7, 14 and 31 declared a neighbour after the step;
+/// 14 and 31 were an offset unlearned at a declaration at the lift-off. Flight 7 is another
+/// class, still open (issue 18): a 52 % step on motor 3 in hover whose diagonal, motor 1, is
+/// declared 110 ms later, while its W dips to 0.92 for a tenth of a second in the recovery.
+/// Asking a diagonal's loss to lean the yaw rate residual its way keeps it silent, but delays
+/// the second of two real diagonal losses 80 ms apart (`scenarios/beyond`) by half a second.
+/// With faults of every kind `montecarlo --effects` still declares a healthy motor in 20 of
+/// 2,400 flights; no false alarm without faults is asserted by
 /// `forty_random_flights_without_faults_declare_nothing`.
 #[test]
 fn forty_random_steps_with_every_plant_effect_are_found_in_time() {
@@ -207,6 +213,17 @@ fn forty_random_steps_with_every_plant_effect_are_found_in_time() {
     );
     assert!(m10 <= 0.100, "10–20 %: median {m10} s");
     assert!(mag <= 2.0, "magnitude median {mag} pp");
+    let declared_healthy: Vec<&str> = v
+        .iter()
+        .filter(|f| f.false_alarms > 0)
+        .map(|f| f.scenario.as_str())
+        .collect();
+    assert!(
+        declared_healthy
+            .iter()
+            .all(|s| s.starts_with("flight-00007-")),
+        "a healthy motor declared: {declared_healthy:?}"
+    );
 }
 
 /// Issue 18's short Monte-Carlo without faults: 40 random flights of `montecarlo --nominal
@@ -352,6 +369,28 @@ fn a_declaration_keeps_the_offset_learned_before_it() {
         let e = f.magnitude_error_pp.expect("a loss is sized");
         assert!(e <= 2.0, "{file}: magnitude error {e} pp");
         assert_eq!(r.false_alarms, 0, "{file}");
+    }
+}
+
+#[test]
+fn the_offset_is_learned_beside_a_declared_motor() {
+    // Two regressions (scenarios/regressions/), each a step from before the arming declared at
+    // the lift-off, with a centre-of-mass offset of 4.4–4.8 mm not yet learned. Once nothing
+    // learned the offset beside a declared motor (its estimate's error shut the gates), and a
+    // neighbour was declared 1.6 s and 14.5 s later.
+    for (file, motor) in [
+        ("offset-beside-declared-m2.toml", 2),
+        ("offset-beside-declared-at-liftoff-m1.toml", 1),
+    ] {
+        let r = fly_regression(file);
+        assert_eq!(r.declarations.len(), 1, "{file}: {:?}", r.declarations);
+        assert_eq!(r.declarations[0].motor, motor, "{file}");
+        let f = &r.faults[0];
+        assert!(f.isolation_correct, "{file}: {f:?}");
+        let e = f.magnitude_error_pp.expect("a loss is sized");
+        assert!(e <= 2.0, "{file}: magnitude error {e} pp");
+        assert_eq!(r.false_alarms, 0, "{file}");
+        assert!(!r.tracking.crashed, "{file}");
     }
 }
 
