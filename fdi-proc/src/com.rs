@@ -78,7 +78,7 @@ pub const SLOW_TAU_S: f64 = 10.0;
 ///   and until it is below [`BESIDE_SLOW_UNTIL_M`]. The residual carries the yaw channel's noise
 ///   times `A[roll][m]/A[yaw][m]` (83 per axis on the thesis vehicle), and the yaw channel
 ///   differentiates the gyro: with the thesis's 2 °/s of gyro noise the implied error is 1.5 mm
-///   (median) tick by tick, 0.09 mm (median, 0.32 mm at most over 40 s of flight) through this
+///   (median) tick by tick, 0.09 mm (median, 0.32 mm at most over 38 s of flight) through this
 ///   filter, 0.33 mm (2.0 mm at most) through a 1 Hz one;
 /// - a fast one at [`BESIDE_FAST_FC_HZ`], learning once the error exceeds [`BESIDE_FAST_ABOVE_M`]
 ///   and until it is below [`BESIDE_FAST_UNTIL_M`]: a 4 mm offset left unlearned at a

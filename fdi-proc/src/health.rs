@@ -500,7 +500,10 @@ mod tests {
     /// offset known: the observer's estimate once its filters have settled.
     fn hover_beside(m: usize, gamma: f64, gamma_hat: f64, tau_o: [f64; 2]) -> HealthEstimate {
         let p = VehicleParams::default();
-        let (a_inv, weight) = (p.effectiveness_inverse(), p.mass_kg * 9.80665);
+        let (a_inv, weight) = (
+            p.effectiveness_inverse(),
+            p.mass_kg * shared_types::GRAVITY_MPS2,
+        );
         // What each rotor must give: thrust = weight, torques cancelling the offset's, no yaw.
         let need = [weight, -tau_o[0], -tau_o[1], 0.0];
         let given: [f64; 4] = core::array::from_fn(|r| (0..4).map(|c| a_inv[r][c] * need[c]).sum());

@@ -345,6 +345,20 @@ fn fly_regression(file: &str) -> Report {
     run(&s, RunOptions::default()).report
 }
 
+/// Fly a regression with one loss, on `motor` (1-based), and assert what every such regression
+/// must show: that motor declared and no other, isolated, sized within 2 pp, no false alarm.
+fn fly_one_loss_regression(file: &str, motor: u8) -> Report {
+    let r = fly_regression(file);
+    assert_eq!(r.declarations.len(), 1, "{file}: {:?}", r.declarations);
+    assert_eq!(r.declarations[0].motor, motor, "{file}");
+    let f = &r.faults[0];
+    assert!(f.isolation_correct, "{file}: {f:?}");
+    let e = f.magnitude_error_pp.expect("a loss is sized");
+    assert!(e <= 2.0, "{file}: magnitude error {e} pp");
+    assert_eq!(r.false_alarms, 0, "{file}");
+    r
+}
+
 #[test]
 fn a_declaration_keeps_the_offset_learned_before_it() {
     // Two regressions (scenarios/regressions/), each a step after the offset was learned and a
@@ -357,18 +371,12 @@ fn a_declaration_keeps_the_offset_learned_before_it() {
         ("offset-given-back-m3.toml", 3),
         ("offset-given-back-at-liftoff-m1.toml", 1),
     ] {
-        let r = fly_regression(file);
-        assert_eq!(r.declarations.len(), 1, "{file}: {:?}", r.declarations);
-        assert_eq!(r.declarations[0].motor, motor, "{file}");
+        let r = fly_one_loss_regression(file, motor);
         let f = &r.faults[0];
         assert!(
             f.detection_time_s.is_some_and(|t| t <= 0.1),
             "{file}: {f:?}"
         );
-        assert!(f.isolation_correct, "{file}: {f:?}");
-        let e = f.magnitude_error_pp.expect("a loss is sized");
-        assert!(e <= 2.0, "{file}: magnitude error {e} pp");
-        assert_eq!(r.false_alarms, 0, "{file}");
     }
 }
 
@@ -382,14 +390,7 @@ fn the_offset_is_learned_beside_a_declared_motor() {
         ("offset-beside-declared-m2.toml", 2),
         ("offset-beside-declared-at-liftoff-m1.toml", 1),
     ] {
-        let r = fly_regression(file);
-        assert_eq!(r.declarations.len(), 1, "{file}: {:?}", r.declarations);
-        assert_eq!(r.declarations[0].motor, motor, "{file}");
-        let f = &r.faults[0];
-        assert!(f.isolation_correct, "{file}: {f:?}");
-        let e = f.magnitude_error_pp.expect("a loss is sized");
-        assert!(e <= 2.0, "{file}: magnitude error {e} pp");
-        assert_eq!(r.false_alarms, 0, "{file}");
+        let r = fly_one_loss_regression(file, motor);
         assert!(!r.tracking.crashed, "{file}");
     }
 }
