@@ -95,6 +95,25 @@ pub const YAW_SUSTAIN_TAU_S: f64 = 0.1;
 /// showed it plainly (docs/TUNING.md, "A yaw lean must last").
 pub const SPIN_UP_MEMORY_S: f64 = 0.5;
 
+/// How long after a loss is declared its diagonal stands on trial, ticks at 1 kHz
+/// ([`IsolationInputs::on_trial`]). The recovery from a large step lasts 0.1–0.2 s; the false
+/// declarations it left on the diagonal came 96–135 ms after the first (four of 2,400 faulty
+/// flights with every plant effect over nine seeds, and flight 7 of issue 18's short test;
+/// docs/TUNING.md, "The diagonal through the recovery"). Half a second covers them with margin,
+/// and a real small loss of the diagonal inside it is only held back until it ends, or until
+/// its yaw shows.
+pub const RECOVERY_TICKS: u64 = 500;
+
+/// On trial, a loss of the diagonal whose yaw does not show must stand this many health
+/// thresholds δ_w below 1 on every tick of its run ([`IsolationInputs::clear_of_recovery`]).
+/// The false losses the recovery left stood 1.1–1.7 δ_w deep (flight 7 of the short test: W
+/// 0.917–0.946 at δ_w 0.05; Monte-Carlo 5858 #94: 0.895–0.917 at 0.078). A real second loss of
+/// 30 % 80 ms after the first (`scenarios/beyond/two-diagonal-m1m3-disturbed`) stands five deep
+/// within 10 ms of its onset and is declared in 13 ms, as before. At three thresholds it was
+/// not deep enough before the first motor's W passed 1 + δ_w, its votes were excused as an
+/// over-compensation, and it was declared after 546 ms.
+pub const RECOVERY_CLEAR_DEPTH: f64 = 2.0;
+
 /// The share of its loss by which a weak motor's W stands below the other three before the
 /// 2 Hz yaw channel shows its reaction torque (all of it after): a loss of γ moves each of the
 /// four parts of the W by γ/4, and without the yaw part the others' median sits γ/4 low and the
@@ -163,6 +182,10 @@ pub struct IsolationInputs {
     /// delayed until it does. A loss of the diagonal is not held back: two losses 80 ms apart
     /// on a diagonal pair (`scenarios/beyond`) were found 0.5 s late when it was.
     pub excess_yaw_needed: MotorSet,
+    /// The diagonal of a motor declared as a loss within [`RECOVERY_TICKS`], undeclared
+    /// itself ([`Recovery`]): its loss must show its yaw or stand deep
+    /// ([`IsolationInputs::clear_of_recovery`]).
+    pub on_trial: MotorSet,
     /// An excess may be declared (not in the first second of monitoring: the lift-off
     /// transient of a weak motor makes its diagonal look like one, with the trim still
     /// converging).
@@ -181,6 +204,7 @@ impl IsolationInputs {
             && self.deficits_show(m)
             && self.shows_yaw(m)
             && self.leans_yaw(m, false)
+            && self.clear_of_recovery(m)
     }
 
     /// True unless `m` is in `yaw_needed` (or, for an `excess`, in `excess_yaw_needed`) and the
@@ -188,11 +212,35 @@ impl IsolationInputs {
     /// loss of `m` turns the vehicle (the other way for an `excess`).
     fn leans_yaw(&self, m: usize, excess: bool) -> bool {
         let needed = self.yaw_needed.contains(m) || (excess && self.excess_yaw_needed.contains(m));
-        if !needed {
-            return true;
-        }
+        !needed || self.yaw_rate_leans(m, excess)
+    }
+
+    /// The yaw rate residual leans at least [`YAW_RATE_SHARE`] of its threshold the way a loss
+    /// of `m` turns the vehicle (the other way for an `excess`).
+    fn yaw_rate_leans(&self, m: usize, excess: bool) -> bool {
         let sign = if excess { -1.0 } else { 1.0 };
         sign * f64::from(SIGN_TABLE[m][2]) * self.yaw_rate >= YAW_RATE_SHARE
+    }
+
+    /// True unless `m` is on trial ([`Self::on_trial`]) and its loss neither leans the yaw
+    /// rate residual its way ([`YAW_RATE_SHARE`]) nor stands [`RECOVERY_CLEAR_DEPTH`]
+    /// thresholds deep.
+    ///
+    /// Why: through the recovery from a large step, the declared motor's model errs — the
+    /// manoeuvre's angular accelerations meet the inertia error, the motor lag's mismatch and
+    /// the gyro noise — and what it gets wrong lies along its own Table 4.1 column, whose roll
+    /// and pitch are its diagonal's negated: its estimate a little too deep turns the vehicle
+    /// as a loss of the diagonal does. Yaw, which the two share in sign, leans the other way
+    /// then (the declared motor giving more than modelled turns yaw as the diagonal's excess).
+    /// In flight 7 of the short faulty test (a 52 % step on motor 3), motor 1's torques showed
+    /// a 6–8 % loss for 40 ms, 110 ms after the declaration, the yaw residual leaning 0 to
+    /// −0.1 of its threshold; with the inertia error, the lag mismatch or the gyro noise taken
+    /// out of that flight, nothing was declared (docs/TUNING.md, "The diagonal through the
+    /// recovery").
+    fn clear_of_recovery(&self, m: usize) -> bool {
+        !self.on_trial.contains(m)
+            || self.yaw_rate_leans(m, false)
+            || self.depth(m, false) >= RECOVERY_CLEAR_DEPTH
     }
 
     /// Both the thrust and the roll and pitch torques fall short by at least their share
@@ -313,6 +361,30 @@ impl IsolationInputs {
             && self.thrust_loss[m] < -THRUST_SHARE * excess
             && self.torque_loss[m] < -TORQUE_SHARE * excess
             && self.leans_yaw(m, true)
+    }
+}
+
+/// The last loss declared, whose diagonal stands on trial for [`RECOVERY_TICKS`]
+/// ([`IsolationInputs::on_trial`]).
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Recovery {
+    diagonal: Option<usize>,
+    until: u64,
+}
+
+impl Recovery {
+    /// A loss of motor `m` was declared at `tick`; its diagonal stands on trial for `ticks`.
+    pub fn start(&mut self, m: usize, tick: u64, ticks: u64) {
+        self.diagonal = Some(diagonal(m));
+        self.until = tick.saturating_add(ticks);
+    }
+
+    /// The motor on trial at `tick`, if its trial lasts and it is not `declared` itself.
+    pub fn on_trial(&self, tick: u64, declared: MotorSet) -> MotorSet {
+        match self.diagonal {
+            Some(d) if tick < self.until && !declared.contains(d) => MotorSet::EMPTY.with(d),
+            _ => MotorSet::EMPTY,
+        }
     }
 }
 
@@ -536,7 +608,7 @@ impl Isolator {
         }
         let mut slow = None;
         for m in 0..4 {
-            let shows = i.shows_yaw(m);
+            let shows = i.shows_yaw(m) && i.clear_of_recovery(m);
             let step = if consistent[m] && shows && i.w[m].is_finite() && i.thrust_loss[m] > 0.0 {
                 i.own_loss(m).clamp(-1.0, 1.0)
             } else {
@@ -594,6 +666,7 @@ mod tests {
             spin_up_in_yaw: true,
             yaw_needed: MotorSet::EMPTY,
             excess_yaw_needed: MotorSet::EMPTY,
+            on_trial: MotorSet::EMPTY,
             excess_allowed: true,
         }
     }
@@ -656,6 +729,7 @@ mod tests {
             spin_up_in_yaw: true,
             yaw_needed: MotorSet::EMPTY.with(3),
             excess_yaw_needed: MotorSet::EMPTY,
+            on_trial: MotorSet::EMPTY,
             excess_allowed: true,
         };
         assert_eq!(first_finding(&lag), None);
@@ -718,6 +792,55 @@ mod tests {
     }
 
     #[test]
+    fn through_the_recovery_the_diagonal_loss_must_show_its_yaw_or_stand_deep() {
+        // Motor 3 declared as a loss a moment ago; motor 1, its diagonal, looks 8 % weak by its
+        // torques and thrust (1.6 thresholds), the yaw rate residual leaning a little the
+        // other way: what the recovery leaves of motor 3's model error. Not declared on trial.
+        let votes = SIGN_TABLE[0];
+        let recovery = IsolationInputs {
+            yaw_rate: -0.05,
+            on_trial: MotorSet::EMPTY.with(0),
+            ..inp(&votes, &[0.92, 1.0, 1.0, 1.0], MotorSet::EMPTY.with(2))
+        };
+        assert_eq!(first_finding(&recovery), None);
+        let found = Some(Finding {
+            motor: 0,
+            excess: false,
+        });
+        // The same off trial is declared.
+        let off_trial = IsolationInputs {
+            on_trial: MotorSet::EMPTY,
+            ..recovery
+        };
+        assert_eq!(first_finding(&off_trial), found);
+        // On trial, a loss whose yaw shows, or one standing two thresholds deep, is declared.
+        let yaw_shows = IsolationInputs {
+            yaw_rate: 0.2,
+            ..recovery
+        };
+        assert_eq!(first_finding(&yaw_shows), found);
+        let deep = IsolationInputs {
+            w: [0.89, 1.0, 1.0, 1.0],
+            thrust_loss: [0.11; 4],
+            torque_loss: [0.11, 0.0, -0.11, 0.0],
+            ..recovery
+        };
+        assert_eq!(first_finding(&deep), found);
+        // The slow path is held to the trial too: a loss just under the threshold adds nothing.
+        let mut iso = Isolator::new(8).with_cusum(0.025, 2.5);
+        let shallow = IsolationInputs {
+            w: [0.96, 1.0, 1.0, 1.0],
+            ..recovery
+        };
+        assert!((0..2000).all(|_| iso.update(&shallow).is_none()));
+        let after = IsolationInputs {
+            on_trial: MotorSet::EMPTY,
+            ..shallow
+        };
+        assert!((0..2000).any(|_| iso.update(&after).is_some()));
+    }
+
+    #[test]
     fn a_motor_stuck_high_is_found_as_an_excess_and_not_as_a_loss_of_its_diagonal() {
         // Motor 1 gives more than asked: roll and pitch look like a loss of motor 3, the slow
         // yaw channel smears a low W onto motor 3, but the vehicle lifts more than commanded.
@@ -735,6 +858,7 @@ mod tests {
             spin_up_in_yaw: true,
             yaw_needed: MotorSet::EMPTY,
             excess_yaw_needed: MotorSet::EMPTY,
+            on_trial: MotorSet::EMPTY,
             excess_allowed: true,
         };
         assert_eq!(

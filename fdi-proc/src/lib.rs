@@ -320,6 +320,8 @@ pub struct Fdi {
     /// The yaw rate residual in units of its threshold, sustained
     /// ([`decision::YAW_SUSTAIN_TAU_S`]).
     yaw_sustained: Lpf1,
+    /// The last loss declared, whose diagonal stands on trial for a while.
+    recovery: decision::Recovery,
     health: HealthObserver,
     thresholds: Thresholds,
     trim: Trim,
@@ -383,6 +385,7 @@ impl Fdi {
             thau: Thau::new(&model, cfg.thau),
             rate_lpf: [Lpf1::new(cfg.residual_tau_s, h); 3],
             yaw_sustained: Lpf1::new(decision::YAW_SUSTAIN_TAU_S, h),
+            recovery: decision::Recovery::default(),
             health: HealthObserver::new(&model, h),
             thresholds: Thresholds::new(&cfg, rate),
             trim: Trim {
@@ -716,11 +719,14 @@ impl Fdi {
                 .is_none_or(|t| t < decision::SPIN_UP_MEMORY_S),
             yaw_needed: self.declared.intermittent_diagonals(),
             excess_yaw_needed: self.declared.loss_diagonals(),
+            on_trial: self.recovery.on_trial(tick, self.declared.mask()),
             excess_allowed: tick >= self.monitoring_since + self.rate.ticks(EXCESS_AFTER_TICKS),
         };
         if let Some(finding) = self.isolator.update(&inputs) {
             if !finding.excess {
                 self.com.give_back();
+                let trial = self.rate.ticks(decision::RECOVERY_TICKS);
+                self.recovery.start(finding.motor, tick, trial);
             }
             self.declare(finding);
         }

@@ -152,18 +152,16 @@ fn forty_random_flights(master_seed: u64, class: FaultClass) -> Vec<montecarlo::
 /// Asserted, the detection aims: no panic; every step of 10 % or more declared with the FDI's
 /// first declaration on its motor; steps of 20 % or more declared after at most 30 ms median
 /// and 60 ms at the 95th percentile, 10–20 % after at most 100 ms median; magnitude error
-/// median at most 2 pp; and no healthy motor declared in any flight but flight 7.
+/// median at most 2 pp; and no healthy motor declared in any flight.
 ///
 /// Before the offset was learned beside a declared motor (session 27; docs/TUNING.md, "The
 /// offset beside a declared motor") flights 7, 14 and 31 declared a neighbour after the step;
-/// 14 and 31 were an offset unlearned at a declaration at the lift-off. Flight 7 is another
-/// class, still open (issue 18): a 52 % step on motor 3 in hover whose diagonal, motor 1, is
-/// declared 110 ms later, while its W dips to 0.92 for a tenth of a second in the recovery.
-/// Asking a diagonal's loss to lean the yaw rate residual its way keeps it silent, but delays
-/// the second of two real diagonal losses 80 ms apart (`scenarios/beyond`) by half a second.
-/// With faults of every kind `montecarlo --effects` still declares a healthy motor in 20 of
-/// 2,400 flights; no false alarm without faults is asserted by
-/// `forty_random_flights_without_faults_declare_nothing`.
+/// 14 and 31 were an offset unlearned at a declaration at the lift-off. Flight 7 declared the
+/// diagonal of a 52 % step 114 ms after it, from what the recovery left of the step's model
+/// error, until the diagonal was put on trial through the recovery (session 28;
+/// docs/TUNING.md, "The diagonal through the recovery"). With faults of every kind
+/// `montecarlo --effects` still declares a healthy motor in 17 of 2,400 flights; no false alarm
+/// without faults is asserted by `forty_random_flights_without_faults_declare_nothing`.
 #[test]
 fn forty_random_steps_with_every_plant_effect_are_found_in_time() {
     let v = forty_random_flights(18_2212, FaultClass::Step);
@@ -219,9 +217,7 @@ fn forty_random_steps_with_every_plant_effect_are_found_in_time() {
         .map(|f| f.scenario.as_str())
         .collect();
     assert!(
-        declared_healthy
-            .iter()
-            .all(|s| s.starts_with("flight-00007-")),
+        declared_healthy.is_empty(),
         "a healthy motor declared: {declared_healthy:?}"
     );
 }
@@ -393,6 +389,21 @@ fn the_offset_is_learned_beside_a_declared_motor() {
         let r = fly_one_loss_regression(file, motor);
         assert!(!r.tracking.crashed, "{file}");
     }
+}
+
+#[test]
+fn the_diagonal_is_not_declared_through_the_recovery_from_a_large_step() {
+    // scenarios/regressions/diagonal-through-the-recovery-m3.toml: a 51.9 % step on motor 3 in
+    // turbulence, with inertia and motor-lag errors. Motor 1, its diagonal, was once declared
+    // 114 ms later from what the recovery left of motor 3's model error.
+    let file = "diagonal-through-the-recovery-m3.toml";
+    let r = fly_one_loss_regression(file, 3);
+    let f = &r.faults[0];
+    assert!(
+        f.detection_time_s.is_some_and(|t| t <= 0.05),
+        "{file}: {f:?}"
+    );
+    assert!(!r.tracking.crashed, "{file}");
 }
 
 #[test]
