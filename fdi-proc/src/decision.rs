@@ -179,8 +179,9 @@ pub struct IsolationInputs {
     /// any motor declared as a loss. While that loss grows (a ramp, a stage, the first tenths
     /// of a second of a step) its estimate lags it, and the part left turns roll and pitch as
     /// the diagonal's excess does; a real stuck-high diagonal turns yaw its own way and is only
-    /// delayed until it does. A loss of the diagonal is not held back: two losses 80 ms apart
-    /// on a diagonal pair (`scenarios/beyond`) were found 0.5 s late when it was.
+    /// delayed until it does. A loss of the diagonal is not held to it: two losses 80 ms apart
+    /// on a diagonal pair (`scenarios/beyond`) were found 0.5 s late when it was; through the
+    /// recovery only a shallow one is ([`Self::on_trial`]).
     pub excess_yaw_needed: MotorSet,
     /// The diagonal of a motor declared as a loss within [`RECOVERY_TICKS`], undeclared
     /// itself ([`Recovery`]): its loss must show its yaw or stand deep
@@ -759,7 +760,8 @@ mod tests {
         assert_eq!(first_finding(&back_on), None);
         // Motor 2 declared as a plain loss whose estimate lags it (a ramp, a stage, a step's
         // first tenths of a second): the diagonal's excess must show its yaw too, its loss not
-        // (a second loss on the diagonal is not held back).
+        // (a second loss on the diagonal is not held to it; through the recovery, see
+        // `through_the_recovery_the_diagonal_loss_must_show_its_yaw_or_stand_deep`).
         let lagging_loss = IsolationInputs {
             yaw_needed: MotorSet::EMPTY,
             excess_yaw_needed: MotorSet::EMPTY.with(3),
