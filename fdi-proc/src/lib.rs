@@ -690,6 +690,30 @@ impl Fdi {
     /// the motors already declared.
     fn monitor(&mut self, s: &SensorSample, obs: &Observation, stopped: MotorSet) {
         let tick = s.tick;
+        self.decide(tick, obs, stopped);
+        let quiet = !self.isolator.suspicious()
+            && self.declared.mask().is_empty()
+            && tick >= self.resync_until;
+        self.learn_trim(obs, tick, quiet);
+        if tick >= self.resync_until && self.carries_weight(&obs.est) {
+            self.learn_com(tick, obs);
+        }
+        if self.offset_trusted(tick, &obs.est) {
+            self.com.mark_trusted();
+        }
+        self.thresholds
+            .learn_flight(&obs.rate, &obs.att, &obs.est.w_new, quiet);
+        if tick >= self.resync_until {
+            // (Right after the observers started over, their transient is not a new level.)
+            self.follow_declared(tick, obs);
+        }
+        self.phase = self.declared.phase();
+    }
+
+    /// Judge this tick for a new fault, and declare it. A loss gives back what the offset
+    /// learned while it was suspected, and puts its diagonal on trial through the recovery
+    /// ([`decision::Recovery`]).
+    fn decide(&mut self, tick: u64, obs: &Observation, stopped: MotorSet) {
         let delta_w = self.thresholds.w_delta();
         let (votes, w) = self.isolation_inputs(tick, obs, stopped, delta_w);
         if self.declared.any_unsettled() {
@@ -730,49 +754,34 @@ impl Fdi {
             }
             self.declare(finding);
         }
-        let quiet = !self.isolator.suspicious()
-            && self.declared.mask().is_empty()
-            && tick >= self.resync_until;
-        self.learn_trim(obs, tick, quiet);
-        if tick >= self.resync_until && self.carries_weight(&obs.est) {
-            self.learn_com(tick, obs);
+    }
+
+    /// Follow every declared motor one tick (magnitude, kind), and with motors declared learn
+    /// the trim from what all four share while nothing changes. A stuck motor does not stop
+    /// it: its level is held in the model's units and scaled by the trim with the others
+    /// (`DeclaredMotors::modelled`), its own part tracked from the fit beyond the shared scale;
+    /// with the trim held, a payload or a sag showed on the three others alone.
+    fn follow_declared(&mut self, tick: u64, obs: &Observation) {
+        let mask = self.declared.mask();
+        let (sized, common) = self
+            .health
+            .losses_and_common(&obs.est, mask, self.trim.value);
+        let losses = tracking::Losses {
+            sized,
+            instant: self.health.losses(&obs.est, mask, self.trim.value),
+            torque: core::array::from_fn(|m| self.health.torque_loss(&obs.est, m, self.trim.value)),
+        };
+        self.declared
+            .track(tick, &losses, &obs.est, self.trim.value);
+        let settled = !self.declared.mask().is_empty()
+            && !self.declared.any_unsettled()
+            && !self.isolator.suspicious()
+            && !self.declared.changing(tick)
+            && self.declared.dead().is_none();
+        if settled && common.is_finite() && self.carries_weight(&obs.est) {
+            let tau = self.cfg.trim_declared_tau_s;
+            self.trim.value *= 1.0 - (self.rate.h() / tau) * common.clamp(-0.5, 0.5);
         }
-        if self.offset_trusted(tick, &obs.est) {
-            self.com.mark_trusted();
-        }
-        self.thresholds
-            .learn_flight(&obs.rate, &obs.att, &obs.est.w_new, quiet);
-        if tick >= self.resync_until {
-            // (Right after the observers started over, their transient is not a new level.)
-            let mask = self.declared.mask();
-            let (sized, common) = self
-                .health
-                .losses_and_common(&obs.est, mask, self.trim.value);
-            let losses = tracking::Losses {
-                sized,
-                instant: self.health.losses(&obs.est, mask, self.trim.value),
-                torque: core::array::from_fn(|m| {
-                    self.health.torque_loss(&obs.est, m, self.trim.value)
-                }),
-            };
-            self.declared
-                .track(tick, &losses, &obs.est, self.trim.value);
-            // With motors declared the trim goes on learning what all four share, from the
-            // joint fit, while nothing changes. A stuck motor does not stop it: its level is
-            // held in the model's units and scaled by the trim with the others
-            // (`DeclaredMotors::modelled`), its own part tracked from the fit beyond the shared
-            // scale; with the trim held, a payload or a sag showed on the three others alone.
-            let settled = !self.declared.mask().is_empty()
-                && !self.declared.any_unsettled()
-                && !self.isolator.suspicious()
-                && !self.declared.changing(tick)
-                && self.declared.dead().is_none();
-            if settled && common.is_finite() && self.carries_weight(&obs.est) {
-                let tau = self.cfg.trim_declared_tau_s;
-                self.trim.value *= 1.0 - (self.rate.h() / tau) * common.clamp(-0.5, 0.5);
-            }
-        }
-        self.phase = self.declared.phase();
     }
 
     /// Learn the thrust trim while the commands carry the weight. With nothing declared: in the
