@@ -213,18 +213,11 @@ impl IsolationInputs {
     /// loss of `m` turns the vehicle (the other way for an `excess`).
     fn leans_yaw(&self, m: usize, excess: bool) -> bool {
         let needed = self.yaw_needed.contains(m) || (excess && self.excess_yaw_needed.contains(m));
-        !needed || self.yaw_rate_leans(m, excess)
-    }
-
-    /// The yaw rate residual leans at least [`YAW_RATE_SHARE`] of its threshold the way a loss
-    /// of `m` turns the vehicle (the other way for an `excess`).
-    fn yaw_rate_leans(&self, m: usize, excess: bool) -> bool {
-        let sign = if excess { -1.0 } else { 1.0 };
-        sign * f64::from(SIGN_TABLE[m][2]) * self.yaw_rate >= YAW_RATE_SHARE
+        !needed || leans_toward(m, self.yaw_rate, excess)
     }
 
     /// True unless `m` is on trial ([`Self::on_trial`]) and its loss neither leans the yaw
-    /// rate residual its way ([`YAW_RATE_SHARE`]) nor stands [`RECOVERY_CLEAR_DEPTH`]
+    /// rate residual its way ([`leans_toward`]) nor stands [`RECOVERY_CLEAR_DEPTH`]
     /// thresholds deep.
     ///
     /// Why: through the recovery from a large step, the declared motor's model errs — the
@@ -240,7 +233,7 @@ impl IsolationInputs {
     /// recovery").
     fn clear_of_recovery(&self, m: usize) -> bool {
         !self.on_trial.contains(m)
-            || self.yaw_rate_leans(m, false)
+            || leans_toward(m, self.yaw_rate, false)
             || self.depth(m, false) >= RECOVERY_CLEAR_DEPTH
     }
 
@@ -324,11 +317,9 @@ impl IsolationInputs {
         if !self.yaw_required {
             return true;
         }
-        let sign = f64::from(SIGN_TABLE[m][2]);
-        let leans = |share: f64| sign * share >= YAW_RATE_SHARE;
         crate::com::ComEstimate::yaw_shows(&self.w, m)
-            && leans(self.yaw_rate)
-            && (!self.spin_up_in_yaw || leans(self.yaw_rate_sustained))
+            && leans_toward(m, self.yaw_rate, false)
+            && (!self.spin_up_in_yaw || leans_toward(m, self.yaw_rate_sustained, false))
     }
 
     /// How far `m`'s W stands from 1 in health thresholds, the way `excess` points: below for
@@ -387,6 +378,13 @@ impl Recovery {
             _ => MotorSet::EMPTY,
         }
     }
+}
+
+/// A yaw rate residual of `share` of its threshold leans at least [`YAW_RATE_SHARE`] the way a
+/// loss of `m` turns the vehicle (the other way for an `excess`).
+fn leans_toward(m: usize, share: f64, excess: bool) -> bool {
+    let sign = if excess { -1.0 } else { 1.0 };
+    sign * f64::from(SIGN_TABLE[m][2]) * share >= YAW_RATE_SHARE
 }
 
 /// How far `m`'s W stands below the other three W's median (negative above it).

@@ -355,6 +355,12 @@ fn fly_one_loss_regression(file: &str, motor: u8) -> Report {
     r
 }
 
+/// The regression's one fault was declared within `s` seconds of its onset.
+fn declared_within(file: &str, r: &Report, s: f64) {
+    let f = &r.faults[0];
+    assert!(f.detection_time_s.is_some_and(|t| t <= s), "{file}: {f:?}");
+}
+
 #[test]
 fn a_declaration_keeps_the_offset_learned_before_it() {
     // Two regressions (scenarios/regressions/), each a step after the offset was learned and a
@@ -368,11 +374,7 @@ fn a_declaration_keeps_the_offset_learned_before_it() {
         ("offset-given-back-at-liftoff-m1.toml", 1),
     ] {
         let r = fly_one_loss_regression(file, motor);
-        let f = &r.faults[0];
-        assert!(
-            f.detection_time_s.is_some_and(|t| t <= 0.1),
-            "{file}: {f:?}"
-        );
+        declared_within(file, &r, 0.1);
     }
 }
 
@@ -398,11 +400,7 @@ fn the_diagonal_is_not_declared_through_the_recovery_from_a_large_step() {
     // 114 ms later from what the recovery left of motor 3's model error.
     let file = "diagonal-through-the-recovery-m3.toml";
     let r = fly_one_loss_regression(file, 3);
-    let f = &r.faults[0];
-    assert!(
-        f.detection_time_s.is_some_and(|t| t <= 0.05),
-        "{file}: {f:?}"
-    );
+    declared_within(file, &r, 0.05);
     assert!(!r.tracking.crashed, "{file}");
 }
 
