@@ -43,6 +43,16 @@ use crate::health::FAST_FC_HZ;
 /// The hub height believed lies within this fraction of the arm length either side of the
 /// centre of mass (hubs below it: a pusher or a low-slung battery).
 pub const MAX_HUB_ARMS: f64 = 0.5;
+/// The hub height believed before anything is learned, as a fraction of the arm length above
+/// the centre of mass: 2.46 cm on the thesis vehicle's 14.75 cm arm, the middle of the 0–5 cm
+/// that multirotors carrying their battery under the frame show (the range of the plant's
+/// `rotor_hub_height_m`, shared-types/src/effects.rs). The height is learned only from the
+/// in-plane force's fluctuations, which take seconds to come, and the lift-off and the climb
+/// are where the force changes first: a start at the middle leaves at most half of the range
+/// unexplained there, where a start at 0 left all of it at the top (docs/TUNING.md, "The hub
+/// height before it is learned"). The FDI is still not told the vehicle's height: the prior is
+/// the same for every flight, and the fit moves it from there.
+pub const HUB_PRIOR_ARMS: f64 = 1.0 / 6.0;
 /// An in-plane force below this fraction of the weight counts as this much when normalising a
 /// learning step: in still air the force is sensor noise and bias, which say nothing of `h`.
 pub const FORCE_FLOOR_G: f64 = 0.02;
@@ -83,7 +93,8 @@ pub struct RotorDrag {
 }
 
 impl RotorDrag {
-    /// No moment, for a vehicle of `mass_kg` whose arm is `arm_m`, stepped every `h` s.
+    /// The hub height at its prior ([`HUB_PRIOR_ARMS`]) and no force yet, for a vehicle of
+    /// `mass_kg` whose arm is `arm_m`, stepped every `h` s.
     pub fn new(mass_kg: f64, arm_m: f64, h: f64) -> Self {
         let fast = Butter2::new(FAST_FC_HZ, 1.0 / h);
         Self {
@@ -98,7 +109,7 @@ impl RotorDrag {
             force_band: [Lpf1::new(SMOOTH_TAU_S, h); 2],
             residual_band: [Lpf1::new(SMOOTH_TAU_S, h); 2],
             power: Lpf1::new(HP_TAU_S, h),
-            hub_m: 0.0,
+            hub_m: HUB_PRIOR_ARMS * arm_m.abs(),
         }
     }
 
@@ -213,6 +224,23 @@ mod tests {
     }
 
     #[test]
+    fn before_anything_is_learned_the_moment_is_the_prior_heights() {
+        let mut est = RotorDrag::new(MASS, ARM, H);
+        let prior = HUB_PRIOR_ARMS * ARM;
+        assert!(
+            (prior - 0.0246).abs() < 1e-4,
+            "2.46 cm on the thesis arm: {prior}"
+        );
+        // A steady in-plane specific force of (1, -0.5) m/s², through the 20 Hz filter.
+        for _ in 0..1000 {
+            est.sense([1.0, -0.5]);
+        }
+        let [fx, fy] = est.force_n();
+        assert!((fx - MASS).abs() < 1e-3 && (fy + 0.5 * MASS).abs() < 1e-3);
+        assert_eq!(est.torque(), [prior * fy, -prior * fx]);
+    }
+
+    #[test]
     fn a_steady_force_teaches_nothing_and_the_height_is_bounded() {
         let mut est = RotorDrag::new(MASS, ARM, H);
         // A steady wind: its moment is an offset's; and noise far below the 0.45 N floor.
@@ -221,14 +249,15 @@ mod tests {
             est.sense([0.8 + noise, -0.5]);
             est.learn([0.03, 0.01], true);
         }
-        assert!(est.hub_m().abs() < 1e-4, "{}", est.hub_m());
+        let prior = HUB_PRIOR_ARMS * ARM;
+        assert!((est.hub_m() - prior).abs() < 1e-4, "{}", est.hub_m());
         // Gates shut: the means follow, the height does not move.
         let mut shut = RotorDrag::new(MASS, ARM, H);
         for i in 0..10_000 {
             shut.sense([(i as f64 * 1e-3).sin(), 0.0]);
             shut.learn([0.0, (i as f64 * 1e-3).sin()], false);
         }
-        assert_eq!(shut.hub_m(), 0.0);
+        assert_eq!(shut.hub_m(), prior);
         let mut far = RotorDrag::new(MASS, ARM, H);
         fly(&mut far, 1.0, [0.0; 2], 60.0);
         assert_eq!(far.hub_m(), MAX_HUB_ARMS * ARM, "bounded");
@@ -242,7 +271,7 @@ mod tests {
         est.sense([f64::NAN, 0.0]);
         assert_eq!(est.force_n(), force);
         est.learn([f64::INFINITY, 0.0], true);
-        assert_eq!(est.hub_m(), 0.0);
+        assert_eq!(est.hub_m(), HUB_PRIOR_ARMS * ARM);
         assert_eq!(
             RotorDrag::new(MASS, ARM, H).torque(),
             [0.0; 2],

@@ -872,7 +872,7 @@ impl Fdi {
         self.com.watch(&est.w_new, self.rate.h());
         let thrust = self.trim.value * est.thrust_exp;
         match self.declared.alone() {
-            Some(m) if self.learn_com_beside(m, tick, est, obs.thrust_n) => return,
+            Some(m) if self.learn_com_beside(m, tick, airborne_s, est, obs.thrust_n) => return,
             Some(_) => {}
             None => self.beside.stop(),
         }
@@ -916,16 +916,29 @@ impl Fdi {
     /// or collective gate: that error, of either sign, is what shut them — γ̂ took part of an
     /// unlearned offset's torque and the rest read as a yaw pattern, so an offset wrong at the
     /// declaration stayed wrong for the flight (docs/TUNING.md, "The offset beside a declared
-    /// motor"). Not while the motor's level or kind changes (an intermittent motor switching, a
-    /// kind just changed), nor with it stuck or dead, as before, nor while the thrust the
+    /// motor"). Not while the motor's level changes (an intermittent motor switching) after the
+    /// lift-off's first second (`airborne_s` past [`com::FAST_WINDOW_S`]); inside it, through
+    /// the change too: the residual is the offset's whatever the estimate's error, and an offset
+    /// given back at a declaration there (where it and a motor weak from before look alike) had
+    /// a neighbour declared before the half second of the step's settling was over
+    /// (docs/TUNING.md, "The hub height before it is learned"). Not while its kind changes, nor
+    /// with it stuck or dead, nor while the thrust the
     /// residual is divided by is below what carries the weight (a CrazyPAD log's motors
     /// stopping at the landing left 3 % of it, and one tick moved the offset to its bound);
     /// after those, the filters start over on no error.
-    fn learn_com_beside(&mut self, m: usize, tick: u64, est: &HealthEstimate, thrust: f64) -> bool {
+    fn learn_com_beside(
+        &mut self,
+        m: usize,
+        tick: u64,
+        airborne_s: f64,
+        est: &HealthEstimate,
+        thrust: f64,
+    ) -> bool {
         let d = &self.declared;
+        let settling_at_liftoff = airborne_s < com::FAST_WINDOW_S;
         let unsure = d.stuck().is_some()
             || d.dead().is_some()
-            || d.changing(tick)
+            || (d.changing(tick) && !settling_at_liftoff)
             || d.reclassifying(tick)
             || thrust <= self.cfg.trim_min_thrust * self.weight();
         if unsure {
@@ -1050,6 +1063,12 @@ impl Fdi {
     /// The centre-of-mass offset learned so far (x forward, y right), m.
     pub fn com_offset_m(&self) -> [f64; 2] {
         self.com.offset_m()
+    }
+
+    /// The rotor hubs' height above the centre of mass learned so far, m (up positive;
+    /// [`drag`]).
+    pub fn hub_height_m(&self) -> f64 {
+        self.drag.hub_m()
     }
 
     /// Put a finding on the record.

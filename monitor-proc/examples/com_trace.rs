@@ -36,11 +36,12 @@ fn main() {
         if sensor.tick % step == 0 && t >= from && t <= to {
             let o = fdi.com_offset_m();
             println!(
-                "t {t:7.3} z {:+.2} s {:.3} com [{:+.2} {:+.2}] mm trim {:.4} W {:?} r {:?} mask {} thr {:?}",
+                "t {t:7.3} z {:+.2} s {:.3} com [{:+.2} {:+.2}] mm hub {:.1} mm trim {:.4} W {:?} r {:?} mask {} thr {:?}",
                 -sensor.pos_ned_m[2],
                 ctrl.thrust_scale(),
                 o[0] * 1e3,
                 o[1] * 1e3,
+                fdi.hub_height_m() * 1e3,
                 fdi.trim(),
                 h.health_w.map(|w| (w * 1000.0).round() / 1000.0),
                 h.residual_radps.map(|w| (w * 1000.0).round() / 1000.0),
