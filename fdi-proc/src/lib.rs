@@ -922,10 +922,9 @@ impl Fdi {
     /// given back at a declaration there (where it and a motor weak from before look alike) had
     /// a neighbour declared before the half second of the step's settling was over
     /// (docs/TUNING.md, "The hub height before it is learned"). Not while its kind changes, nor
-    /// with it stuck or dead, nor while the thrust the
-    /// residual is divided by is below what carries the weight (a CrazyPAD log's motors
-    /// stopping at the landing left 3 % of it, and one tick moved the offset to its bound);
-    /// after those, the filters start over on no error.
+    /// with it stuck or dead, nor while the thrust the residual is divided by is below what
+    /// carries the weight (a CrazyPAD log's motors stopping at the landing left 3 % of it, and
+    /// one tick moved the offset to its bound); after those, the filters start over on no error.
     fn learn_com_beside(
         &mut self,
         m: usize,
@@ -935,10 +934,10 @@ impl Fdi {
         thrust: f64,
     ) -> bool {
         let d = &self.declared;
-        let settling_at_liftoff = airborne_s < com::FAST_WINDOW_S;
+        let in_liftoff_window = airborne_s < com::FAST_WINDOW_S;
         let unsure = d.stuck().is_some()
             || d.dead().is_some()
-            || (d.changing(tick) && !settling_at_liftoff)
+            || (d.changing(tick) && !in_liftoff_window)
             || d.reclassifying(tick)
             || thrust <= self.cfg.trim_min_thrust * self.weight();
         if unsure {
