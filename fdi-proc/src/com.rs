@@ -459,10 +459,17 @@ mod tests {
     }
 
     /// Flies [`BesideDeclared`] with the offset learned by it at 1 kHz for `seconds`: the true
-    /// offset `true_m`, thrust 22.6 N, and the yaw channel's noise ([`yaw_channel_noise`]) at
-    /// `noise_m` of implied offset rms on each axis — the same on both, as one yaw residual
-    /// feeds both (motor 1's column). The largest error of the offset after `settled_s`.
-    fn fly_beside(true_m: [f64; 2], noise_m: f64, seconds: f64, settled_s: f64, seed: u64) -> f64 {
+    /// offset `true_m`, thrust 22.6 N, and the yaw channel's noise ([`yaw_channel_noise`] from
+    /// `seed`) at `noise_m` of implied offset rms on each axis — the same on both, as one yaw
+    /// residual feeds both (motor 1's column). The largest error of the offset after each of
+    /// `settled_s`, m.
+    fn fly_beside<const N: usize>(
+        true_m: [f64; 2],
+        noise_m: f64,
+        seconds: f64,
+        settled_s: [f64; N],
+        seed: u64,
+    ) -> [f64; N] {
         const THRUST: f64 = 22.6;
         let (fs, h) = (1000.0, 1e-3);
         let ticks = (seconds * fs) as usize;
@@ -470,7 +477,7 @@ mod tests {
         let mut judge = BesideDeclared::new(fs);
         let truth = [true_m[1] * THRUST, -true_m[0] * THRUST];
         let noise = yaw_channel_noise(ticks, fs, seed);
-        let mut worst = 0.0_f64;
+        let mut worst = [0.0_f64; N];
         for k in 0..ticks {
             let believed = com.torque(THRUST);
             let residual =
@@ -479,21 +486,38 @@ mod tests {
                 com.learn(r, THRUST, BESIDE_TAU_S, h);
             }
             let o = com.offset_m();
-            if k as f64 * h >= settled_s {
-                worst = worst.max((o[0] - true_m[0]).hypot(o[1] - true_m[1]));
+            let error = (o[0] - true_m[0]).hypot(o[1] - true_m[1]);
+            for (w, settled) in worst.iter_mut().zip(settled_s) {
+                if k as f64 * h >= settled {
+                    *w = w.max(error);
+                }
             }
         }
         worst
     }
 
-    /// The error [`fly_beside`] leaves in each of 64 draws of the noise (seeds 0–63), sorted, m.
-    fn over_draws(true_m: [f64; 2], noise_m: f64, seconds: f64, settled_s: f64) -> Vec<f64> {
+    /// [`fly_beside`] over 64 draws of the noise (seeds 0–63): for each of `settled_s`, the
+    /// errors of every draw, sorted, m.
+    fn over_draws<const N: usize>(
+        true_m: [f64; 2],
+        noise_m: f64,
+        seconds: f64,
+        settled_s: [f64; N],
+    ) -> [Vec<f64>; N] {
         const DRAWS: u64 = 64;
-        let mut worst: Vec<f64> = (0..DRAWS)
+        let flights: Vec<[f64; N]> = (0..DRAWS)
             .map(|seed| fly_beside(true_m, noise_m, seconds, settled_s, seed))
             .collect();
-        worst.sort_by(f64::total_cmp);
-        worst
+        core::array::from_fn(|i| {
+            let mut errors: Vec<f64> = flights.iter().map(|f| f[i]).collect();
+            errors.sort_by(f64::total_cmp);
+            errors
+        })
+    }
+
+    /// The median and the largest of sorted `errors`.
+    fn median_and_worst(errors: &[f64]) -> (f64, f64) {
+        (errors[errors.len() / 2], errors[errors.len() - 1])
     }
 
     #[test]
@@ -507,15 +531,14 @@ mod tests {
         // every draw. (In about one draw in ten the spread test keeps the fast filter shut and
         // the slow one takes the second second: 1.8–2.4 mm off after 1 s, measured.)
         for offset in [[0.0, 0.0044], [-0.003, 0.002]] {
-            let after_1s = over_draws(offset, noise, 30.0, 1.0);
-            let median = after_1s[after_1s.len() / 2];
+            let [after_1s, after_2s] = over_draws(offset, noise, 30.0, [1.0, 2.0]);
+            let (median, _) = median_and_worst(&after_1s);
             assert!(
                 median < 0.0008,
                 "{offset:?}: median {:.2} mm off after 1 s",
                 median * 1e3
             );
-            let after_2s = over_draws(offset, noise, 30.0, 2.0);
-            let worst = after_2s[63];
+            let (_, worst) = median_and_worst(&after_2s);
             assert!(
                 worst < 0.0012,
                 "{offset:?}: {:.2} mm off after 2 s",
@@ -524,10 +547,12 @@ mod tests {
         }
         // No offset, under 1.4 times that noise (1.5 mm on each axis): the noise alone never
         // moves the believed one by as much as 0.3 mm, in any draw.
-        let taught = over_draws([0.0, 0.0], 0.0015, 60.0, 0.0)[63];
+        let [taught] = over_draws([0.0, 0.0], 0.0015, 60.0, [0.0]);
+        let (_, taught) = median_and_worst(&taught);
         assert!(taught < 0.0003, "noise taught {:.2} mm", taught * 1e3);
         // 1.5 mm, below the fast filter's threshold: learned by the slow one within 3 s.
-        let slow = over_draws([0.0015, 0.0], noise, 30.0, 3.0)[63];
+        let [slow] = over_draws([0.0015, 0.0], noise, 30.0, [3.0]);
+        let (_, slow) = median_and_worst(&slow);
         assert!(slow < 0.0008, "still {:.2} mm off after 3 s", slow * 1e3);
     }
 

@@ -871,8 +871,9 @@ impl Fdi {
         };
         self.com.watch(&est.w_new, self.rate.h());
         let thrust = self.trim.value * est.thrust_exp;
+        let fast = airborne_s < com::FAST_WINDOW_S;
         match self.declared.alone() {
-            Some(m) if self.learn_com_beside(m, tick, airborne_s, est, obs.thrust_n) => return,
+            Some(m) if self.learn_com_beside(m, tick, fast, est, obs.thrust_n) => return,
             Some(_) => {}
             None => self.beside.stop(),
         }
@@ -880,7 +881,6 @@ impl Fdi {
             return;
         }
         let no_yaw = ComEstimate::gate(&est.w_new);
-        let fast = airborne_s < com::FAST_WINDOW_S;
         let nominal = !fast && self.declared.mask().is_empty();
         if nominal {
             // (Not through the lift-off's own transient, which is the offset's to learn, nor
@@ -917,7 +917,7 @@ impl Fdi {
     /// unlearned offset's torque and the rest read as a yaw pattern, so an offset wrong at the
     /// declaration stayed wrong for the flight (docs/TUNING.md, "The offset beside a declared
     /// motor"). Not while the motor's level changes (an intermittent motor switching) after the
-    /// lift-off's first second (`airborne_s` past [`com::FAST_WINDOW_S`]); inside it, through
+    /// lift-off's first second ([`com::FAST_WINDOW_S`]; `in_liftoff_window` false); inside it, through
     /// the change too: the residual is the offset's whatever the estimate's error, and an offset
     /// given back at a declaration there (where it and a motor weak from before look alike) had
     /// a neighbour declared before the half second of the step's settling was over
@@ -929,12 +929,11 @@ impl Fdi {
         &mut self,
         m: usize,
         tick: u64,
-        airborne_s: f64,
+        in_liftoff_window: bool,
         est: &HealthEstimate,
         thrust: f64,
     ) -> bool {
         let d = &self.declared;
-        let in_liftoff_window = airborne_s < com::FAST_WINDOW_S;
         let unsure = d.stuck().is_some()
             || d.dead().is_some()
             || (d.changing(tick) && !in_liftoff_window)

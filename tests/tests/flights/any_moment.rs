@@ -143,10 +143,10 @@ fn a_loss_while_climbing_and_settling_is_declared_as_fast_as_in_cruise() {
 /// How far γ̂ may stand off a slow wear's ramp, from a second after its declaration to its end,
 /// pp. 1 pp until session 29; the FDI now starts the rotor hubs' height at a sixth of the arm
 /// above the centre of mass (docs/TUNING.md, "The hub height before it is learned"), and this
-/// plant has no rotor drag, so on it the prior is all error: ĥ stays at 24–25 mm through the
-/// flight (the wear's yaw pattern keeps it from learning), its moment of the body drag moves with
-/// the square's legs, and at 0.33 %/s five of the ten variants stood 1.00–1.20 pp off (0.37–0.66
-/// at 1 %/s), where every one was within 1 pp with ĥ starting at 0.
+/// plant has no rotor drag, so on it the prior is all error: ĥ stays within 23.5–25.3 mm through
+/// the flight (the wear's yaw pattern keeps it from learning), its moment of the body drag moves
+/// with the square's legs, and at 0.33 %/s five of the ten variants stood 1.00–1.20 pp off
+/// (0.35–0.66 at 1 %/s), where every one was within 1 pp with ĥ starting at 0.
 const WEAR_FOLLOW_PP: f64 = 1.25;
 
 fn wear_class(file: &str) {

@@ -97,24 +97,6 @@ fn each_effect_alone_raises_no_false_alarm_and_hides_no_step() {
 /// mass) in the disturbed square (3 m/s wind, a 2 m/s gust at 10 s), the first twelve seeds of
 /// docs/TUNING.md's 30: the in-plane force, and with it the moment, changes with every leg and
 /// with the gust, and the FDI learns the hub height the moment acts at (fdi-proc/src/drag.rs).
-#[test]
-fn a_lift_off_before_the_hub_height_is_learned_declares_nothing() {
-    // Two nominal regressions (scenarios/regressions/), each with the rotor hubs 4.4–4.9 cm above
-    // the centre of mass and turbulence near the top of its range. The hub height is learned from
-    // the in-plane force's fluctuations, which take seconds to come; started at 0, it left the
-    // climb's drag moment unexplained, and on the build before (ade6e21) a healthy motor was
-    // declared 1.5 and 2.0 s after the lift-off (two more followed in the first).
-    for file in [
-        "hub-height-unlearned-turbulent-none.toml",
-        "hub-height-unlearned-square-none.toml",
-    ] {
-        let r = fly_regression(file);
-        assert!(r.declarations.is_empty(), "{file}: {:?}", r.declarations);
-        assert_eq!(r.false_alarms, 0, "{file}");
-        assert!(!r.tracking.crashed, "{file}: {:?}", r.tracking);
-    }
-}
-
 /// No false declaration in cruise, and a 20 % step at 25 s declared on its motor within 50 ms,
 /// sized within 2.5 pp. (Before the hub height was learned, 2 of these twelve declared in
 /// cruise, at the gust and 34 s into the square.) A seed whose nominal flight declares within two
@@ -440,21 +422,40 @@ fn a_payload_picked_up_does_not_kill_a_declared_motor() {
     assert!(r.tracking.mission_completed, "{:?}", r.tracking);
 }
 
-#[test]
-fn a_lift_off_before_the_offset_is_learned_declares_nothing() {
-    // Two nominal regressions (scenarios/regressions/), each a centre-of-mass offset of about
-    // 4 mm that the FDI had not learned yet when decisions started after the lift-off. A loss
-    // must then show its yaw reaction torque, and a yaw rate residual that swung the weak-looking
-    // motor's way for a few ticks was once taken for it. On the build before (846a53c) a healthy
-    // motor was declared within 0.1 s of the report's lift-off (0.07 s after it, and 0.02 s
-    // before it), and a second one 0.26 s and 11 s later.
-    for file in [
-        "liftoff-offset-turbulent-none.toml",
-        "liftoff-offset-slow-climb-none.toml",
-    ] {
+/// Fly nominal regressions (scenarios/regressions/) and assert what each must show: no
+/// declaration, no false alarm, no crash.
+fn assert_nominal_regressions_declare_nothing(files: &[&str]) {
+    for file in files {
         let r = fly_regression(file);
         assert!(r.declarations.is_empty(), "{file}: {:?}", r.declarations);
         assert_eq!(r.false_alarms, 0, "{file}");
         assert!(!r.tracking.crashed, "{file}: {:?}", r.tracking);
     }
+}
+
+#[test]
+fn a_lift_off_before_the_offset_is_learned_declares_nothing() {
+    // Two nominal regressions, each a centre-of-mass offset of about 4 mm that the FDI had not
+    // learned yet when decisions started after the lift-off. A loss must then show its yaw
+    // reaction torque, and a yaw rate residual that swung the weak-looking motor's way for a few
+    // ticks was once taken for it. On the build before (846a53c) a healthy motor was declared
+    // within 0.1 s of the report's lift-off (0.07 s after it, and 0.02 s before it), and a
+    // second one 0.26 s and 11 s later.
+    assert_nominal_regressions_declare_nothing(&[
+        "liftoff-offset-turbulent-none.toml",
+        "liftoff-offset-slow-climb-none.toml",
+    ]);
+}
+
+#[test]
+fn a_lift_off_before_the_hub_height_is_learned_declares_nothing() {
+    // Two nominal regressions, each with the rotor hubs 4.4–4.9 cm above the centre of mass and
+    // turbulence near the top of its range. The hub height is learned from the in-plane force's
+    // fluctuations, which take seconds to come; started at 0, it left the climb's drag moment
+    // unexplained, and on the build before (ade6e21) a healthy motor was declared 1.5 and 2.0 s
+    // after the lift-off (two more followed in the first).
+    assert_nominal_regressions_declare_nothing(&[
+        "hub-height-unlearned-turbulent-none.toml",
+        "hub-height-unlearned-square-none.toml",
+    ]);
 }
