@@ -18,6 +18,7 @@
 //!   tick is dropped, a gap stays a gap (replay restarts the observers there). The log's median
 //!   rate must be within 1 % of the vehicle's.
 
+use crate::confusion::Label;
 use crate::flightlog::{LogWriter, Row};
 use anyhow::{Context, Result, bail, ensure};
 use shared_types::samples::{LAYOUT_VERSION, NO_TICK};
@@ -260,6 +261,73 @@ fn gyro_bias(ground: &[Source]) -> [f64; 3] {
     core::array::from_fn(|k| ground.iter().map(|s| s.gyro[k]).sum::<f64>() / n)
 }
 
+/// What a CrazyPAD flight holds, from the name of its class folder (the dataset's naming), in
+/// the project's motor numbers: `normal_flight` is healthy; `cut_…` (a propeller cut) and
+/// `tape_on_propeller_…` are damage on the motors the name gives (`M1`…`M4`, either case);
+/// `add_weight_…` and `weight_on_string_…` are a load near them. `None` for another name, or
+/// one that names no motor where it must.
+pub fn truth_of_class(class: &str) -> Option<Label> {
+    if class.starts_with("normal_flight") {
+        return Some(Label::Healthy);
+    }
+    let b = class.as_bytes();
+    let mut motors: Vec<u8> = (1..b.len())
+        .filter(|&i| matches!(b[i - 1], b'M' | b'm') && (b'1'..=b'4').contains(&b[i]))
+        .filter(|&i| b.get(i + 1).is_none_or(|c| !c.is_ascii_digit()))
+        .map(|i| project_motor(b[i] - b'0'))
+        .collect();
+    motors.sort_unstable();
+    motors.dedup();
+    if motors.is_empty() {
+        return None;
+    }
+    if class.contains("weight") {
+        Some(Label::Load(motors))
+    } else if class.starts_with("cut") || class.starts_with("tape_on_propeller") {
+        Some(Label::Damage(motors))
+    } else {
+        None
+    }
+}
+
+/// The project's motor (1–4) of Crazyflie motor `cf` (1–4).
+fn project_motor(cf: u8) -> u8 {
+    FROM_CF
+        .iter()
+        .position(|&c| usize::from(cf - 1) == c)
+        .map_or(0, |i| i as u8 + 1)
+}
+
+/// The labels of converted logs (`(source, converted)` pairs, as [`plan`] gives them) whose
+/// source folder is a CrazyPAD class, each by its path below `out`.
+pub fn labels(plan: &[(PathBuf, PathBuf)], out: &Path) -> Vec<(PathBuf, Label)> {
+    plan.iter()
+        .filter_map(|(from, to)| {
+            let class = from.parent()?.file_name()?.to_str()?;
+            let rel = to.strip_prefix(out).ok()?.to_path_buf();
+            Some((rel, truth_of_class(class)?))
+        })
+        .collect()
+}
+
+/// Write `out/truth.csv` ([`crate::confusion`]) for the logs of a converted folder whose class
+/// is known; returns its path and how many logs it labels (`None` for a single log, or when no
+/// class is known).
+pub fn write_labels(
+    plan: &[(PathBuf, PathBuf)],
+    input: &Path,
+    out: &Path,
+) -> Result<Option<(PathBuf, usize)>> {
+    let labels = labels(plan, out);
+    if !input.is_dir() || labels.is_empty() {
+        return Ok(None);
+    }
+    let path = out.join(crate::confusion::TRUTH_FILE);
+    std::fs::write(&path, crate::confusion::truth_csv(&labels))
+        .with_context(|| format!("writing {}", path.display()))?;
+    Ok(Some((path, labels.len())))
+}
+
 /// True when the file's header has every column the conversion needs (a folder of logs may
 /// hold an index or notes beside them).
 fn is_ctrl_log(path: &Path) -> bool {
@@ -319,6 +387,30 @@ mod tests {
         assert_eq!(m, [38_800.0, 39_200.0, 41_800.0, 40_200.0]);
         assert_eq!(cf_motors(0.0, 5_000.0, 1.0, 1.0), [0.0; 4]);
         assert_eq!(cf_motors(65_000.0, 0.0, 0.0, 2_000.0)[0], PWM_MAX);
+    }
+
+    #[test]
+    fn class_names_give_the_truth_in_the_projects_motors() {
+        let t = |c: &str| truth_of_class(c).map(|l| l.text());
+        assert_eq!(t("normal_flight").as_deref(), Some("healthy"));
+        assert_eq!(
+            t("cut_propeller_M3_2mm_2mm_43mm").as_deref(),
+            Some("damage 4")
+        );
+        assert_eq!(t("cut_m3_2mm_2mm").as_deref(), Some("damage 4"));
+        assert_eq!(
+            t("cut_M2_3.5mm_3.5mm_40mm_M1_3.5mm_3.5mm_40mm").as_deref(),
+            Some("damage 2+3")
+        );
+        assert_eq!(
+            t("tape_on_propeller_M1_M3_M4").as_deref(),
+            Some("damage 1+2+4")
+        );
+        assert_eq!(t("add_weight_W1_near_M4").as_deref(), Some("load 1"));
+        assert_eq!(t("weight_on_string_W3_near_M3").as_deref(), Some("load 4"));
+        assert_eq!(t("add_weight_W1_near_M3_M4").as_deref(), Some("load 1+4"));
+        assert_eq!(t("cut_propeller"), None);
+        assert_eq!(t("something_else_M2"), None);
     }
 
     #[test]

@@ -22,6 +22,7 @@
 pub mod artifacts;
 pub mod bench;
 pub mod campaign;
+pub mod confusion;
 pub mod crazypad;
 pub mod flightlog;
 pub mod foxglove;

@@ -8,6 +8,7 @@ use clap::Parser;
 use cli::{CampaignArgs, Cli, Command, ReplayArgs, RunArgs};
 use monitor_proc::bench::{self, machine};
 use monitor_proc::campaign;
+use monitor_proc::confusion;
 use monitor_proc::montecarlo::Shard;
 use monitor_proc::replay;
 use monitor_proc::run::{self, RunRequest};
@@ -197,8 +198,8 @@ fn replay(a: &ReplayArgs) -> Result<ExitCode> {
         },
     };
     let extras = replay::Extras { mcap: a.mcap };
-    let reports = replay::replay_all(log, only, &vehicle, out, extras)?;
-    for r in &reports {
+    let replays = replay::replay_all(log, only, &vehicle, out, extras)?;
+    for r in &replays.reports {
         let motors: Vec<String> = r.verdict.motors.iter().map(u8::to_string).collect();
         println!(
             "{}: {} samples, {} rejected: {} {} — {}",
@@ -208,6 +209,13 @@ fn replay(a: &ReplayArgs) -> Result<ExitCode> {
             r.verdict.class,
             motors.join("+"),
             r.summary
+        );
+    }
+    if let Some(c) = &replays.confusion {
+        print!(
+            "\nverdicts against {}:\n{}",
+            log.join(confusion::TRUTH_FILE).display(),
+            c.table()
         );
     }
     println!("wrote {}", out.display());
@@ -246,6 +254,13 @@ fn convert_crazypad(input: &Path, vehicle: &Path, out: &Path) -> Result<ExitCode
     for (from, to) in &plan {
         let n = monitor_proc::crazypad::convert(from, to, v.rate_hz, &v.params())?;
         println!("{} -> {} ({n} rows)", from.display(), to.display());
+    }
+    if let Some((path, n)) = monitor_proc::crazypad::write_labels(&plan, input, out)? {
+        println!(
+            "wrote {} ({n} of {} logs labelled from their class folder)",
+            path.display(),
+            plan.len()
+        );
     }
     println!("converted {} logs for {}", plan.len(), v.name);
     Ok(ExitCode::SUCCESS)

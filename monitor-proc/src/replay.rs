@@ -8,6 +8,7 @@
 //! `campaign`.
 
 use crate::artifacts::{STYLE, esc, write_json};
+use crate::confusion::{Confusion, Label, read_truth};
 use crate::flightlog::{self, LogVehicle, Row};
 use crate::plots::{ALARM, DETECTION, MOTOR, Marker, Panel, Series, stacked};
 use anyhow::{Context, Result};
@@ -527,7 +528,11 @@ pub fn logs_in(path: &Path) -> Result<Vec<PathBuf>> {
     if path.is_file() {
         return Ok(vec![path.to_path_buf()]);
     }
-    let out = files_under(path, |p| p.extension().is_some_and(|x| x == "csv"))?;
+    let out = files_under(path, |p| {
+        p.extension().is_some_and(|x| x == "csv")
+            && p.file_name()
+                .is_none_or(|n| n != crate::confusion::TRUTH_FILE)
+    })?;
     anyhow::ensure!(
         !out.is_empty(),
         "{}: no .csv flight logs in it",
@@ -554,15 +559,25 @@ pub fn files_under(dir: &Path, keep: impl Fn(&Path) -> bool) -> Result<Vec<PathB
     Ok(out)
 }
 
+/// What a folder's replay gave.
+#[derive(Debug, Clone)]
+pub struct Replays {
+    /// One report per log.
+    pub reports: Vec<ReplayReport>,
+    /// The verdicts against the folder's `truth.csv`, when it has one.
+    pub confusion: Option<Confusion>,
+}
+
 /// Replay every log under `input` (whose path contains `only`, if given) into `out` (one
-/// folder per log when there are several) and write the summary table.
+/// folder per log when there are several) and write the summary table, and the confusion
+/// matrix when the folder is labelled (`truth.csv`, [`crate::confusion`]).
 pub fn replay_all(
     input: &Path,
     only: Option<&str>,
     v: &ReplayVehicle,
     out: &Path,
     extras: Extras,
-) -> Result<Vec<ReplayReport>> {
+) -> Result<Replays> {
     let mut logs = logs_in(input)?;
     if let Some(pat) = only {
         logs.retain(|p| p.to_string_lossy().contains(pat));
@@ -573,7 +588,10 @@ pub fn replay_all(
         );
     }
     if logs.len() == 1 {
-        return Ok(vec![replay_file(&logs[0], v, out, extras)?]);
+        return Ok(Replays {
+            reports: vec![replay_file(&logs[0], v, out, extras)?],
+            confusion: None,
+        });
     }
     let mut reports = Vec::with_capacity(logs.len());
     for log in &logs {
@@ -582,7 +600,38 @@ pub fn replay_all(
         reports.push(replay_file(log, v, &out.join(name), extras)?);
     }
     write_summary(out, &reports)?;
-    Ok(reports)
+    let confusion = match read_truth(input)? {
+        Some(truth) => Some(write_confusion(
+            out,
+            &confusion(input, &logs, &reports, &truth),
+        )?),
+        None => None,
+    };
+    Ok(Replays { reports, confusion })
+}
+
+/// Each labelled log's verdict against its truth (`logs[i]` gave `reports[i]`).
+fn confusion(
+    input: &Path,
+    logs: &[PathBuf],
+    reports: &[ReplayReport],
+    truth: &std::collections::BTreeMap<PathBuf, Label>,
+) -> Confusion {
+    let mut c = Confusion::default();
+    for (log, r) in logs.iter().zip(reports) {
+        match truth.get(log.strip_prefix(input).unwrap_or(log)) {
+            Some(t) => c.add(t, &Label::of(&r.verdict)),
+            None => c.unlabelled += 1,
+        }
+    }
+    c
+}
+
+fn write_confusion(out: &Path, c: &Confusion) -> Result<Confusion> {
+    write_json(&out.join("confusion.json"), c)?;
+    let path = out.join("confusion.txt");
+    std::fs::write(&path, c.table()).with_context(|| format!("writing {}", path.display()))?;
+    Ok(c.clone())
 }
 
 fn write_summary(out: &Path, reports: &[ReplayReport]) -> Result<()> {

@@ -208,3 +208,54 @@ fn weights_taped_near_a_motor_read_as_a_load_towards_it_not_as_damage() {
         }
     }
 }
+
+#[test]
+fn a_converted_folder_is_labelled_from_its_classes_and_replay_counts_its_verdicts() {
+    use monitor_proc::confusion::Label;
+    let dir = out_dir("crazypad-labelled");
+    let input = dir.join("input");
+    let classes = [
+        "normal_flight",
+        "cut_propeller_M3_3mm_3mm_41mm",
+        "add_weight_W1_near_M4",
+    ];
+    for class in classes {
+        std::fs::create_dir_all(input.join(class)).unwrap();
+        for log in ["E8_log00", "E8_log01", "E8_log02"] {
+            let name = format!("ctrl_{log}.csv.gz");
+            std::fs::copy(
+                dataset().join(class).join(&name),
+                input.join(class).join(&name),
+            )
+            .unwrap();
+        }
+    }
+    let v = vehicle("crazyflie21-e8");
+    let logs = dir.join("logs");
+    let plan = crazypad::plan(&input, &logs).unwrap();
+    for (from, to) in &plan {
+        crazypad::convert(from, to, v.rate_hz, &v.params()).unwrap();
+    }
+    let (truth, n) = crazypad::write_labels(&plan, &input, &logs)
+        .unwrap()
+        .unwrap();
+    assert_eq!(n, 9);
+    let text = std::fs::read_to_string(&truth).unwrap();
+    assert!(
+        text.contains("cut_propeller_M3_3mm_3mm_41mm/ctrl_E8_log01.csv,damage 4")
+            && text.contains("add_weight_W1_near_M4/ctrl_E8_log02.csv,load 1"),
+        "{text}"
+    );
+    let rv = ReplayVehicle::from_file(&v, Path::new("crazyflie21-e8"));
+    let out = dir.join("replay");
+    let r = replay::replay_all(&logs, None, &rv, &out, replay::Extras::default()).unwrap();
+    assert_eq!(r.reports.len(), 9, "truth.csv is not replayed as a log");
+    let c = r.confusion.expect("a labelled folder gives a matrix");
+    let l = |t: &str| Label::parse(t).unwrap();
+    assert_eq!(c.count(&l("healthy"), &l("healthy")), 3);
+    assert_eq!(c.count(&l("damage 4"), &l("damage 4")), 3);
+    assert_eq!(c.count(&l("load 1"), &l("load")), 3);
+    assert_eq!((c.flights, c.agree, c.unlabelled), (9, 9, 0));
+    let table = std::fs::read_to_string(out.join("confusion.txt")).unwrap();
+    assert!(table.contains("9 of 9 flights agree"), "{table}");
+}

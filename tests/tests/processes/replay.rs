@@ -144,7 +144,11 @@ fn a_lockstep_runs_flight_log_replays_into_what_fdi_proc_published() {
         replay::Extras::default(),
     )
     .unwrap();
-    assert_eq!(many.len(), 2);
+    assert_eq!(many.reports.len(), 2);
+    assert!(
+        many.confusion.is_none(),
+        "an unlabelled folder has no matrix"
+    );
     let summary = std::fs::read_to_string(dir.join("many/summary.txt")).unwrap();
     assert_eq!(
         summary
