@@ -243,9 +243,11 @@ pub enum Command {
         #[arg(long)]
         out: PathBuf,
     },
-    /// Convert CrazyPAD controller logs (Crazyflie 2.1, CSV or CSV.gz; one file or a folder) to
-    /// flight logs `replay` takes (docs/LOG.md): the firmware's mixer per motor, renumbered to
-    /// the project's order, FRD/NED frames, attitude integrated from the gyro.
+    /// Convert CrazyPAD controller logs (Crazyflie 2.1: the dataset's CSV or CSV.gz, or its raw
+    /// uSD-card logs as published; one file or a folder) to flight logs `replay` takes
+    /// (docs/LOG.md): the firmware's mixer per motor, renumbered to the project's order, FRD/NED
+    /// frames, attitude integrated from the gyro. A folder also gets truth.csv, each log labelled
+    /// from its class folder's name.
     ConvertCrazypad {
         /// A log or a folder of them.
         #[arg(long)]

@@ -1,5 +1,7 @@
-//! CrazyPAD controller logs (Crazyflie 2.1, decoded to CSV, optionally gzip) → the project's
-//! flight-log layout (docs/LOG.md), so that `replay` runs the FDI over them.
+//! CrazyPAD controller logs (Crazyflie 2.1, decoded to CSV, optionally gzip, or the raw uSD-card
+//! logs as the dataset publishes them, [`crate::usdlog`]) → the project's flight-log layout
+//! (docs/LOG.md), so that `replay` runs the FDI over them; a folder's logs are labelled from
+//! their class folders' names ([`truth_of_class`], `truth.csv`).
 //!
 //! What the conversion does, and why (the dataset's README gives the source columns):
 //! - **Motors**: each motor's command from the logged mixer inputs, as the firmware mixes them
@@ -83,7 +85,12 @@ fn open(path: &Path) -> Result<Box<dyn BufRead>> {
     Ok(Box::new(BufReader::new(r)))
 }
 
+/// The source rows of a log: a CSV (optionally gzip) with the [`NEEDED`] columns, or a raw uSD
+/// log ([`crate::usdlog`]) converted to the same units.
 fn read_source(path: &Path) -> Result<Vec<Source>> {
+    if is_usd_log(path) {
+        return read_usd(path);
+    }
     let file = path.display().to_string();
     let mut lines = open(path)?.lines();
     let header = lines
@@ -124,6 +131,70 @@ fn read_source(path: &Path) -> Result<Vec<Source>> {
             acc_z: v[11],
         });
     }
+    ensure!(out.len() >= 10, "{file}: only {} rows", out.len());
+    Ok(out)
+}
+
+/// The uSD variables of each [`Source`] field, in its order: position, mixer inputs, gyro
+/// (`r_pitch` is minus the gyro's y: the firmware logs it so), body-z accelerometer (g).
+const USD: [&str; 11] = [
+    "stateEstimate.x",
+    "stateEstimate.y",
+    "stateEstimate.z",
+    "controller.cmd_thrust",
+    "controller.cmd_roll",
+    "controller.cmd_pitch",
+    "controller.cmd_yaw",
+    "controller.r_roll",
+    "controller.r_pitch",
+    "controller.r_yaw",
+    "controller.accelz",
+];
+/// Standard gravity the dataset's CSVs scale `controller.accelz` (g) by, m/s².
+const G_CSV: f64 = 9.81;
+
+/// True when the file is a raw uSD log.
+fn is_usd_log(path: &Path) -> bool {
+    let mut b = [0u8; 1];
+    std::fs::File::open(path)
+        .and_then(|mut f| f.read_exact(&mut b))
+        .is_ok_and(|()| b[0] == crate::usdlog::MAGIC)
+}
+
+/// The event of a decoded uSD log that carries the controller's variables, with each
+/// [`USD`] variable's column.
+fn controller_event(log: &crate::usdlog::UsdLog) -> Option<(&crate::usdlog::Event, [usize; 11])> {
+    log.events.iter().find_map(|e| {
+        let mut at = [0usize; 11];
+        for (k, name) in USD.iter().enumerate() {
+            at[k] = e.column(name)?;
+        }
+        Some((e, at))
+    })
+}
+
+fn read_usd(path: &Path) -> Result<Vec<Source>> {
+    let file = path.display().to_string();
+    let data = std::fs::read(path).with_context(|| format!("reading {file}"))?;
+    let log = crate::usdlog::decode(&data).with_context(|| file.clone())?;
+    if !log.crc_ok {
+        eprintln!("{file}: warning: the CRC does not match (records read anyway)");
+    }
+    let (e, at) = controller_event(&log)
+        .with_context(|| format!("{file}: no event logs every controller variable {USD:?}"))?;
+    let t0 = e.t_ms.first().copied().unwrap_or(0.0);
+    let out: Vec<Source> = e
+        .t_ms
+        .iter()
+        .zip(&e.values)
+        .map(|(t, v)| Source {
+            t: (t - t0) / 1000.0,
+            pos: [v[at[0]], v[at[1]], v[at[2]]],
+            mixer: [v[at[3]], v[at[4]], v[at[5]], v[at[6]]],
+            gyro: [v[at[7]], -v[at[8]], v[at[9]]],
+            acc_z: v[at[10]] * G_CSV,
+        })
+        .collect();
     ensure!(out.len() >= 10, "{file}: only {} rows", out.len());
     Ok(out)
 }
@@ -328,6 +399,31 @@ pub fn write_labels(
     Ok(Some((path, labels.len())))
 }
 
+/// True when the file is a raw uSD log whose header declares the controller's variables.
+fn is_usd_ctrl_log(path: &Path) -> bool {
+    is_usd_log(path)
+        && std::fs::read(path)
+            .ok()
+            .and_then(|d| crate::usdlog::decode(&d).ok())
+            .is_some_and(|l| controller_event(&l).is_some())
+}
+
+/// Where a log below the input goes below the output: the same path, a raw uSD log's
+/// `E8_log00` named `ctrl_E8_log00.csv` as the dataset's CSVs are, and the raw dataset's
+/// Cyrillic `мм` in class names spelled `mm` as in its CSV release.
+fn converted_name(rel: &Path) -> PathBuf {
+    let s = rel.to_string_lossy().replace("мм", "mm");
+    let p = PathBuf::from(s);
+    if p.extension().is_some_and(|e| e == "csv") {
+        return p;
+    }
+    let name = p
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    p.with_file_name(format!("ctrl_{name}.csv"))
+}
+
 /// True when the file's header has every column the conversion needs (a folder of logs may
 /// hold an index or notes beside them).
 fn is_ctrl_log(path: &Path) -> bool {
@@ -350,7 +446,7 @@ pub fn plan(input: &Path, out: &Path) -> Result<Vec<(PathBuf, PathBuf)>> {
         PathBuf::from(s.strip_suffix(".gz").unwrap_or(&s).to_string())
     };
     if input.is_file() {
-        let name = strip(Path::new(input.file_name().unwrap_or_default()));
+        let name = converted_name(&strip(Path::new(input.file_name().unwrap_or_default())));
         let target = if out.extension().is_some_and(|e| e == "csv") {
             out.to_path_buf()
         } else {
@@ -360,18 +456,19 @@ pub fn plan(input: &Path, out: &Path) -> Result<Vec<(PathBuf, PathBuf)>> {
     }
     let found: Vec<(PathBuf, PathBuf)> = crate::replay::files_under(input, |p| {
         let name = p.to_string_lossy();
-        (name.ends_with(".csv") || name.ends_with(".csv.gz")) && is_ctrl_log(p)
+        ((name.ends_with(".csv") || name.ends_with(".csv.gz")) && is_ctrl_log(p))
+            || is_usd_ctrl_log(p)
     })?
     .into_iter()
     .map(|p| {
         let rel = p.strip_prefix(input).unwrap_or(&p).to_path_buf();
-        let to = out.join(strip(&rel));
+        let to = out.join(converted_name(&strip(&rel)));
         (p, to)
     })
     .collect();
     ensure!(
         !found.is_empty(),
-        "{}: no .csv or .csv.gz logs in it",
+        "{}: no CrazyPAD controller logs in it (.csv, .csv.gz or raw uSD logs)",
         input.display()
     );
     Ok(found)

@@ -37,3 +37,4 @@ pub mod replay;
 pub mod report;
 pub mod run;
 pub mod score;
+pub mod usdlog;

@@ -259,3 +259,49 @@ fn a_converted_folder_is_labelled_from_its_classes_and_replay_counts_its_verdict
     let table = std::fs::read_to_string(out.join("confusion.txt")).unwrap();
     assert!(table.contains("9 of 9 flights agree"), "{table}");
 }
+
+#[test]
+fn a_raw_usd_log_converts_and_replays_as_the_datasets_csv_of_the_same_flight() {
+    let dir = out_dir("crazypad-raw");
+    let v = vehicle("crazyflie21-e8");
+    let class = "cut_propeller_M3_3mm_3mm_41mm";
+    let raw = repo("tests/data/crazypad-raw");
+    let plan = crazypad::plan(&raw, &dir.join("raw")).unwrap();
+    assert_eq!(
+        plan.len(),
+        1,
+        "the LICENSE and README are not logs: {plan:?}"
+    );
+    let (from, to) = &plan[0];
+    assert!(
+        to.ends_with(format!("{class}/ctrl_E8_log00.csv")),
+        "{}",
+        to.display()
+    );
+    let n = crazypad::convert(from, to, v.rate_hz, &v.params()).unwrap();
+    let csv = converted(&dir.join("csv"), class, "E8_log00", &v);
+    let lv = LogVehicle {
+        model: v.params(),
+        rate_hz: v.rate_hz,
+    };
+    let (a, b) = (
+        flightlog::read(to, &lv).unwrap(),
+        flightlog::read(&csv, &lv).unwrap(),
+    );
+    assert_eq!((n, a.len()), (b.len(), b.len()));
+    for (x, y) in a.iter().zip(&b) {
+        // The CSV rounds the gyro to 1e-5 rad/s and the accelerometer to 1e-4 m/s².
+        assert_eq!(x.sensor.tick, y.sensor.tick);
+        for k in 0..3 {
+            assert!((x.sensor.gyro_radps[k] - y.sensor.gyro_radps[k]).abs() < 2e-5);
+        }
+        assert!((x.sensor.accel_mps2[2] - y.sensor.accel_mps2[2]).abs() < 1e-4);
+    }
+    let (ra, rb) = (
+        replayed(&dir.join("a"), to, &v, "crazyflie21-e8"),
+        replayed(&dir.join("b"), &csv, &v, "crazyflie21-e8"),
+    );
+    assert_eq!(ra.verdict.class, "damage");
+    assert_eq!(ra.verdict.motors, vec![4]);
+    assert_eq!(ra.summary, rb.summary);
+}
