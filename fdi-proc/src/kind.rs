@@ -126,6 +126,16 @@ impl StuckTest {
         };
     }
 
+    /// Go on after a pause in the samples (a landing): the running means start again from the
+    /// next sample and the open window is dropped, so that the level of the new flight is not
+    /// taken for a fluctuation about the old one's; the evidence, its verdict and the noise
+    /// learned stay.
+    pub fn resume(&mut self) {
+        self.primed = 0;
+        self.phase = 0;
+        (self.sxx, self.sxy, self.syy, self.n) = (0.0, 0.0, 0.0, 0);
+    }
+
     /// Feed one tick: commanded effective ω² `x` (what the command asks of the motor) and
     /// delivered `y` (what the measurements say it gave), RPM². Returns the verdict.
     pub fn update(&mut self, x: f64, y: f64) -> Follow {

@@ -48,6 +48,7 @@ pub mod kind;
 pub mod magnitude;
 pub mod motor_model;
 pub mod rate;
+pub mod relaunch;
 pub mod thau;
 pub mod threshold;
 pub mod tracking;
@@ -322,6 +323,8 @@ pub struct Fdi {
     yaw_sustained: Lpf1,
     /// The last loss declared, whose diagonal stands on trial for a while.
     recovery: decision::Recovery,
+    /// Landed with motors declared: what was found is held until the next flight settles.
+    relaunch: relaunch::Relaunch,
     health: HealthObserver,
     thresholds: Thresholds,
     trim: Trim,
@@ -386,6 +389,7 @@ impl Fdi {
             rate_lpf: [Lpf1::new(cfg.residual_tau_s, h); 3],
             yaw_sustained: Lpf1::new(decision::YAW_SUSTAIN_TAU_S, h),
             recovery: decision::Recovery::default(),
+            relaunch: relaunch::Relaunch::default(),
             health: HealthObserver::new(&model, h),
             thresholds: Thresholds::new(&cfg, rate),
             trim: Trim {
@@ -463,6 +467,16 @@ impl Fdi {
             return self.repeat_last(s);
         }
         self.update_phase(s, drive.armed);
+        let resumed = self.relaunch.update(
+            s.tick,
+            drive.armed,
+            !self.declared.mask().is_empty(),
+            self.motion(s),
+            (self.cfg.liftoff_settle_s * self.rate.hz()).ceil() as u64,
+        );
+        if resumed {
+            self.declared.resume();
+        }
         let obs = self.observe(s, &omega_sq, &drive);
         self.yaw_sustained.update(obs.yaw_share);
         match self.phase {
@@ -611,6 +625,20 @@ impl Fdi {
         }
     }
 
+    /// How the vehicle moves near the ground ([`relaunch::Motion`]): the lift-off's climb speed
+    /// and height ([`FdiConfig::liftoff_climb_mps`], [`FdiConfig::liftoff_alt_m`]) and the clear
+    /// altitude ([`FdiConfig::clear_alt_m`]).
+    fn motion(&self, s: &SensorSample) -> relaunch::Motion {
+        let (alt, climb) = (-s.pos_ned_m[2], -s.vel_ned_mps[2]);
+        if alt < self.cfg.clear_alt_m && climb < -self.cfg.liftoff_climb_mps {
+            relaunch::Motion::Landing
+        } else if climb > self.cfg.liftoff_climb_mps || alt > self.cfg.liftoff_alt_m {
+            relaunch::Motion::Lifting
+        } else {
+            relaunch::Motion::Resting
+        }
+    }
+
     /// The model's weight, N.
     fn weight(&self) -> f64 {
         self.model.mass_kg * GRAVITY_MPS2
@@ -690,6 +718,9 @@ impl Fdi {
     /// the motors already declared.
     fn monitor(&mut self, s: &SensorSample, obs: &Observation, stopped: MotorSet) {
         let tick = s.tick;
+        if self.relaunch.holds() {
+            return;
+        }
         self.decide(tick, obs, stopped);
         let quiet = !self.isolator.suspicious()
             && self.declared.mask().is_empty()

@@ -165,6 +165,19 @@ impl DeclaredMotors {
         self.declared_level[m] = level;
     }
 
+    /// Go on after a landing, as a new flight: each declared motor's kind test starts its
+    /// windows over ([`StuckTest::resume`]), and a loss is estimated afresh, as at its
+    /// declaration (the last flight's end, the touchdown, is no level to go on from); the
+    /// declarations and their kinds stay.
+    pub fn resume(&mut self) {
+        for m in self.mask.iter() {
+            self.follow[m].resume();
+            if matches!(self.kinds.get(m), FaultKind::Loss | FaultKind::Intermittent) {
+                self.mag[m].start();
+            }
+        }
+    }
+
     /// Declare motor `m` stuck at once: it gives more than it is asked (an excess), which only
     /// a motor that does not follow its command does.
     pub fn declare_stuck(&mut self, m: usize) {

@@ -105,6 +105,7 @@ fn a_cut_propeller_is_declared_on_its_motor_and_its_loss_grows_with_the_cut() {
     let mut mean_loss = Vec::new();
     let mut within_2_s = 0;
     let mut flights = 0;
+    let mut one_kind = 0;
     for (class, logs) in [
         (
             "cut_propeller_M3_2.5mm_2.5mm_42mm",
@@ -145,6 +146,9 @@ fn a_cut_propeller_is_declared_on_its_motor_and_its_loss_grows_with_the_cut() {
             let g = r.end.gamma_flying[3];
             assert!((0.05..=0.6).contains(&g), "{class} {log}: γ̂ {g}");
             losses.push(g);
+            // Each log lands, waits 5 s and flies again: the cut propeller is the same loss
+            // through it (fdi_proc::relaunch), not one that went away and came back.
+            one_kind += usize::from(r.declarations.iter().all(|d| d.kind == "loss"));
         }
         mean_loss.push(losses.iter().sum::<f64>() / losses.len() as f64);
     }
@@ -153,6 +157,10 @@ fn a_cut_propeller_is_declared_on_its_motor_and_its_loss_grows_with_the_cut() {
     assert!(
         3 * within_2_s >= 2 * flights,
         "{within_2_s} of {flights} declared within 2 s of the lift-off"
+    );
+    assert!(
+        one_kind + 1 >= flights,
+        "{one_kind} of {flights} called a loss through the landing and the second flight"
     );
     assert!(
         mean_loss.windows(2).all(|w| w[0] < w[1]),
