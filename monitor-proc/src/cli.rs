@@ -330,6 +330,12 @@ pub struct ReplayArgs {
     /// the FDI believes (a simulated run's own scenario.toml).
     #[arg(long, conflicts_with = "vehicle")]
     pub scenario: Option<PathBuf>,
+    /// Of a folder, the logs whose path contains PATTERN replay with vehicle file FILE
+    /// (`PATTERN=FILE`, repeatable, the first that matches wins; the others take --vehicle):
+    /// one summary and one confusion matrix over airframes of their own, e.g.
+    /// `--vehicle-for E8=vehicles/crazyflie21-e8.toml --vehicle-for E9=vehicles/crazyflie21-e9.toml`.
+    #[arg(long, value_name = "PATTERN=FILE")]
+    pub vehicle_for: Vec<String>,
     /// Output folder.
     #[arg(long, default_value = "runs/replay")]
     pub out: PathBuf,

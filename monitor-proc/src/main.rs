@@ -198,7 +198,15 @@ fn replay(a: &ReplayArgs) -> Result<ExitCode> {
         },
     };
     let extras = replay::Extras { mcap: a.mcap };
-    let replays = replay::replay_all(log, only, &vehicle, out, extras)?;
+    let vehicles = replay::Vehicles {
+        default: vehicle,
+        by_pattern: a
+            .vehicle_for
+            .iter()
+            .map(|pv| vehicle_for(pv))
+            .collect::<Result<_>>()?,
+    };
+    let replays = replay::replay_all_with(log, only, &vehicles, out, extras)?;
     for r in &replays.reports {
         let motors: Vec<String> = r.verdict.motors.iter().map(u8::to_string).collect();
         println!(
@@ -220,6 +228,24 @@ fn replay(a: &ReplayArgs) -> Result<ExitCode> {
     }
     println!("wrote {}", out.display());
     Ok(ExitCode::SUCCESS)
+}
+
+/// One `--vehicle-for PATTERN=FILE`: the pattern and the vehicle of its file.
+fn vehicle_for(arg: &str) -> Result<(String, replay::ReplayVehicle)> {
+    let Some((pattern, file)) = arg
+        .split_once('=')
+        .filter(|(p, f)| !p.is_empty() && !f.is_empty())
+    else {
+        anyhow::bail!(
+            "--vehicle-for '{arg}': expected PATTERN=FILE (e.g. E8=vehicles/crazyflie21-e8.toml)"
+        );
+    };
+    let path = Path::new(file);
+    let v = shared_types::vehicle::VehicleFile::load(path)?;
+    Ok((
+        pattern.to_string(),
+        replay::ReplayVehicle::from_file(&v, path),
+    ))
 }
 
 /// `identify`: fit a vehicle file on healthy flights and write it.

@@ -568,13 +568,55 @@ pub struct Replays {
     pub confusion: Option<Confusion>,
 }
 
-/// Replay every log under `input` (whose path contains `only`, if given) into `out` (one
-/// folder per log when there are several) and write the summary table, and the confusion
-/// matrix when the folder is labelled (`truth.csv`, [`crate::confusion`]).
+/// The vehicle each log of a folder replays with: the first whose pattern its path contains,
+/// else the default.
+#[derive(Debug, Clone)]
+pub struct Vehicles {
+    /// For the logs no pattern matches.
+    pub default: ReplayVehicle,
+    /// (pattern, vehicle), in the order they are tried.
+    pub by_pattern: Vec<(String, ReplayVehicle)>,
+}
+
+impl Vehicles {
+    /// One vehicle for every log.
+    pub fn one(v: &ReplayVehicle) -> Self {
+        Self {
+            default: v.clone(),
+            by_pattern: Vec::new(),
+        }
+    }
+
+    /// The vehicle of `log`.
+    pub fn of(&self, log: &Path) -> &ReplayVehicle {
+        let path = log.to_string_lossy();
+        self.by_pattern
+            .iter()
+            .find(|(p, _)| path.contains(p.as_str()))
+            .map_or(&self.default, |(_, v)| v)
+    }
+}
+
+/// Replay every log under `input` (whose path contains `only`, if given) with one vehicle;
+/// see [`replay_all_with`].
 pub fn replay_all(
     input: &Path,
     only: Option<&str>,
     v: &ReplayVehicle,
+    out: &Path,
+    extras: Extras,
+) -> Result<Replays> {
+    replay_all_with(input, only, &Vehicles::one(v), out, extras)
+}
+
+/// Replay every log under `input` (whose path contains `only`, if given), each with its
+/// vehicle of `vehicles`, into `out` (one folder per log when there are several) and write the
+/// summary table, and the confusion matrix when the folder is labelled (`truth.csv`,
+/// [`crate::confusion`]).
+pub fn replay_all_with(
+    input: &Path,
+    only: Option<&str>,
+    vehicles: &Vehicles,
     out: &Path,
     extras: Extras,
 ) -> Result<Replays> {
@@ -589,7 +631,7 @@ pub fn replay_all(
     }
     if logs.len() == 1 {
         return Ok(Replays {
-            reports: vec![replay_file(&logs[0], v, out, extras)?],
+            reports: vec![replay_file(&logs[0], vehicles.of(&logs[0]), out, extras)?],
             confusion: None,
         });
     }
@@ -597,7 +639,7 @@ pub fn replay_all(
     for log in &logs {
         let rel = log.strip_prefix(input).unwrap_or(log).with_extension("");
         let name = rel.to_string_lossy().replace(['/', '\\'], "__");
-        reports.push(replay_file(log, v, &out.join(name), extras)?);
+        reports.push(replay_file(log, vehicles.of(log), &out.join(name), extras)?);
     }
     write_summary(out, &reports)?;
     let confusion = match read_truth(input)? {

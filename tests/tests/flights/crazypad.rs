@@ -222,22 +222,26 @@ fn a_converted_folder_is_labelled_from_its_classes_and_replay_counts_its_verdict
     use monitor_proc::confusion::Label;
     let dir = out_dir("crazypad-labelled");
     let input = dir.join("input");
-    let classes = [
+    let copy = |class: &str, log: &str| {
+        std::fs::create_dir_all(input.join(class)).unwrap();
+        let name = format!("ctrl_{log}.csv.gz");
+        std::fs::copy(
+            dataset().join(class).join(&name),
+            input.join(class).join(&name),
+        )
+        .unwrap();
+    };
+    for class in [
         "normal_flight",
         "cut_propeller_M3_3mm_3mm_41mm",
         "add_weight_W1_near_M4",
-    ];
-    for class in classes {
-        std::fs::create_dir_all(input.join(class)).unwrap();
+    ] {
         for log in ["E8_log00", "E8_log01", "E8_log02"] {
-            let name = format!("ctrl_{log}.csv.gz");
-            std::fs::copy(
-                dataset().join(class).join(&name),
-                input.join(class).join(&name),
-            )
-            .unwrap();
+            copy(class, log);
         }
     }
+    // The other airframe's healthy flight, replayed with its own vehicle file.
+    copy("normal_flight", "E9_log00");
     let v = vehicle("crazyflie21-e8");
     let logs = dir.join("logs");
     let plan = crazypad::plan(&input, &logs).unwrap();
@@ -247,25 +251,42 @@ fn a_converted_folder_is_labelled_from_its_classes_and_replay_counts_its_verdict
     let (truth, n) = crazypad::write_labels(&plan, &input, &logs)
         .unwrap()
         .unwrap();
-    assert_eq!(n, 9);
+    assert_eq!(n, 10);
     let text = std::fs::read_to_string(&truth).unwrap();
     assert!(
         text.contains("cut_propeller_M3_3mm_3mm_41mm/ctrl_E8_log01.csv,damage 4")
             && text.contains("add_weight_W1_near_M4/ctrl_E8_log02.csv,load 1"),
         "{text}"
     );
-    let rv = ReplayVehicle::from_file(&v, Path::new("crazyflie21-e8"));
+    let vehicles = replay::Vehicles {
+        default: ReplayVehicle::from_file(&v, Path::new("crazyflie21-e8")),
+        by_pattern: vec![(
+            "E9".into(),
+            ReplayVehicle::from_file(&vehicle("crazyflie21-e9"), Path::new("crazyflie21-e9")),
+        )],
+    };
     let out = dir.join("replay");
-    let r = replay::replay_all(&logs, None, &rv, &out, replay::Extras::default()).unwrap();
-    assert_eq!(r.reports.len(), 9, "truth.csv is not replayed as a log");
+    let r =
+        replay::replay_all_with(&logs, None, &vehicles, &out, replay::Extras::default()).unwrap();
+    assert_eq!(r.reports.len(), 10, "truth.csv is not replayed as a log");
+    for rep in &r.reports {
+        let e9 = rep.log.contains("E9");
+        assert_eq!(
+            rep.vehicle.contains("crazyflie21-e9"),
+            e9,
+            "{}: {}",
+            rep.log,
+            rep.vehicle
+        );
+    }
     let c = r.confusion.expect("a labelled folder gives a matrix");
     let l = |t: &str| Label::parse(t).unwrap();
-    assert_eq!(c.count(&l("healthy"), &l("healthy")), 3);
+    assert_eq!(c.count(&l("healthy"), &l("healthy")), 4);
     assert_eq!(c.count(&l("damage 4"), &l("damage 4")), 3);
     assert_eq!(c.count(&l("load 1"), &l("load")), 3);
-    assert_eq!((c.flights, c.agree, c.unlabelled), (9, 9, 0));
+    assert_eq!((c.flights, c.agree, c.unlabelled), (10, 10, 0));
     let table = std::fs::read_to_string(out.join("confusion.txt")).unwrap();
-    assert!(table.contains("9 of 9 flights agree"), "{table}");
+    assert!(table.contains("10 of 10 flights agree"), "{table}");
 }
 
 #[test]
