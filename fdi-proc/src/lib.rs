@@ -467,16 +467,7 @@ impl Fdi {
             return self.repeat_last(s);
         }
         self.update_phase(s, drive.armed);
-        let resumed = self.relaunch.update(
-            s.tick,
-            drive.armed,
-            !self.declared.mask().is_empty(),
-            self.motion(s),
-            (self.cfg.liftoff_settle_s * self.rate.hz()).ceil() as u64,
-        );
-        if resumed {
-            self.declared.resume();
-        }
+        self.follow_landing(s, drive.armed);
         let obs = self.observe(s, &omega_sq, &drive);
         self.yaw_sustained.update(obs.yaw_share);
         match self.phase {
@@ -622,6 +613,21 @@ impl Fdi {
             thrust_n: u[0],
             clear: alt > self.cfg.clear_alt_m,
             climbing: -s.vel_ned_mps[2] > self.cfg.liftoff_climb_mps,
+        }
+    }
+
+    /// With motors declared, hold what was found from a landing until the next flight has
+    /// settled, and follow that flight afresh ([`relaunch`]).
+    fn follow_landing(&mut self, s: &SensorSample, armed: bool) {
+        let resumed = self.relaunch.update(
+            s.tick,
+            armed,
+            !self.declared.mask().is_empty(),
+            self.motion(s),
+            (self.cfg.liftoff_settle_s * self.rate.hz()).ceil() as u64,
+        );
+        if resumed {
+            self.declared.resume();
         }
     }
 
