@@ -389,7 +389,7 @@ impl Fdi {
             rate_lpf: [Lpf1::new(cfg.residual_tau_s, h); 3],
             yaw_sustained: Lpf1::new(decision::YAW_SUSTAIN_TAU_S, h),
             recovery: decision::Recovery::default(),
-            relaunch: relaunch::Relaunch::default(),
+            relaunch: relaunch::Relaunch::new((cfg.liftoff_settle_s * rate.hz()).ceil() as u64),
             health: HealthObserver::new(&model, h),
             thresholds: Thresholds::new(&cfg, rate),
             trim: Trim {
@@ -624,7 +624,6 @@ impl Fdi {
             armed,
             !self.declared.mask().is_empty(),
             self.motion(s),
-            (self.cfg.liftoff_settle_s * self.rate.hz()).ceil() as u64,
         );
         if resumed {
             self.declared.resume();

@@ -25,7 +25,7 @@ pub enum Motion {
 
 /// Where a vehicle with motors declared is between a landing and the next settled flight.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
-pub enum Relaunch {
+pub enum Stage {
     /// In flight (or never landed with motors declared): nothing held.
     #[default]
     Flying,
@@ -35,32 +35,44 @@ pub enum Relaunch {
     LiftedAt(u64),
 }
 
+/// The hold of a vehicle with motors declared through a landing.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Relaunch {
+    stage: Stage,
+    /// Ticks a lift-off settles for.
+    settle_ticks: u64,
+}
+
 impl Relaunch {
-    /// One tick: `armed`, motors `declared`, the vehicle `landing` (coming down low over the
-    /// ground) or `lifting` (climbing or above the lift-off height), and the ticks a lift-off
-    /// settles for.
+    /// Flying, for an FDI whose lift-offs settle for `settle_ticks`.
+    pub fn new(settle_ticks: u64) -> Self {
+        Self {
+            stage: Stage::Flying,
+            settle_ticks,
+        }
+    }
+
+    /// One tick: `armed`, motors `declared`, and how the vehicle moves near the ground.
     /// Returns true on the tick the hold ends.
-    pub fn update(
-        &mut self,
-        tick: u64,
-        armed: bool,
-        declared: bool,
-        motion: Motion,
-        settle: u64,
-    ) -> bool {
+    pub fn update(&mut self, tick: u64, armed: bool, declared: bool, motion: Motion) -> bool {
         let held = self.holds();
-        *self = match *self {
-            _ if declared && (!armed || motion == Motion::Landing) => Self::Landed,
-            Self::Landed if armed && motion == Motion::Lifting => Self::LiftedAt(tick),
-            Self::LiftedAt(t) if tick >= t + settle => Self::Flying,
+        self.stage = match self.stage {
+            _ if declared && (!armed || motion == Motion::Landing) => Stage::Landed,
+            Stage::Landed if armed && motion == Motion::Lifting => Stage::LiftedAt(tick),
+            Stage::LiftedAt(t) if tick >= t + self.settle_ticks => Stage::Flying,
             other => other,
         };
         held && !self.holds()
     }
 
+    /// Where it is.
+    pub fn stage(&self) -> Stage {
+        self.stage
+    }
+
     /// True while the declared motors' estimates are held.
     pub fn holds(&self) -> bool {
-        *self != Self::Flying
+        self.stage != Stage::Flying
     }
 }
 
@@ -71,29 +83,29 @@ mod tests {
     #[test]
     fn a_landing_with_motors_declared_holds_until_the_next_lift_off_has_settled() {
         use Motion::*;
-        let mut r = Relaunch::default();
-        r.update(0, true, true, Lifting, 100);
+        let mut r = Relaunch::new(100);
+        r.update(0, true, true, Lifting);
         assert!(!r.holds(), "flying with a motor declared");
-        r.update(1, true, true, Landing, 100);
+        r.update(1, true, true, Landing);
         assert!(r.holds(), "coming down to land");
-        r.update(2, false, true, Resting, 100);
+        r.update(2, false, true, Resting);
         assert!(r.holds(), "landed and disarmed");
-        r.update(3, true, true, Resting, 100);
+        r.update(3, true, true, Resting);
         assert!(r.holds(), "armed on the ground, spinning up");
-        r.update(10, true, true, Lifting, 100);
-        assert_eq!(r, Relaunch::LiftedAt(10));
-        r.update(109, true, true, Lifting, 100);
+        r.update(10, true, true, Lifting);
+        assert_eq!(r.stage(), Stage::LiftedAt(10));
+        r.update(109, true, true, Lifting);
         assert!(r.holds());
-        assert!(r.update(110, true, true, Lifting, 100), "the hold ends");
+        assert!(r.update(110, true, true, Lifting), "the hold ends");
         assert!(!r.holds(), "settled after the second lift-off");
-        assert!(!r.update(111, true, true, Lifting, 100));
+        assert!(!r.update(111, true, true, Lifting));
     }
 
     #[test]
     fn nothing_declared_holds_nothing() {
-        let mut r = Relaunch::default();
+        let mut r = Relaunch::new(100);
         for (tick, armed) in [(0, true), (1, false), (2, true)] {
-            r.update(tick, armed, false, Motion::Landing, 100);
+            r.update(tick, armed, false, Motion::Landing);
             assert!(!r.holds());
         }
     }

@@ -7,6 +7,7 @@
 //!     cargo run --release -p monitor-proc --example crazypad_tune -- VEHICLE.toml LOGDIR [key=value ...]
 
 use fdi_proc::rate::Rate;
+use monitor_proc::crazypad;
 use monitor_proc::flightlog::{self, LogVehicle};
 use monitor_proc::replay;
 use shared_types::vehicle::VehicleFile;
@@ -30,38 +31,6 @@ fn apply(cfg: &mut fdi_proc::FdiConfig, kv: &str) {
         "trim_tau_s" => cfg.trim_tau_s = x,
         _ => panic!("unknown key {k}"),
     }
-}
-
-/// Project motor of a Crazyflie motor name (M1..M4 → 2, 3, 4, 1).
-fn project_motor(cf: char) -> char {
-    match cf {
-        '1' => '2',
-        '2' => '3',
-        '3' => '4',
-        '4' => '1',
-        _ => '?',
-    }
-}
-
-/// What a CrazyPAD class folder holds, in the project's motor numbers.
-fn truth(class: &str) -> String {
-    let motors: Vec<char> = class
-        .match_indices('M')
-        .filter_map(|(i, _)| class[i + 1..].chars().next())
-        .filter(char::is_ascii_digit)
-        .map(project_motor)
-        .collect();
-    let mut m: Vec<String> = motors.iter().map(char::to_string).collect();
-    m.sort();
-    m.dedup();
-    let kind = if class.starts_with("normal") {
-        return "healthy".into();
-    } else if class.contains("weight") {
-        "load"
-    } else {
-        "damage"
-    };
-    format!("{kind} {}", m.join("+"))
 }
 
 fn main() {
@@ -124,6 +93,7 @@ fn main() {
     println!();
     println!("{:<50} {:<12} verdicts", "class", "truth");
     for (class, v) in &per_class {
-        println!("{class:<50} {:<12} {}", truth(class), v.join(" | "));
+        let truth = crazypad::truth_of_class(class).map_or("?".into(), |l| l.text());
+        println!("{class:<50} {truth:<12} {}", v.join(" | "));
     }
 }

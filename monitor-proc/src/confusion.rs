@@ -135,38 +135,46 @@ pub fn truth_csv(labels: &[(PathBuf, Label)]) -> String {
 }
 
 /// How many flights of each truth got each verdict.
-#[derive(Debug, Clone, Default, Serialize)]
+#[derive(Debug, Clone, Default)]
 pub struct Confusion {
-    /// Flights counted.
-    pub flights: usize,
-    /// Flights whose verdict agrees with their truth.
-    pub agree: usize,
     /// Replayed logs without a label (not counted).
     pub unlabelled: usize,
-    /// Per truth (`healthy`, `damage 4`, `load`), the count per verdict.
-    pub rows: BTreeMap<String, BTreeMap<String, usize>>,
-    #[serde(skip)]
+    /// Flights per (truth, verdict), each by its matrix key ([`Label::key`]).
     cells: BTreeMap<(Label, Label), usize>,
 }
 
 impl Confusion {
     /// Count one flight.
     pub fn add(&mut self, truth: &Label, verdict: &Label) {
-        let (t, v) = (truth.key(), verdict.key());
-        self.flights += 1;
-        self.agree += usize::from(t == v);
-        *self.cells.entry((t.clone(), v.clone())).or_default() += 1;
-        *self
-            .rows
-            .entry(t.text())
-            .or_default()
-            .entry(v.text())
-            .or_default() += 1;
+        *self.cells.entry((truth.key(), verdict.key())).or_default() += 1;
+    }
+
+    /// Flights counted.
+    pub fn flights(&self) -> usize {
+        self.cells.values().sum()
+    }
+
+    /// Flights whose verdict agrees with their truth.
+    pub fn agree(&self) -> usize {
+        self.cells
+            .iter()
+            .filter(|((t, v), _)| t == v)
+            .map(|(_, n)| n)
+            .sum()
     }
 
     /// Flights of truth `t` given verdict `v` (loads in class alone).
     pub fn count(&self, t: &Label, v: &Label) -> usize {
         self.cells.get(&(t.key(), v.key())).copied().unwrap_or(0)
+    }
+
+    /// Per truth (`healthy`, `damage 4`, `load`), the count per verdict.
+    pub fn rows(&self) -> BTreeMap<String, BTreeMap<String, usize>> {
+        let mut rows: BTreeMap<String, BTreeMap<String, usize>> = BTreeMap::new();
+        for ((t, v), n) in &self.cells {
+            rows.entry(t.text()).or_default().insert(v.text(), *n);
+        }
+        rows
     }
 
     /// The matrix as a table: a row per truth, a column per verdict seen.
@@ -199,13 +207,34 @@ impl Confusion {
         }
         s += &format!(
             "{} of {} flights agree with their truth",
-            self.agree, self.flights
+            self.agree(),
+            self.flights()
         );
         if self.unlabelled > 0 {
             s += &format!(" ({} logs had no label)", self.unlabelled);
         }
         s.push('\n');
         s
+    }
+}
+
+/// confusion.json: `flights`, `agree`, `unlabelled` and `rows` (per truth, the count per verdict).
+impl Serialize for Confusion {
+    fn serialize<S: serde::Serializer>(&self, ser: S) -> Result<S::Ok, S::Error> {
+        #[derive(Serialize)]
+        struct Json {
+            flights: usize,
+            agree: usize,
+            unlabelled: usize,
+            rows: BTreeMap<String, BTreeMap<String, usize>>,
+        }
+        Json {
+            flights: self.flights(),
+            agree: self.agree(),
+            unlabelled: self.unlabelled,
+            rows: self.rows(),
+        }
+        .serialize(ser)
     }
 }
 
@@ -251,10 +280,10 @@ mod tests {
         c.add(&l("load 4"), &l("load 1+4"));
         c.add(&l("load 4"), &l("damage 4"));
         c.add(&l("healthy"), &l("load 1"));
-        assert_eq!((c.flights, c.agree), (6, 2));
+        assert_eq!((c.flights(), c.agree()), (6, 2));
         assert_eq!(c.count(&l("load"), &l("load")), 1);
         assert_eq!(c.count(&l("load 4"), &l("damage 4")), 1);
-        assert_eq!(c.rows["damage 2+3"]["damage 2"], 1);
+        assert_eq!(c.rows()["damage 2+3"]["damage 2"], 1);
         let t = c.table();
         assert!(t.contains("2 of 6 flights agree"), "{t}");
         assert_eq!(t.lines().count(), 6, "{t}");

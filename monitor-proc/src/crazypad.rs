@@ -163,8 +163,10 @@ fn is_usd_log(path: &Path) -> bool {
 
 /// The event of a decoded uSD log that carries the controller's variables, with each
 /// [`USD`] variable's column.
-fn controller_event(log: &crate::usdlog::UsdLog) -> Option<(&crate::usdlog::Event, [usize; 11])> {
-    log.events.iter().find_map(|e| {
+fn controller_event(
+    events: &[crate::usdlog::Event],
+) -> Option<(&crate::usdlog::Event, [usize; 11])> {
+    events.iter().find_map(|e| {
         let mut at = [0usize; 11];
         for (k, name) in USD.iter().enumerate() {
             at[k] = e.column(name)?;
@@ -180,7 +182,7 @@ fn read_usd(path: &Path) -> Result<Vec<Source>> {
     if !log.crc_ok {
         eprintln!("{file}: warning: the CRC does not match (records read anyway)");
     }
-    let (e, at) = controller_event(&log)
+    let (e, at) = controller_event(&log.events)
         .with_context(|| format!("{file}: no event logs every controller variable {USD:?}"))?;
     let t0 = e.t_ms.first().copied().unwrap_or(0.0);
     let out: Vec<Source> = e
@@ -404,8 +406,8 @@ fn is_usd_ctrl_log(path: &Path) -> bool {
     is_usd_log(path)
         && std::fs::read(path)
             .ok()
-            .and_then(|d| crate::usdlog::decode(&d).ok())
-            .is_some_and(|l| controller_event(&l).is_some())
+            .and_then(|d| crate::usdlog::declared_events(&d).ok())
+            .is_some_and(|events| controller_event(&events).is_some())
 }
 
 /// Where a log below the input goes below the output: the same path, a raw uSD log's

@@ -643,10 +643,11 @@ pub fn replay_all_with(
     }
     write_summary(out, &reports)?;
     let confusion = match read_truth(input)? {
-        Some(truth) => Some(write_confusion(
-            out,
-            &confusion(input, &logs, &reports, &truth),
-        )?),
+        Some(truth) => {
+            let c = confusion(input, &logs, &reports, &truth);
+            write_confusion(out, &c)?;
+            Some(c)
+        }
         None => None,
     };
     Ok(Replays { reports, confusion })
@@ -669,11 +670,10 @@ fn confusion(
     c
 }
 
-fn write_confusion(out: &Path, c: &Confusion) -> Result<Confusion> {
+fn write_confusion(out: &Path, c: &Confusion) -> Result<()> {
     write_json(&out.join("confusion.json"), c)?;
     let path = out.join("confusion.txt");
-    std::fs::write(&path, c.table()).with_context(|| format!("writing {}", path.display()))?;
-    Ok(c.clone())
+    std::fs::write(&path, c.table()).with_context(|| format!("writing {}", path.display()))
 }
 
 fn write_summary(out: &Path, reports: &[ReplayReport]) -> Result<()> {

@@ -126,28 +126,41 @@ pub fn looks_like(data: &[u8]) -> bool {
 
 /// Decode a whole uSD log.
 pub fn decode(data: &[u8]) -> Result<UsdLog> {
-    ensure!(
-        looks_like(data),
-        "not a Crazyflie uSD log (no 0xBC first byte)"
-    );
-    ensure!(data.len() >= 9, "only {} bytes", data.len());
-    let body = &data[..data.len() - 4];
+    let (body, version, mut c) = open(data)?;
+    let (events, layouts) = header(&mut c)?;
     let mut crc = flate2::Crc::new();
     crc.update(body);
     let stored = u32::from_le_bytes(data[data.len() - 4..].try_into().unwrap_or([0; 4]));
-    let mut c = Cursor { data: body, at: 1 };
-    let version = c.u16("the version")?;
-    ensure!(
-        version == 1 || version == 2,
-        "version {version} (only 1 and 2 are known)"
-    );
-    let (events, layouts) = header(&mut c)?;
     let mut log = UsdLog {
         events,
         crc_ok: crc.sum() == stored,
     };
     records(body, c.at, version, &layouts, &mut log.events)?;
     Ok(log)
+}
+
+/// The event types a uSD log's header declares, without their records (to tell what a file
+/// holds before converting it).
+pub fn declared_events(data: &[u8]) -> Result<Vec<Event>> {
+    let (_, _, mut c) = open(data)?;
+    Ok(header(&mut c)?.0)
+}
+
+/// The log's body (all but the CRC), its version, and a cursor past the version.
+fn open(data: &[u8]) -> Result<(&[u8], u16, Cursor<'_>)> {
+    ensure!(
+        looks_like(data),
+        "not a Crazyflie uSD log (no 0xBC first byte)"
+    );
+    ensure!(data.len() >= 9, "only {} bytes", data.len());
+    let body = &data[..data.len() - 4];
+    let mut c = Cursor { data: body, at: 1 };
+    let version = c.u16("the version")?;
+    ensure!(
+        version == 1 || version == 2,
+        "version {version} (only 1 and 2 are known)"
+    );
+    Ok((body, version, c))
 }
 
 /// The event types of the header.

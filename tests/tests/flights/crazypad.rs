@@ -284,7 +284,7 @@ fn a_converted_folder_is_labelled_from_its_classes_and_replay_counts_its_verdict
     assert_eq!(c.count(&l("healthy"), &l("healthy")), 4);
     assert_eq!(c.count(&l("damage 4"), &l("damage 4")), 3);
     assert_eq!(c.count(&l("load 1"), &l("load")), 3);
-    assert_eq!((c.flights, c.agree, c.unlabelled), (10, 10, 0));
+    assert_eq!((c.flights(), c.agree(), c.unlabelled), (10, 10, 0));
     let table = std::fs::read_to_string(out.join("confusion.txt")).unwrap();
     assert!(table.contains("10 of 10 flights agree"), "{table}");
 }
