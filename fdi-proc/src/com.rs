@@ -124,11 +124,17 @@ pub const YAW_CATCH_UP_S: f64 = 0.15;
 /// ([`crate::decision::IsolationInputs::shows_yaw`]).
 pub const KNOWN_AFTER_S: f64 = 3.0 * FAST_TAU_S;
 /// The offset also counts as known once the roll and pitch parts of the W have stayed within
-/// this for [`QUIET_S`]: an offset too small to learn is too small to be taken for a loss (a
-/// W pattern with both parts at this size puts no motor below 1 − 0.04).
+/// this for [`QUIET_S`]: an offset too small to learn is too small to be taken for a loss on
+/// its own (a W pattern with both parts at this size puts no motor below 1 − 0.04), though not
+/// beside the other effects of a lift-off (see [`QUIET_S`]).
 pub const QUIET_PART: f64 = 0.01;
-/// See [`QUIET_PART`], s.
-pub const QUIET_S: f64 = 0.05;
+/// See [`QUIET_PART`], s. A fifth of a second: at 50 ms, offsets of 5–7 mm in the plane left
+/// the torque parts under [`QUIET_PART`] that long right after the lift-off, the offset counted
+/// as known before it had been learned, and the W it left (a motor at 0.95 with the other
+/// effects) was declared without the yaw reaction torque: 4 of the 7 nominal flights with a
+/// false alarm in 120 flight hours with every plant effect, none with 0.2 s (docs/TUNING.md,
+/// "Quiet is not known").
+pub const QUIET_S: f64 = 0.2;
 
 /// The learned centre-of-mass offset in the body x-y plane, m.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -683,13 +689,14 @@ mod tests {
     #[test]
     fn the_offset_is_known_after_learning_or_a_quiet_while_and_stays_known() {
         let h = 1e-3;
+        let ticks = |s: f64| (s / h).round() as usize;
         let mut quiet = ComEstimate::new(0.1475);
-        for _ in 0..49 {
+        for _ in 0..ticks(QUIET_S) - 1 {
             quiet.watch(&[1.004, 0.998, 0.999, 1.001], h);
         }
         assert!(!quiet.known());
         quiet.watch(&[1.0; 4], h);
-        assert!(quiet.known(), "50 ms without a torque pattern");
+        assert!(quiet.known(), "QUIET_S without a torque pattern");
         quiet.watch(&[0.9, 1.0, 1.1, 1.0], h);
         assert!(quiet.known(), "latched");
         let mut pattern = ComEstimate::new(0.1475);
@@ -697,10 +704,12 @@ mod tests {
             pattern.watch(&[0.96, 1.0, 1.04, 1.0], h);
         }
         assert!(!pattern.known(), "a torque pattern never learned from");
-        for _ in 0..150 {
+        for _ in 0..ticks(KNOWN_AFTER_S) - 1 {
             pattern.learn([0.0, 0.0], 22.6, FAST_TAU_S, h);
         }
-        assert!(pattern.known(), "learned for three time constants");
+        assert!(!pattern.known(), "learned for less than KNOWN_AFTER_S");
+        pattern.learn([0.0, 0.0], 22.6, FAST_TAU_S, h);
+        assert!(pattern.known(), "learned for KNOWN_AFTER_S");
     }
 
     #[test]

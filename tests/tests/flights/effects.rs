@@ -448,6 +448,19 @@ fn a_lift_off_before_the_offset_is_learned_declares_nothing() {
 }
 
 #[test]
+fn a_lift_off_whose_torques_are_quiet_awhile_still_needs_the_offset_learned() {
+    // Two nominal regressions, centre-of-mass offsets of 5.2 and 6.7 mm in the plane. After the
+    // lift-off the W's roll and pitch parts stayed under `com::QUIET_PART` for 50 ms, which then
+    // counted the offset as known before it had been learned; the yaw requirement lapsed, and on
+    // the build before (3bb2bcc) a healthy motor was declared 0.41 and 0.42 s after the lift-off
+    // (and another later in each).
+    assert_nominal_regressions_declare_nothing(&[
+        "liftoff-offset-known-too-soon-none.toml",
+        "liftoff-offset-known-too-soon-turbulent-none.toml",
+    ]);
+}
+
+#[test]
 fn a_lift_off_before_the_hub_height_is_learned_declares_nothing() {
     // Two nominal regressions, each with the rotor hubs 4.4–4.9 cm above the centre of mass and
     // turbulence near the top of its range. The hub height is learned from the in-plane force's
