@@ -637,11 +637,18 @@ impl Fdi {
         let (alt, climb) = (-s.pos_ned_m[2], -s.vel_ned_mps[2]);
         if alt < self.cfg.clear_alt_m && climb < -self.cfg.liftoff_climb_mps {
             relaunch::Motion::Landing
-        } else if climb > self.cfg.liftoff_climb_mps || alt > self.cfg.liftoff_alt_m {
+        } else if self.lifting(climb, alt) {
             relaunch::Motion::Lifting
         } else {
             relaunch::Motion::Resting
         }
+    }
+
+    /// The lift-off's test: climbing faster than [`FdiConfig::liftoff_climb_mps`] (m/s, up) or
+    /// higher than [`FdiConfig::liftoff_alt_m`] (m). The first lift-off applies it to the
+    /// climb and height low-passed, a relaunch ([`Self::motion`]) to the sample's own.
+    fn lifting(&self, climb_mps: f64, height_m: f64) -> bool {
+        climb_mps > self.cfg.liftoff_climb_mps || height_m > self.cfg.liftoff_alt_m
     }
 
     /// The model's weight, N.
@@ -690,9 +697,7 @@ impl Fdi {
         let filters_settled = since >= self.cfg.filter_settle_ticks;
         let climb = self.climb.update(-s.vel_ned_mps[2]);
         let height = self.height.update(-s.pos_ned_m[2]);
-        if self.liftoff.is_none()
-            && (climb > self.cfg.liftoff_climb_mps || height > self.cfg.liftoff_alt_m)
-        {
+        if self.liftoff.is_none() && self.lifting(climb, height) {
             self.liftoff = Some(tick);
         }
         let Some(liftoff) = self.liftoff else {

@@ -10,7 +10,6 @@ use fdi_proc::rate::Rate;
 use monitor_proc::crazypad;
 use monitor_proc::flightlog::{self, LogVehicle};
 use monitor_proc::replay;
-use shared_types::vehicle::VehicleFile;
 use std::collections::BTreeMap;
 use std::path::Path;
 
@@ -36,8 +35,7 @@ fn apply(cfg: &mut fdi_proc::FdiConfig, kv: &str) {
 fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let path = Path::new(&args[0]);
-    let vf = VehicleFile::load(path).expect("vehicle");
-    let mut v = replay::ReplayVehicle::from_file(&vf, path);
+    let mut v = replay::ReplayVehicle::load(path).expect("vehicle");
     for kv in &args[2..] {
         apply(&mut v.cfg, kv);
     }

@@ -177,10 +177,7 @@ fn campaign(a: CampaignArgs, stop: &AtomicBool) -> Result<ExitCode> {
 fn replay(a: &ReplayArgs) -> Result<ExitCode> {
     let (log, only, out) = (a.log.as_path(), a.only.as_deref(), a.out.as_path());
     let vehicle = match (a.vehicle.as_deref(), a.scenario.as_deref()) {
-        (Some(p), _) => {
-            let v = shared_types::vehicle::VehicleFile::load(p)?;
-            replay::ReplayVehicle::from_file(&v, p)
-        }
+        (Some(p), _) => replay::ReplayVehicle::load(p)?,
         (None, Some(p)) => {
             let s = run::load(Some(p))?.0;
             replay::ReplayVehicle {
@@ -240,11 +237,9 @@ fn vehicle_for(arg: &str) -> Result<(String, replay::ReplayVehicle)> {
             "--vehicle-for '{arg}': expected PATTERN=FILE (e.g. E8=vehicles/crazyflie21-e8.toml)"
         );
     };
-    let path = Path::new(file);
-    let v = shared_types::vehicle::VehicleFile::load(path)?;
     Ok((
         pattern.to_string(),
-        replay::ReplayVehicle::from_file(&v, path),
+        replay::ReplayVehicle::load(Path::new(file))?,
     ))
 }
 

@@ -37,6 +37,11 @@ pub struct ReplayVehicle {
 
 impl ReplayVehicle {
     /// The vehicle of a vehicle file.
+    /// The vehicle of the vehicle file at `path`, loaded and validated.
+    pub fn load(path: &Path) -> Result<Self> {
+        Ok(Self::from_file(&VehicleFile::load(path)?, path))
+    }
+
     pub fn from_file(v: &VehicleFile, path: &Path) -> Self {
         Self {
             model: v.params(),
